@@ -1,0 +1,288 @@
+"""``make benchmark``: every scenario with every planner, Table 3 beside the paper, figures."""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from harness import figures
+from harness.pipeline import RunResult, StageTime, plan_scenario, time_stage
+from harness.scenario import Scenario, load_scenario
+from harness.workspace import WorkspaceMap, analyse_workspace
+
+__all__ = ["BenchmarkResult", "run_benchmark", "write_results"]
+
+REPRODUCE_TOLERANCE_CM = 0.01
+FINE_RESOLUTION_CM = 0.1
+
+
+@dataclass
+class BenchmarkResult:
+    """All that one benchmark run computed, before anything is written.
+
+    Attributes:
+        runs: one per scenario and planner.
+        maps: the workspace map of each scenario, by name.
+        fine_analysis: the 1 mm analysis time of each scenario, by name.
+        table: Table 3, one row per run.
+    """
+
+    runs: list[RunResult] = field(default_factory=list)
+    maps: dict[str, WorkspaceMap] = field(default_factory=dict)
+    fine_analysis: dict[str, StageTime] = field(default_factory=dict)
+    table: pd.DataFrame = field(default_factory=pd.DataFrame)
+
+
+def _row(run: RunResult, ws_time: StageTime) -> dict[str, object]:
+    sc, plan = run.scenario, run.plan
+    planner = sc.planners[plan.planner]
+    paper = sc.paper_results.get(plan.planner)
+    inputs = planner.inputs()
+    stages = {"workspace": ws_time, **run.times}
+    row: dict[str, object] = {
+        "case": sc.name,
+        "paper_case": sc.paper_case,
+        "planner": plan.planner,
+        "kind": plan.kind,
+        "knot_vector": " ".join(f"{k:g}" for k in inputs.get("knot_vector", [])),
+        "samples": len(plan.path.xy),
+        "arc_length_cm": run.arc_length_cm,
+        "polyline_length_cm": run.polyline_length_cm,
+        "paper_length_cm": paper.length_cm if paper else math.nan,
+        "arc_minus_paper_cm": run.arc_length_cm - paper.length_cm if paper else math.nan,
+        "min_clearance_cm": plan.check.min_clearance_cm,
+        "collision_free": bool(plan.check.min_clearance_cm > 0.0),
+        "motion_time_s": run.trajectory.duration_s,
+    }
+    for name, st in stages.items():
+        row[f"{name}_ms_median"] = st.median_ms
+        row[f"{name}_ms_p25"] = st.p25_ms
+        row[f"{name}_ms_p75"] = st.p75_ms
+    row["compute_ms_median"] = sum(st.median_ms for st in stages.values())
+    row["paper_time_s"] = paper.time_s if paper else math.nan
+    row["repeats"] = ws_time.repeats
+    return row
+
+
+def run_benchmark(
+    scenario_paths: Sequence[Path],
+    *,
+    out_dir: Path,
+    repeats: int = 30,
+    progress: Callable[[str], None] | None = None,
+) -> BenchmarkResult:
+    """Run every planner of every scenario, timing each stage ``repeats`` times.
+
+    Nothing is written here; see :func:`write_results`.
+
+    Raises:
+        ScenarioError: a scenario file is invalid.
+        PlanningError: a planner of a scenario cannot produce an acceptable path.
+    """
+    scenarios: list[Scenario] = [load_scenario(p) for p in scenario_paths]
+    result = BenchmarkResult()
+    rows = []
+    for sc in scenarios:
+        if progress:
+            progress(f"{sc.name}: workspace analysis")
+        wsmap, ws_time = time_stage(lambda sc=sc: analyse_workspace(sc), repeats)
+        result.maps[sc.name] = wsmap
+        _, result.fine_analysis[sc.name] = time_stage(
+            lambda sc=sc: analyse_workspace(sc, resolution=FINE_RESOLUTION_CM), max(repeats // 6, 3)
+        )
+        for name in sc.planners:
+            if progress:
+                progress(f"{sc.name}: {name}")
+            run = plan_scenario(sc, name, repeats=repeats, npz_dir=out_dir, workspace=wsmap)
+            result.runs.append(run)
+            rows.append(_row(run, ws_time))
+    result.table = pd.DataFrame(rows)
+    return result
+
+
+def _fmt(value: object, digits: int = 4) -> str:
+    if isinstance(value, float):
+        return "n/a" if math.isnan(value) else f"{value:.{digits}f}"
+    return str(value)
+
+
+def _reproduction_notes(table: pd.DataFrame, runs: Sequence[RunResult]) -> list[str]:
+    lines = []
+    bez = table[(table["kind"] == "bezier") & table["paper_length_cm"].notna()]
+    hits = bez[bez["arc_minus_paper_cm"].abs() <= REPRODUCE_TOLERANCE_CM]
+    misses = bez[bez["arc_minus_paper_cm"].abs() > REPRODUCE_TOLERANCE_CM]
+    for _, r in hits.iterrows():
+        lines.append(
+            f"- **Table 2 reproduces {r['paper_case']}.** Its rational Bezier has a true arc length "
+            f"of {r['arc_length_cm']:.4f} cm against the paper's {r['paper_length_cm']:.4f} cm "
+            f"(difference {r['arc_minus_paper_cm']:+.4f} cm, within {REPRODUCE_TOLERANCE_CM} cm)."
+        )
+        run = next(x for x in runs if x.scenario.name == r["case"] and x.plan.planner == r["planner"])
+        curve = run.scenario.planners[r["planner"]].curve  # type: ignore[attr-defined]
+        xy = curve.evaluate(np.linspace(0.0, 1.0, 101))
+        coarse = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        lines.append(
+            f"  A polyline through 101 samples (t step 0.01) measures {coarse:.4f} cm, which "
+            "suggests the paper reported the length of such a sampled polyline."
+        )
+    for _, r in misses.iterrows():
+        lines.append(
+            f"- **{r['paper_case']} is not reproduced by Table 2**: our {r['arc_length_cm']:.4f} cm "
+            f"against the paper's {r['paper_length_cm']:.4f} cm ({r['arc_minus_paper_cm']:+.4f} cm). "
+            "The paper does not publish that case's own control points or weights, and none "
+            "are fitted here; the row uses Table 2 as the paper states."
+        )
+    nurbs = table[(table["kind"] == "nurbs") & table["paper_length_cm"].notna()]
+    for case, grp in nurbs.groupby("paper_case", sort=True):
+        parts = ", ".join(
+            f"T = [{r['knot_vector']}] gives {r['arc_length_cm']:.4f} cm "
+            f"({r['arc_minus_paper_cm']:+.4f})"
+            for _, r in grp.iterrows()
+        )
+        paper = grp["paper_length_cm"].iloc[0]
+        lines.append(f"- NURBS, {case} (paper {paper:.4f} cm): {parts}.")
+    return lines
+
+
+def render_markdown(result: BenchmarkResult) -> str:
+    """Table 3 and its notes as Markdown."""
+    t = result.table
+    out = [
+        "# Table 3, reproduced",
+        "",
+        "Written by `make benchmark` (`python -m harness benchmark`). Lengths in cm, compute "
+        "times in ms on this machine (median of repeated runs, 25th-75th percentile in "
+        "brackets), the paper's times in s of MATLAB on unknown hardware: **the two times were "
+        "not measured on the same machine, nor of the same work**, so only their order is "
+        "comparable.",
+        "",
+        "| case | planner | knot vector | arc length | polyline length (samples) | paper length "
+        "| arc - paper | compute [ms] | paper time [s] | min clearance | collision-free "
+        "| motion time [s] |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+    ]
+    for _, r in t.iterrows():
+        out.append(
+            f"| {r['case']} | {r['planner']} | {r['knot_vector'] or '-'} | "
+            f"{_fmt(r['arc_length_cm'])} | {_fmt(r['polyline_length_cm'])} ({r['samples']}) | "
+            f"{_fmt(r['paper_length_cm'])} | {_fmt(r['arc_minus_paper_cm'])} | "
+            f"{_fmt(r['compute_ms_median'], 3)} | {_fmt(r['paper_time_s'])} | "
+            f"{_fmt(r['min_clearance_cm'], 3)} | {'yes' if r['collision_free'] else 'NO'} | "
+            f"{_fmt(r['motion_time_s'], 3)} |"
+        )
+    out += [
+        "",
+        "## Compute time per stage [ms]",
+        "",
+        "| case | planner | workspace analysis (0.5 cm grid) | planning | validation | "
+        "time law |",
+        "| --- | --- | ---: | ---: | ---: | ---: |",
+    ]
+    for _, r in t.iterrows():
+        cells = [
+            f"{r[f'{s}_ms_median']:.3f} [{r[f'{s}_ms_p25']:.3f}-{r[f'{s}_ms_p75']:.3f}]"
+            for s in ("workspace", "planning", "validation", "trajectory")
+        ]
+        out.append(f"| {r['case']} | {r['planner']} | " + " | ".join(cells) + " |")
+    out += ["", f"Repeats per stage: {int(t['repeats'].iloc[0])}. Workspace analysis at 1 mm:"]
+    for name, st in result.fine_analysis.items():
+        wsmap = result.maps[name]
+        points = int(round((wsmap.x[-1] - wsmap.x[0]) / FINE_RESOLUTION_CM + 1)) * int(
+            round((wsmap.y[-1] - wsmap.y[0]) / FINE_RESOLUTION_CM + 1)
+        )
+        out.append(
+            f"{name} {st.median_ms:.1f} ms median [{st.p25_ms:.1f}-{st.p75_ms:.1f}] for "
+            f"{points:,} points ({st.repeats} runs)."
+        )
+    out += ["", "## What reproduces and what does not", ""]
+    out += _reproduction_notes(t, result.runs)
+    notes = {r.scenario.paper_case: r.scenario.paper_note for r in result.runs if r.scenario.paper_note}
+    out += ["", "## The cases as the scenario files state them", ""]
+    out += [f"- {case}: {note}" for case, note in sorted(notes.items())]
+    out += [
+        "",
+        "## Definitions",
+        "",
+        "- *arc length*: the integral of |C'(u)| over the curve's domain (adaptive quadrature "
+        "per knot span); *polyline length*: the sum of distances between the path's samples.",
+        "- *min clearance*: the smallest signed distance of either link (a capsule of the "
+        "scenario's link radius; 0 = the paper's line links) to any obstacle, over the samples.",
+        "- *motion time*: the time-optimal, rest-to-rest time law under the scenario's "
+        "per-joint speed and acceleration limits (assumed values, not the paper's).",
+        "- *compute*: workspace analysis + planning + validation + time law, medians added.",
+        "",
+        f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}, numpy {np.__version__}, on {platform.system()}.",
+        "",
+    ]
+    return "\n".join(out)
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_results(
+    result: BenchmarkResult, out_dir: Path, *, progress: Callable[[str], None] | None = None
+) -> list[Path]:
+    """Write Table 3, the trajectories, the workspace maps and the figures to ``out_dir``.
+
+    Every file goes through a temporary name and a rename.
+
+    Returns:
+        The paths written.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    csv_path = out_dir / "table3.csv"
+    _write_text_atomic(csv_path, result.table.to_csv(index=False, float_format="%.6g"))
+    md_path = out_dir / "table3.md"
+    _write_text_atomic(md_path, render_markdown(result))
+    written += [csv_path, md_path]
+    for name, wsmap in result.maps.items():
+        written.append(wsmap.save(out_dir / f"{name}_workspace.npz"))
+    for run in result.runs:
+        stem = f"{run.scenario.name}_{run.plan.planner}"
+        written.append(run.trajectory.save(out_dir / f"{stem}.npz"))
+    jobs: list[tuple[str, Callable[[], Figure]]] = [
+        ("fig3_bezier_weights.png", figures.bezier_weight_figure),
+        ("fig4_basis_functions.png", figures.basis_functions_figure),
+        ("fig5_nurbs_weights.png", figures.nurbs_weight_figure),
+    ]
+    scen = {r.scenario.name: r.scenario for r in result.runs}
+    for name, wsmap in result.maps.items():
+        jobs.append(
+            (f"{name}_workspace.png", lambda s=scen[name], m=wsmap: figures.workspace_figure(s, m))
+        )
+    for run in result.runs:
+        stem = f"{run.scenario.name}_{run.plan.planner}"
+        wsmap = result.maps[run.scenario.name]
+        jobs.append((f"{stem}_path.png", lambda r=run, m=wsmap: figures.path_figure(r, m)))
+        jobs.append((f"{stem}_joints.png", lambda r=run: figures.joints_figure(r)))
+    for filename, make in jobs:
+        if progress:
+            progress(f"figure {filename}")
+        written.append(figures.save_figure(make(), out_dir / filename))
+    return written
+
+
+def default_scenarios(root: Path) -> list[Path]:
+    """The paper's cases shipped in ``scenarios/``."""
+    return sorted((root / "scenarios").glob("case*.toml"))
+

@@ -1,0 +1,164 @@
+"""Command line: ``python -m harness {analyse,plan,benchmark}``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from harness.errors import HarnessError
+
+__all__ = ["main"]
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class Progress:
+    """A one-line progress display on stderr, shown only once a task has run for a second."""
+
+    def __init__(self, total: int, *, enabled: bool = True) -> None:
+        self.total = total
+        self.done = 0
+        self.start = time.monotonic()
+        self.enabled = enabled and sys.stderr.isatty()
+        self.shown = False
+
+    def __call__(self, label: str) -> None:
+        """Report that the step called ``label`` begins."""
+        self.done += 1
+        if not self.enabled or time.monotonic() - self.start < 1.0:
+            return
+        self.shown = True
+        width = 24
+        filled = int(width * min(self.done, self.total) / max(self.total, 1))
+        bar = "#" * filled + "." * (width - filled)
+        sys.stderr.write(f"\r[{bar}] {self.done}/{self.total} {label[:48]:<48}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        """End the progress line."""
+        if self.shown:
+            sys.stderr.write("\n")
+
+
+def _analyse(args: argparse.Namespace) -> int:
+    from harness import figures
+    from harness.scenario import load_scenario
+    from harness.workspace import analyse_workspace
+
+    scenario = load_scenario(args.scenario)
+    t0 = time.perf_counter()
+    wsmap = analyse_workspace(scenario, resolution=args.resolution)
+    elapsed = (time.perf_counter() - t0) * 1e3
+    counts = wsmap.counts()
+    total = wsmap.classes.size
+    print(f"{scenario.name}: {total:,} points at {args.resolution:g} cm in {elapsed:.1f} ms")
+    for name, n in counts.items():
+        print(f"  {name:<13} {n:>9,}  {100.0 * n / total:5.1f} %")
+    for i, n in enumerate(wsmap.collisions_by_obstacle(len(scenario.obstacles))):
+        print(f"  obstacle {i + 1}: {n:,} points forbidden")
+    out = Path(args.out)
+    npz = wsmap.save(out / f"{scenario.name}_workspace.npz")
+    png = figures.save_figure(
+        figures.workspace_figure(scenario, wsmap), out / f"{scenario.name}_workspace.png"
+    )
+    print(f"wrote {npz} and {png}")
+    return 0
+
+
+def _plan(args: argparse.Namespace) -> int:
+    from harness import figures
+    from harness.pipeline import plan_scenario
+    from harness.scenario import load_scenario
+    from planners import known_kinds
+
+    scenario = load_scenario(args.scenario)
+    if args.planner not in scenario.planners:
+        print(
+            f"error: {args.scenario}: no planner {args.planner!r}; this scenario has: "
+            f"{', '.join(scenario.planners)} (planner kinds available: {', '.join(known_kinds())})",
+            file=sys.stderr,
+        )
+        return 2
+    out = Path(args.out)
+    run = plan_scenario(scenario, args.planner, npz_dir=out)
+    check = run.plan.check
+    print(
+        f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
+        f"{run.polyline_length_cm:.4f} cm over {len(run.plan.path.xy)} samples, min clearance "
+        f"{check.min_clearance_cm:.3f} cm, motion time {run.trajectory.duration_s:.3f} s"
+    )
+    stem = f"{scenario.name}_{args.planner}"
+    npz = run.trajectory.save(out / f"{stem}.npz")
+    figures.save_figure(figures.path_figure(run), out / f"{stem}_path.png")
+    figures.save_figure(figures.joints_figure(run), out / f"{stem}_joints.png")
+    print(f"wrote {npz} and its figures")
+    return 0
+
+
+def _benchmark(args: argparse.Namespace) -> int:
+    from harness.benchmark import default_scenarios, run_benchmark, write_results
+    from harness.scenario import load_scenario
+
+    paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
+    if not paths:
+        print("error: no scenario files given and none in scenarios/", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    n_runs = sum(len(load_scenario(p).planners) + 1 for p in paths)
+    progress = Progress(n_runs + 3 + 3 * n_runs, enabled=not args.quiet)
+    try:
+        result = run_benchmark(paths, out_dir=out, repeats=args.repeats, progress=progress)
+        written = write_results(result, out, progress=progress)
+    finally:
+        progress.close()
+    print((out / "table3.md").read_text(encoding="utf-8"))
+    print(f"wrote {len(written)} files to {out}/")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m harness``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m harness",
+        description="planar2r: path planning benchmark for a 2R planar arm among obstacles.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("analyse", help="classify the workspace of a scenario (paper Fig. 8)")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--resolution", type=float, default=0.5, help="grid spacing [cm] (0.5)")
+    p.add_argument("--out", default="results", help="output folder (results)")
+    p.set_defaults(func=_analyse)
+
+    p = sub.add_parser("plan", help="plan one scenario with one of its planners")
+    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument("--planner", required=True, help="a [planners.NAME] of the scenario")
+    p.add_argument("--out", default="results", help="output folder (results)")
+    p.set_defaults(func=_plan)
+
+    p = sub.add_parser("benchmark", help="every scenario with every planner: Table 3 and figures")
+    p.add_argument("scenarios", nargs="*", help="scenario files (default: scenarios/case*.toml)")
+    p.add_argument("--repeats", type=int, default=30, help="timed runs per stage (30)")
+    p.add_argument("--out", default="results", help="output folder (results)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_benchmark)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    if getattr(args, "repeats", 1) < 1:
+        print("error: --repeats must be at least 1", file=sys.stderr)
+        return 2
+    try:
+        return int(args.func(args))
+    except HarnessError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1

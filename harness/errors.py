@@ -1,0 +1,57 @@
+"""Exceptions raised by the harness: one base class, one subclass per kind of failure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "HarnessError",
+    "ReachError",
+    "ScenarioError",
+    "TrajectoryFileError",
+]
+
+
+class HarnessError(Exception):
+    """Base class of every error the harness raises on purpose."""
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+class ScenarioError(HarnessError):
+    """A scenario file is unreadable or one of its fields is invalid.
+
+    The message names the file, the dotted field path and the offending value.
+    """
+
+    def __init__(
+        self,
+        file: str | Path | None,
+        field: str,
+        message: str,
+        *,
+        value: Any = ...,
+    ) -> None:
+        self.file = str(file) if file is not None else "<scenario>"
+        self.field = field
+        self.value = value
+        where = f"{self.file}: {field}" if field else self.file
+        shown = "" if value is ... else f" (got {_show(value)})"
+        super().__init__(f"{where}: {message}{shown}")
+
+
+class ReachError(HarnessError):
+    """A Cartesian point cannot be reached by the arm (out of reach or out of joint limits)."""
+
+
+class TrajectoryFileError(HarnessError):
+    """A trajectory ``.npz`` file is not ours, of another format version, or inconsistent."""
+
+    def __init__(self, file: str | Path, field: str, message: str) -> None:
+        self.file = str(file)
+        self.field = field
+        super().__init__(f"{self.file}: {field}: {message}" if field else f"{self.file}: {message}")

@@ -1,0 +1,168 @@
+"""Typed, path-aware reading of TOML tables: every error names the file, the field and the value."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, NoReturn
+
+from harness.errors import ScenarioError
+from harness.geometry import FieldError
+
+__all__ = ["Fields"]
+
+_MISSING: Any = object()
+
+
+class Fields:
+    """A view of one TOML table that reads typed values and remembers which keys it read.
+
+    Call :meth:`finish` once every expected key is read: any other key is an error that lists
+    the keys this table accepts.
+    """
+
+    def __init__(self, data: Mapping[str, Any], *, file: str | Path | None, path: str = "") -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(file, path, "must be a table", value=data)
+        self.data = data
+        self.file = file
+        self.path = path
+        self._read: set[str] = set()
+
+    def where(self, key: str) -> str:
+        """The dotted path of ``key`` inside the file."""
+        return f"{self.path}.{key}" if self.path else key
+
+    def fail(self, key: str, message: str, value: Any = ...) -> NoReturn:
+        """Raise a :class:`ScenarioError` about ``key``."""
+        raise ScenarioError(self.file, self.where(key), message, value=value)
+
+    def rethrow(self, error: FieldError, prefix: str = "") -> NoReturn:
+        """Re-raise a value object's :class:`FieldError` with this table's file and path."""
+        key = f"{prefix}.{error.field}" if prefix else error.field
+        raise ScenarioError(self.file, self.where(key), error.message, value=error.value) from error
+
+    def has(self, key: str) -> bool:
+        """Whether the table holds ``key``."""
+        return key in self.data
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        """The value as TOML gave it; a missing key without default is an error."""
+        self._read.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                self.fail(key, "missing required key")
+            return default
+        return self.data[key]
+
+    def string(self, key: str, default: Any = _MISSING) -> str:
+        """A string value."""
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            self.fail(key, "must be a string", value)
+        return value
+
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        positive: bool = False,
+        nonnegative: bool = False,
+        integer: bool = False,
+    ) -> float:
+        """A finite number; optionally > 0, >= 0, or a whole number."""
+        value = self.raw(key, default)
+        return self._check_number(key, value, positive, nonnegative, integer)
+
+    def _check_number(
+        self, key: str, value: Any, positive: bool, nonnegative: bool, integer: bool
+    ) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, "must be a number", value)
+        if not math.isfinite(value):
+            self.fail(key, "must be finite (NaN and infinity are not accepted)", value)
+        if integer and float(value) != int(value):
+            self.fail(key, "must be a whole number", value)
+        if positive and value <= 0:
+            self.fail(key, "must be positive", value)
+        if nonnegative and value < 0:
+            self.fail(key, "must not be negative", value)
+        return float(value)
+
+    def integer(self, key: str, default: Any = _MISSING, *, minimum: int | None = None) -> int:
+        """A whole number, optionally at least ``minimum``."""
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, "must be a whole number", value)
+        if minimum is not None and value < minimum:
+            self.fail(key, f"must be at least {minimum}", value)
+        return int(value)
+
+    def numbers(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        length: int | None = None,
+        min_length: int | None = None,
+        nonnegative: bool = False,
+        positive: bool = False,
+    ) -> tuple[float, ...]:
+        """A list of finite numbers, optionally of a given length."""
+        value = self.raw(key, default)
+        if not isinstance(value, list | tuple):
+            self.fail(key, "must be a list of numbers", value)
+        if length is not None and len(value) != length:
+            self.fail(key, f"must hold exactly {length} numbers", value)
+        if min_length is not None and len(value) < min_length:
+            self.fail(key, f"must hold at least {min_length} numbers", value)
+        return tuple(
+            self._check_number(f"{key}[{i}]", v, positive, nonnegative, False)
+            for i, v in enumerate(value)
+        )
+
+    def pair(self, key: str, default: Any = _MISSING) -> tuple[float, float]:
+        """A pair of finite numbers, [x, y] or [lower, upper]."""
+        a, b = self.numbers(key, default, length=2)
+        return (a, b)
+
+    def points(
+        self, key: str, default: Any = _MISSING, *, min_count: int = 1
+    ) -> tuple[tuple[float, float], ...]:
+        """A list of [x, y] points with finite coordinates."""
+        value = self.raw(key, default)
+        if not isinstance(value, list) or len(value) < min_count:
+            self.fail(key, f"must be a list of at least {min_count} [x, y] points", value)
+        out = []
+        for i, p in enumerate(value):
+            sub = f"{key}[{i}]"
+            if not isinstance(p, list) or len(p) != 2:
+                self.fail(sub, "must be a pair [x, y]", p)
+            out.append(
+                (
+                    self._check_number(f"{sub}[0]", p[0], False, False, False),
+                    self._check_number(f"{sub}[1]", p[1], False, False, False),
+                )
+            )
+        return tuple(out)
+
+    def table(self, key: str, default: Any = _MISSING) -> Fields:
+        """A sub-table as a new :class:`Fields`."""
+        value = self.raw(key, default)
+        return Fields(value, file=self.file, path=self.where(key))
+
+    def tables(self, key: str) -> list[Fields]:
+        """An array of tables (``[[key]]``), each as a :class:`Fields`; missing means empty."""
+        value = self.raw(key, [])
+        if not isinstance(value, list):
+            self.fail(key, "must be an array of tables ([[...]])", value)
+        return [Fields(v, file=self.file, path=f"{self.where(key)}[{i}]") for i, v in enumerate(value)]
+
+    def finish(self) -> None:
+        """Fail on any key that was never read, listing the accepted ones."""
+        unknown = sorted(set(self.data) - self._read)
+        if unknown:
+            accepted = ", ".join(sorted(self._read)) or "none"
+            self.fail(unknown[0], f"unknown key; this table accepts: {accepted}")

@@ -1,0 +1,148 @@
+"""One run of the paper's pipeline: workspace analysis, planning, validation, time law."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from harness.scenario import Scenario
+from harness.trajectory import Trajectory, trajectory_from_path
+from harness.workspace import WorkspaceMap, analyse_workspace
+from planners import PlanResult, check_path
+
+__all__ = ["RunResult", "StageTime", "plan_scenario", "polyline_length", "time_stage"]
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class StageTime:
+    """Wall-clock time of one stage over repeated runs.
+
+    Attributes:
+        median_ms: median [ms].
+        p25_ms: 25th percentile [ms].
+        p75_ms: 75th percentile [ms].
+        repeats: number of timed runs.
+    """
+
+    median_ms: float
+    p25_ms: float
+    p75_ms: float
+    repeats: int
+
+
+def time_stage(fn: Callable[[], T], repeats: int) -> tuple[T, StageTime]:
+    """Run ``fn`` once to warm up, then ``repeats`` times under ``perf_counter``."""
+    result = fn()
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - t0) * 1e3)
+    p25, med, p75 = np.percentile(samples, [25, 50, 75])
+    return result, StageTime(float(med), float(p25), float(p75), repeats)
+
+
+def polyline_length(xy: np.ndarray) -> float:
+    """Length of the polyline through samples of shape (N, 2) [cm]."""
+    return float(np.hypot(*np.diff(np.asarray(xy, dtype=float), axis=0).T).sum())
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything one scenario-planner run produces.
+
+    Attributes:
+        scenario: the scenario.
+        plan: the checked path.
+        trajectory: the timed trajectory.
+        arc_length_cm: true arc length of the planned curve [cm], or NaN for a polyline planner.
+        polyline_length_cm: length of the polyline through the path samples [cm].
+        times: stage name ("workspace", "planning", "validation", "trajectory") to timing.
+    """
+
+    scenario: Scenario
+    plan: PlanResult
+    trajectory: Trajectory
+    arc_length_cm: float
+    polyline_length_cm: float
+    times: dict[str, StageTime]
+
+
+def trajectory_meta(scenario: Scenario, plan: PlanResult, npz_dir: Path | None) -> dict[str, Any]:
+    """The metadata a trajectory file carries so that a replay can find and check its inputs."""
+    source = scenario.source
+    rel = None
+    if source is not None:
+        base = npz_dir if npz_dir is not None else Path.cwd()
+        rel = os.path.relpath(source.resolve(), base.resolve())
+    planner = scenario.planners[plan.planner]
+    return {
+        "scenario": scenario.name,
+        "scenario_file": rel,
+        "scenario_sha256": scenario.digest,
+        "planner": plan.planner,
+        "planner_kind": plan.kind,
+        "inputs": planner.inputs(),
+        "link_lengths_cm": list(scenario.arm.link_lengths),
+        "link_radius_cm": scenario.arm.link_radius,
+        "joint_limits_rad": [list(scenario.arm.shoulder_limits), list(scenario.arm.elbow_limits)],
+        "max_velocity_rad_s": list(scenario.arm.max_velocity),
+        "max_acceleration_rad_s2": list(scenario.arm.max_acceleration),
+        "configuration": scenario.arm.elbow.value,
+        "units": {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"},
+    }
+
+
+def plan_scenario(
+    scenario: Scenario,
+    planner_name: str,
+    *,
+    repeats: int = 0,
+    npz_dir: Path | None = None,
+    workspace: WorkspaceMap | None = None,
+) -> RunResult:
+    """Plan one scenario with one of its planners, check the path and time it.
+
+    Args:
+        scenario: the scenario.
+        planner_name: a ``[planners.NAME]`` of the scenario.
+        repeats: timed repetitions per stage (0: each stage runs once, timed once).
+        npz_dir: where the trajectory file will be written, so that the scenario path it
+            records is relative to it.
+        workspace: a workspace map already computed, to skip timing that stage.
+
+    Raises:
+        ScenarioError: no such planner in the scenario.
+        PathRejected: the path leaves the acceptable area.
+        PlanningError: the path misses the start or the goal.
+    """
+    planner = scenario.planner(planner_name)
+    reps = max(repeats, 1)
+    times: dict[str, StageTime] = {}
+    if workspace is None:
+        _, times["workspace"] = time_stage(lambda: analyse_workspace(scenario), reps)
+    path, times["planning"] = time_stage(lambda: planner.generate(scenario), reps)
+    check, times["validation"] = time_stage(lambda: check_path(scenario, planner_name, path), reps)
+    plan = PlanResult(planner_name, planner.kind, path, check)
+    meta = trajectory_meta(scenario, plan, npz_dir)
+    trajectory, times["trajectory"] = time_stage(
+        lambda: trajectory_from_path(scenario.arm, check.q, path.xy, meta), reps
+    )
+    curve = getattr(planner, "curve", None)
+    arc = curve.arc_length() if curve is not None else float("nan")
+    return RunResult(
+        scenario=scenario,
+        plan=plan,
+        trajectory=trajectory,
+        arc_length_cm=arc,
+        polyline_length_cm=polyline_length(path.xy),
+        times=times,
+    )

@@ -1,0 +1,278 @@
+"""Scenarios as data: the arm, the workspace, start and goal, obstacles and planner inputs.
+
+A scenario is a TOML file (see ``scenarios/``); :func:`load_scenario` reads and checks it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from harness.errors import ScenarioError
+from harness.fields import Fields
+from harness.geometry import Circle, ConvexPolygon, FieldError, Obstacle, Rectangle
+from harness.kinematics import Arm
+from harness.workspace import PointClass, classify_points
+from planners import planner_class
+
+if TYPE_CHECKING:
+    from planners import Planner
+
+__all__ = [
+    "SCENARIO_FORMAT",
+    "PaperResult",
+    "Scenario",
+    "Workspace",
+    "load_scenario",
+    "parse_scenario",
+]
+
+SCENARIO_FORMAT = 1
+OBSTACLE_SHAPES = ("circle", "rectangle", "polygon")
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The rectangle the workspace analysis covers.
+
+    Attributes:
+        x_range: (min, max) of x [cm].
+        y_range: (min, max) of y [cm].
+    """
+
+    x_range: tuple[float, float] = (-50.0, 50.0)
+    y_range: tuple[float, float] = (0.0, 50.0)
+
+    def __post_init__(self) -> None:
+        for name in ("x_range", "y_range"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise FieldError(name, "must be [min, max] with min < max [cm]", [lo, hi])
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether (x, y) [cm] lies inside the workspace rectangle (bounds included)."""
+        return (
+            self.x_range[0] <= x <= self.x_range[1] and self.y_range[0] <= y <= self.y_range[1]
+        )
+
+
+@dataclass(frozen=True)
+class PaperResult:
+    """One row of the paper's Table 3 for this scenario, to print beside ours.
+
+    Attributes:
+        length_cm: the published path length [cm].
+        time_s: the published MATLAB time on unknown hardware [s].
+    """
+
+    length_cm: float
+    time_s: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one planning problem needs; built by :func:`load_scenario`.
+
+    Attributes:
+        name: short identifier, used in result file names.
+        description: one human sentence or two.
+        arm: the arm and its limits.
+        workspace: the analysed rectangle.
+        start: start tip position (x, y) [cm].
+        goal: goal tip position (x, y) [cm].
+        obstacles: the static obstacles.
+        planners: configured planners by name (a name is a ``[planners.NAME]`` table).
+        paper_case: which case of the paper this is, or "" when it is not the paper's.
+        paper_note: what the paper does and does not publish for this case.
+        paper_results: the paper's Table 3 values by planner name.
+        source: the file it was read from, if any.
+        digest: SHA-256 of the file's bytes, so a trajectory can tell if it changed.
+    """
+
+    name: str
+    description: str
+    arm: Arm
+    workspace: Workspace
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    obstacles: tuple[Obstacle, ...]
+    planners: Mapping[str, Planner] = field(default_factory=dict)
+    paper_case: str = ""
+    paper_note: str = ""
+    paper_results: Mapping[str, PaperResult] = field(default_factory=dict)
+    source: Path | None = None
+    digest: str = ""
+
+    def planner(self, name: str) -> Planner:
+        """The configured planner called ``name``.
+
+        Raises:
+            ScenarioError: the scenario has no such planner; the message lists the ones it has.
+        """
+        try:
+            return self.planners[name]
+        except KeyError:
+            known = ", ".join(self.planners) or "none"
+            raise ScenarioError(
+                self.source, f"planners.{name}", f"no such planner in this scenario; it has: {known}"
+            ) from None
+
+
+def _obstacle(f: Fields) -> Obstacle:
+    shape = f.string("shape")
+    try:
+        if shape == "circle":
+            return Circle(f.pair("center"), f.number("radius"))
+        if shape == "rectangle":
+            return Rectangle(f.pair("center"), f.pair("size"), f.number("angle", 0.0))
+        if shape == "polygon":
+            return ConvexPolygon(f.points("vertices", min_count=3))
+    except FieldError as e:
+        f.rethrow(e)
+    f.fail("shape", f"unknown obstacle shape; known shapes: {', '.join(OBSTACLE_SHAPES)}", shape)
+
+
+def _arm(f: Fields) -> Arm:
+    try:
+        return Arm(
+            link_lengths=f.pair("link_lengths"),
+            link_radius=f.number("link_radius", 0.0),
+            shoulder_limits=f.pair("shoulder_limits"),
+            elbow_limits=f.pair("elbow_limits"),
+            elbow=f.string("configuration", "elbow-up"),  # type: ignore[arg-type]
+            max_velocity=f.pair("max_velocity"),
+            max_acceleration=f.pair("max_acceleration"),
+        )
+    except FieldError as e:
+        f.rethrow(e)
+
+
+def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None) -> Scenario:
+    """Build a :class:`Scenario` from an already parsed TOML mapping.
+
+    Raises:
+        ScenarioError: naming the file, the field and the value of the first problem.
+    """
+    top = Fields(data, file=file)
+    version = top.integer("format")
+    if version != SCENARIO_FORMAT:
+        top.fail("format", f"this planar2r reads scenario format {SCENARIO_FORMAT}", version)
+    name = top.string("name")
+    if not name or not all(c.isalnum() or c in "-_" for c in name):
+        top.fail("name", "must be a non-empty word of letters, digits, '-' or '_'", name)
+    description = top.string("description", "")
+
+    arm_f = top.table("arm")
+    arm = _arm(arm_f)
+    arm_f.finish()
+
+    ws_f = top.table("workspace")
+    try:
+        workspace = Workspace(ws_f.pair("x_range"), ws_f.pair("y_range"))
+    except FieldError as e:
+        ws_f.rethrow(e)
+    ws_f.finish()
+
+    task = top.table("task")
+    start, goal = task.pair("start"), task.pair("goal")
+    task.finish()
+    for key, p in (("start", start), ("goal", goal)):
+        if not workspace.contains(*p):
+            task.fail(key, "lies outside the workspace rectangle", list(p))
+
+    obstacles = []
+    for f in top.tables("obstacles"):
+        obstacles.append(_obstacle(f))
+        f.finish()
+
+    planners: dict[str, Planner] = {}
+    plan_f = top.table("planners")
+    for pname in plan_f.data:
+        pf = plan_f.table(pname)
+        kind = pf.string("kind", pname)
+        try:
+            cls = planner_class(kind)
+        except KeyError as e:
+            pf.fail("kind", str(e.args[0]), kind)
+        planners[pname] = cls.from_fields(pname, pf)
+        pf.finish()
+    if not planners:
+        top.fail("planners", "at least one [planners.NAME] table is needed")
+
+    paper_case, paper_note, paper_results = "", "", {}
+    if top.has("paper"):
+        pp = top.table("paper")
+        paper_case = pp.string("case")
+        paper_note = pp.string("note", "")
+        res = pp.table("results", {})
+        for pname in res.data:
+            rf = res.table(pname)
+            if pname not in planners:
+                rf.fail("", f"names no planner of this scenario; it has: {', '.join(planners)}")
+            paper_results[pname] = PaperResult(
+                rf.number("length_cm", positive=True), rf.number("time_s", positive=True)
+            )
+            rf.finish()
+        res.finish()
+        pp.finish()
+    top.finish()
+
+    scenario = Scenario(
+        name=name,
+        description=description,
+        arm=arm,
+        workspace=workspace,
+        start=start,
+        goal=goal,
+        obstacles=tuple(obstacles),
+        planners=planners,
+        paper_case=paper_case,
+        paper_note=paper_note,
+        paper_results=paper_results,
+        source=Path(file) if file is not None else None,
+    )
+    _check_endpoints(scenario, task)
+    return scenario
+
+
+def _check_endpoints(scenario: Scenario, task: Fields) -> None:
+    pts = np.array([scenario.start, scenario.goal])
+    found = classify_points(scenario, pts)
+    for i, key in enumerate(("start", "goal")):
+        if found.classes[i] != PointClass.ACCEPTABLE:
+            why = PointClass(int(found.classes[i])).describe(int(found.obstacle[i]))
+            task.fail(key, f"is not an acceptable pose: {why}", list(pts[i]))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and check a scenario TOML file.
+
+    Args:
+        path: the file.
+
+    Returns:
+        The scenario, with ``source`` and ``digest`` set.
+
+    Raises:
+        ScenarioError: the file is missing, not valid TOML, or a field is invalid.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise ScenarioError(path, "", f"cannot read the file: {e.strerror}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ScenarioError(path, "", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(path, "", f"not valid TOML: {e}") from None
+    scenario = parse_scenario(data, file=path)
+    return dataclasses.replace(scenario, digest=hashlib.sha256(raw).hexdigest())

@@ -1,0 +1,219 @@
+"""Workspace analysis: each point of a grid classified as acceptable or forbidden, and why.
+
+This is the first half of the paper's Figures 6 and 7 and its Figure 8: a point is acceptable
+when the arm's configured IK branch reaches it inside the joint limits and neither link then
+touches an obstacle.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from enum import IntEnum
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from harness.collision import clearance
+from harness.kinematics import inverse_kinematics
+
+if TYPE_CHECKING:
+    from harness.scenario import Scenario
+
+__all__ = [
+    "Classification",
+    "PointClass",
+    "WorkspaceMap",
+    "analyse_workspace",
+    "classify_points",
+]
+
+FloatArray = NDArray[np.float64]
+WORKSPACE_FORMAT = 1
+
+
+class PointClass(IntEnum):
+    """Why a workspace point is acceptable or forbidden; checked in this order."""
+
+    ACCEPTABLE = 0
+    OUT_OF_REACH = 1  # R > l1 + l2: the outer forbidden zone
+    INNER_ZONE = 2  # R < |l1 - l2|: the geometric inner hole
+    JOINT_LIMITS = 3  # reachable, but the IK pose breaks a joint limit
+    COLLISION = 4  # a link touches an obstacle
+
+    def describe(self, obstacle: int = -1) -> str:
+        """A short human phrase; ``obstacle`` is the 0-based index of the obstacle hit."""
+        if self is PointClass.COLLISION and obstacle >= 0:
+            return f"the arm touches obstacle {obstacle + 1}"
+        return {
+            PointClass.ACCEPTABLE: "acceptable",
+            PointClass.OUT_OF_REACH: "beyond the arm's reach",
+            PointClass.INNER_ZONE: "inside the inner zone",
+            PointClass.JOINT_LIMITS: "outside the joint limits",
+            PointClass.COLLISION: "the arm touches an obstacle",
+        }[self]
+
+
+class Classification(NamedTuple):
+    """What :func:`classify_points` finds at each of N tip positions.
+
+    Attributes:
+        classes: the :class:`PointClass` of each point, shape (N,).
+        obstacle: 0-based index of the obstacle with the smallest clearance, -1 where the
+            pose does not exist, breaks a limit, or there are no obstacles, shape (N,).
+        q: joint angles on the arm's IK branch, NaN where the pose does not exist, shape
+            (N, 2) [rad].
+        clearance: clearance of the arm to each obstacle, NaN where the pose does not exist or
+            breaks a limit, shape (N, M) [cm].
+    """
+
+    classes: NDArray[np.uint8]
+    obstacle: NDArray[np.int16]
+    q: FloatArray
+    clearance: FloatArray
+
+    @property
+    def min_clearance(self) -> FloatArray:
+        """Smallest clearance over the obstacles, shape (N,) [cm]; inf without obstacles."""
+        if self.clearance.shape[1] == 0:
+            return np.where(np.isnan(self.q[:, 0]), np.nan, np.inf)
+        return np.min(self.clearance, axis=1)
+
+
+def classify_points(scenario: Scenario, xy: FloatArray) -> Classification:
+    """Classify tip positions and measure the arm's clearance there.
+
+    Args:
+        scenario: the arm and obstacles.
+        xy: tip positions, shape (N, 2) [cm].
+
+    Returns:
+        The classes, nearest obstacles, joint angles and clearances of the points.
+    """
+    xy = np.asarray(xy, dtype=float)
+    arm = scenario.arm
+    n, m = xy.shape[0], len(scenario.obstacles)
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    classes = np.zeros(n, dtype=np.uint8)
+    obstacle = np.full(n, -1, dtype=np.int16)
+    q_all = np.full((n, 2), np.nan)
+    clear = np.full((n, m), np.nan)
+
+    # A tolerance of 1e-9 cm keeps points exactly on the rim reachable.
+    classes[r > arm.reach + 1e-9] = PointClass.OUT_OF_REACH
+    classes[r < arm.inner_radius - 1e-9] = PointClass.INNER_ZONE
+    live = np.flatnonzero(classes == PointClass.ACCEPTABLE)
+    q = inverse_kinematics(arm, xy[live], check=False)
+    in_limits = arm.within_limits(q)
+    classes[live[~in_limits]] = PointClass.JOINT_LIMITS
+    q_all[live] = q
+    live, q = live[in_limits], q[in_limits]
+    if m and live.size:
+        c = clearance(arm, scenario.obstacles, q)
+        worst = np.argmin(c, axis=1)
+        obstacle[live] = worst
+        clear[live] = c
+        classes[live[c[np.arange(live.size), worst] <= 0.0]] = PointClass.COLLISION
+    return Classification(classes, obstacle, q_all, clear)
+
+
+@dataclass(frozen=True)
+class WorkspaceMap:
+    """A classified grid over the workspace (the paper's Figure 8).
+
+    Attributes:
+        scenario: name of the scenario analysed.
+        resolution_cm: grid spacing [cm].
+        x: grid abscissae, shape (nx,) [cm].
+        y: grid ordinates, shape (ny,) [cm].
+        classes: :class:`PointClass` per point, shape (ny, nx).
+        obstacle: index of the nearest obstacle where collision was checked, else -1,
+            shape (ny, nx).
+    """
+
+    scenario: str
+    resolution_cm: float
+    x: FloatArray
+    y: FloatArray
+    classes: NDArray[np.uint8]
+    obstacle: NDArray[np.int16]
+
+    def counts(self) -> dict[str, int]:
+        """Number of grid points per class, by lower-case class name."""
+        return {c.name.lower(): int(np.count_nonzero(self.classes == c)) for c in PointClass}
+
+    def collisions_by_obstacle(self, n_obstacles: int) -> list[int]:
+        """Number of grid points forbidden by each obstacle (1-based order of the file)."""
+        hit = self.obstacle[self.classes == PointClass.COLLISION]
+        return [int(np.count_nonzero(hit == j)) for j in range(n_obstacles)]
+
+    def save(self, path: str | Path) -> Path:
+        """Write the map to ``path`` (.npz) through a temporary file and a rename."""
+        path = Path(path)
+        meta = {
+            "format": "planar2r-workspace",
+            "format_version": WORKSPACE_FORMAT,
+            "scenario": self.scenario,
+            "resolution_cm": self.resolution_cm,
+            "classes": {c.name.lower(): int(c) for c in PointClass},
+        }
+        write_npz_atomic(
+            path,
+            meta_json=np.array(json.dumps(meta)),
+            x_cm=self.x,
+            y_cm=self.y,
+            classes=self.classes,
+            obstacle=self.obstacle,
+        )
+        return path
+
+
+def write_npz_atomic(path: Path, **arrays: NDArray[np.generic]) -> None:
+    """Save arrays to an .npz at ``path``, never leaving a half-written file there."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz.tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def analyse_workspace(scenario: Scenario, *, resolution: float = 0.5) -> WorkspaceMap:
+    """Classify every point of a grid over the scenario's workspace.
+
+    Args:
+        scenario: the scenario.
+        resolution: grid spacing [cm]; 0.1 (1 mm) gives about 500,000 points for the paper's
+            100 x 50 cm workspace.
+
+    Returns:
+        The classified map; the grid includes both bounds when they fall on the spacing.
+
+    Raises:
+        ValueError: ``resolution`` is not a positive finite number.
+    """
+    if not (math.isfinite(resolution) and resolution > 0.0):
+        raise ValueError(f"resolution must be a positive length in cm (got {resolution!r})")
+    (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    nx = int(math.floor((x1 - x0) / resolution + 1e-9)) + 1
+    ny = int(math.floor((y1 - y0) / resolution + 1e-9)) + 1
+    x = x0 + resolution * np.arange(nx)
+    y = y0 + resolution * np.arange(ny)
+    gx, gy = np.meshgrid(x, y)
+    found = classify_points(scenario, np.stack([gx.ravel(), gy.ravel()], axis=1))
+    return WorkspaceMap(
+        scenario=scenario.name,
+        resolution_cm=float(resolution),
+        x=x,
+        y=y,
+        classes=found.classes.reshape(ny, nx),
+        obstacle=found.obstacle.reshape(ny, nx),
+    )

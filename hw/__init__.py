@@ -1,0 +1,1 @@
+"""Hardware: streaming trajectories to an Arduino UNO with two stepper drivers (to come)."""

@@ -1,0 +1,95 @@
+"""The paper's NURBS planner (Eq. 15-18): a rational B-spline of any order and knot vector."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from harness.fields import Fields
+from harness.geometry import FieldError
+from harness.scenario import Scenario  # noqa: TC001
+from planners import Planner, SampledPath
+from planners._rational import RationalCurve, open_uniform_knots, periodic_uniform_knots
+
+__all__ = ["PLANNER", "NurbsPlanner"]
+
+DEFAULT_SAMPLES = 1001
+KNOT_RULES = {"open-uniform": open_uniform_knots, "periodic-uniform": periodic_uniform_knots}
+
+
+class NurbsPlanner(Planner):
+    """NURBS curve sampled uniformly over its domain [t_(k-1), t_(n+1)].
+
+    Scenario inputs (``[planners.NAME]`` with ``kind = "nurbs"``): ``control_points`` [cm],
+    ``weights``, ``order`` (the paper's k = degree + 1), ``knot_vector`` (a list of n + k
+    non-decreasing numbers, or "open-uniform" or "periodic-uniform"), and optional ``samples``
+    (default 1001; the interior knots are sampled too). Only a clamped ("open") knot vector makes the curve start and end on the
+    first and last control points; with another the path misses the start and is refused.
+    """
+
+    kind = "nurbs"
+
+    def __init__(self, name: str, curve: RationalCurve, samples: int, knot_rule: str) -> None:
+        super().__init__(name)
+        self.curve = curve
+        self.samples = samples
+        self.knot_rule = knot_rule
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> NurbsPlanner:
+        """Read ``control_points``, ``weights``, ``order``, ``knot_vector`` and ``samples``."""
+        points = fields.points("control_points", min_count=2)
+        weights = fields.numbers("weights")
+        order = fields.integer("order", minimum=2)
+        if order > len(points):
+            fields.fail(
+                "order",
+                f"order {order} (degree {order - 1}) needs at least {order} control points, "
+                f"there are {len(points)}",
+                order,
+            )
+        samples = fields.integer("samples", DEFAULT_SAMPLES, minimum=2)
+        raw = fields.raw("knot_vector")
+        if isinstance(raw, str):
+            if raw not in KNOT_RULES:
+                fields.fail("knot_vector", f"unknown rule; known: {', '.join(KNOT_RULES)}", raw)
+            knots = KNOT_RULES[raw](len(points), order)
+            rule = raw
+        else:
+            knots = fields.numbers("knot_vector")
+            rule = "explicit"
+        try:
+            curve = RationalCurve(np.array(points), np.array(weights), order - 1, np.array(knots))
+        except FieldError as e:
+            fields.rethrow(e)
+        return cls(name, curve, samples, rule)
+
+    @property
+    def order(self) -> int:
+        """The paper's order k = degree + 1."""
+        return self.curve.degree + 1
+
+    def generate(self, scenario: Scenario) -> SampledPath:
+        """Sample the curve uniformly over its domain, plus every interior knot.
+
+        The knots are added so that a sharp corner at a repeated knot is a sample of its own.
+        """
+        lo, hi = self.curve.domain
+        knots = self.curve.knots[(self.curve.knots > lo) & (self.curve.knots < hi)]
+        u = np.union1d(np.linspace(lo, hi, self.samples), knots)
+        return SampledPath(u, self.curve.evaluate(u))
+
+    def inputs(self) -> dict[str, Any]:
+        """Control points [cm], weights, order, knot vector and sample count."""
+        return {
+            "control_points_cm": self.curve.control_points.tolist(),
+            "weights": self.curve.weights.tolist(),
+            "order": self.order,
+            "knot_vector": self.curve.knots.tolist(),
+            "knot_rule": self.knot_rule,
+            "samples": self.samples,
+        }
+
+
+PLANNER = NurbsPlanner
