@@ -22,11 +22,14 @@ setup: $(STAMP)  ## create .venv with the pinned packages
 
 benchmark: $(STAMP)  ## plan every case, write Table 3, trajectories and figures to results/
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
+	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
-		--benchmark-json=results/speed.json -p no:cacheprovider -q
+		--benchmark-json=.benchmarks/speed.json -p no:cacheprovider -q
 
-test: $(STAMP)  ## run the test suite
+test: $(STAMP)  ## lint, type-check and run the test suite
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 check: $(STAMP)  ## lint, format check and type check

@@ -8,6 +8,7 @@ import platform
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +77,6 @@ def _row(run: RunResult, ws_time: StageTime) -> dict[str, object]:
 def run_benchmark(
     scenario_paths: Sequence[Path],
     *,
-    out_dir: Path,
     repeats: int = 30,
     progress: Callable[[str], None] | None = None,
 ) -> BenchmarkResult:
@@ -94,15 +94,15 @@ def run_benchmark(
     for sc in scenarios:
         if progress:
             progress(f"{sc.name}: workspace analysis")
-        wsmap, ws_time = time_stage(lambda sc=sc: analyse_workspace(sc), repeats)
+        wsmap, ws_time = time_stage(partial(analyse_workspace, sc), repeats)
         result.maps[sc.name] = wsmap
         _, result.fine_analysis[sc.name] = time_stage(
-            lambda sc=sc: analyse_workspace(sc, resolution=FINE_RESOLUTION_CM), max(repeats // 6, 3)
+            partial(analyse_workspace, sc, resolution=FINE_RESOLUTION_CM), max(repeats // 6, 3)
         )
         for name in sc.planners:
             if progress:
                 progress(f"{sc.name}: {name}")
-            run = plan_scenario(sc, name, repeats=repeats, npz_dir=out_dir, workspace=wsmap)
+            run = plan_scenario(sc, name, repeats=repeats, workspace=wsmap)
             result.runs.append(run)
             rows.append(_row(run, ws_time))
     result.table = pd.DataFrame(rows)
@@ -122,11 +122,14 @@ def _reproduction_notes(table: pd.DataFrame, runs: Sequence[RunResult]) -> list[
     misses = bez[bez["arc_minus_paper_cm"].abs() > REPRODUCE_TOLERANCE_CM]
     for _, r in hits.iterrows():
         lines.append(
-            f"- **Table 2 reproduces {r['paper_case']}.** Its rational Bezier has a true arc length "
-            f"of {r['arc_length_cm']:.4f} cm against the paper's {r['paper_length_cm']:.4f} cm "
-            f"(difference {r['arc_minus_paper_cm']:+.4f} cm, within {REPRODUCE_TOLERANCE_CM} cm)."
+            f"- **Table 2 reproduces {r['paper_case']}.** Its rational Bezier has a true arc "
+            f"length of {r['arc_length_cm']:.4f} cm against the paper's "
+            f"{r['paper_length_cm']:.4f} cm (difference {r['arc_minus_paper_cm']:+.4f} cm, "
+            f"within {REPRODUCE_TOLERANCE_CM} cm)."
         )
-        run = next(x for x in runs if x.scenario.name == r["case"] and x.plan.planner == r["planner"])
+        run = next(
+            x for x in runs if x.scenario.name == r["case"] and x.plan.planner == r["planner"]
+        )
         curve = run.scenario.planners[r["planner"]].curve  # type: ignore[attr-defined]
         xy = curve.evaluate(np.linspace(0.0, 1.0, 101))
         coarse = float(np.hypot(*np.diff(xy, axis=0).T).sum())
@@ -136,8 +139,9 @@ def _reproduction_notes(table: pd.DataFrame, runs: Sequence[RunResult]) -> list[
         )
     for _, r in misses.iterrows():
         lines.append(
-            f"- **{r['paper_case']} is not reproduced by Table 2**: our {r['arc_length_cm']:.4f} cm "
-            f"against the paper's {r['paper_length_cm']:.4f} cm ({r['arc_minus_paper_cm']:+.4f} cm). "
+            f"- **{r['paper_case']} is not reproduced by Table 2**: our "
+            f"{r['arc_length_cm']:.4f} cm against the paper's {r['paper_length_cm']:.4f} cm "
+            f"({r['arc_minus_paper_cm']:+.4f} cm). "
             "The paper does not publish that case's own control points or weights, and none "
             "are fitted here; the row uses Table 2 as the paper states."
         )
@@ -183,8 +187,7 @@ def render_markdown(result: BenchmarkResult) -> str:
         "",
         "## Compute time per stage [ms]",
         "",
-        "| case | planner | workspace analysis (0.5 cm grid) | planning | validation | "
-        "time law |",
+        "| case | planner | workspace analysis (0.5 cm grid) | planning | validation | time law |",
         "| --- | --- | ---: | ---: | ---: | ---: |",
     ]
     for _, r in t.iterrows():
@@ -196,8 +199,8 @@ def render_markdown(result: BenchmarkResult) -> str:
     out += ["", f"Repeats per stage: {int(t['repeats'].iloc[0])}. Workspace analysis at 1 mm:"]
     for name, st in result.fine_analysis.items():
         wsmap = result.maps[name]
-        points = int(round((wsmap.x[-1] - wsmap.x[0]) / FINE_RESOLUTION_CM + 1)) * int(
-            round((wsmap.y[-1] - wsmap.y[0]) / FINE_RESOLUTION_CM + 1)
+        points = round((wsmap.x[-1] - wsmap.x[0]) / FINE_RESOLUTION_CM + 1) * round(
+            (wsmap.y[-1] - wsmap.y[0]) / FINE_RESOLUTION_CM + 1
         )
         out.append(
             f"{name} {st.median_ms:.1f} ms median [{st.p25_ms:.1f}-{st.p75_ms:.1f}] for "
@@ -205,7 +208,9 @@ def render_markdown(result: BenchmarkResult) -> str:
         )
     out += ["", "## What reproduces and what does not", ""]
     out += _reproduction_notes(t, result.runs)
-    notes = {r.scenario.paper_case: r.scenario.paper_note for r in result.runs if r.scenario.paper_note}
+    notes = {
+        r.scenario.paper_case: r.scenario.paper_note for r in result.runs if r.scenario.paper_note
+    }
     out += ["", "## The cases as the scenario files state them", ""]
     out += [f"- {case}: {note}" for case, note in sorted(notes.items())]
     out += [
@@ -267,14 +272,12 @@ def write_results(
     ]
     scen = {r.scenario.name: r.scenario for r in result.runs}
     for name, wsmap in result.maps.items():
-        jobs.append(
-            (f"{name}_workspace.png", lambda s=scen[name], m=wsmap: figures.workspace_figure(s, m))
-        )
+        jobs.append((f"{name}_workspace.png", partial(figures.workspace_figure, scen[name], wsmap)))
     for run in result.runs:
         stem = f"{run.scenario.name}_{run.plan.planner}"
         wsmap = result.maps[run.scenario.name]
-        jobs.append((f"{stem}_path.png", lambda r=run, m=wsmap: figures.path_figure(r, m)))
-        jobs.append((f"{stem}_joints.png", lambda r=run: figures.joints_figure(r)))
+        jobs.append((f"{stem}_path.png", partial(figures.path_figure, run, wsmap)))
+        jobs.append((f"{stem}_joints.png", partial(figures.joints_figure, run)))
     for filename, make in jobs:
         if progress:
             progress(f"figure {filename}")
@@ -285,4 +288,3 @@ def write_results(
 def default_scenarios(root: Path) -> list[Path]:
     """The paper's cases shipped in ``scenarios/``."""
     return sorted((root / "scenarios").glob("case*.toml"))
-

@@ -83,7 +83,7 @@ def _plan(args: argparse.Namespace) -> int:
         )
         return 2
     out = Path(args.out)
-    run = plan_scenario(scenario, args.planner, npz_dir=out)
+    run = plan_scenario(scenario, args.planner)
     check = run.plan.check
     print(
         f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
@@ -110,7 +110,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     n_runs = sum(len(load_scenario(p).planners) + 1 for p in paths)
     progress = Progress(n_runs + 3 + 3 * n_runs, enabled=not args.quiet)
     try:
-        result = run_benchmark(paths, out_dir=out, repeats=args.repeats, progress=progress)
+        result = run_benchmark(paths, repeats=args.repeats, progress=progress)
         written = write_results(result, out, progress=progress)
     finally:
         progress.close()

@@ -158,7 +158,9 @@ class Fields:
         value = self.raw(key, [])
         if not isinstance(value, list):
             self.fail(key, "must be an array of tables ([[...]])", value)
-        return [Fields(v, file=self.file, path=f"{self.where(key)}[{i}]") for i, v in enumerate(value)]
+        return [
+            Fields(v, file=self.file, path=f"{self.where(key)}[{i}]") for i, v in enumerate(value)
+        ]
 
     def finish(self) -> None:
         """Fail on any key that was never read, listing the accepted ones."""

@@ -11,21 +11,21 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle as CirclePatch  # noqa: E402
-from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
-from scipy.interpolate import BSpline  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle as CirclePatch
+from matplotlib.patches import Polygon as PolygonPatch
+from scipy.interpolate import BSpline
 
-from harness.geometry import Circle, ConvexPolygon, Obstacle, Rectangle  # noqa: E402
-from harness.kinematics import forward_kinematics  # noqa: E402
-from harness.pipeline import RunResult  # noqa: E402
-from harness.scenario import Scenario  # noqa: E402
-from harness.workspace import PointClass, WorkspaceMap  # noqa: E402
-from planners._rational import RationalCurve, bezier_knots, open_uniform_knots  # noqa: E402
+from harness.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
+from harness.kinematics import forward_kinematics
+from harness.pipeline import RunResult
+from harness.scenario import Scenario
+from harness.workspace import PointClass, WorkspaceMap
+from planners._rational import RationalCurve, bezier_knots, open_uniform_knots
 
 __all__ = [
     "basis_functions_figure",
@@ -77,7 +77,9 @@ def _draw_obstacles(ax: Axes, obstacles: Sequence[Obstacle]) -> None:
         ax.annotate(str(i + 1), centre, ha="center", va="center", color="white", zorder=4)
 
 
-def _weight_curves(ax: Axes, points: np.ndarray, index: int, degree: int, knots: np.ndarray) -> None:
+def _weight_curves(
+    ax: Axes, points: np.ndarray, index: int, degree: int, knots: np.ndarray
+) -> None:
     ax.plot(*points.T, "o--", color="grey", lw=1, label="control polygon")
     u_all = None
     for w in WEIGHTS:
@@ -131,7 +133,7 @@ def basis_functions_figure(order: int = 3) -> Figure:
     for ax, (title, knots) in zip(axes.ravel(), FIGURE4_KNOTS.items(), strict=True):
         t = np.asarray(knots, dtype=float)
         n = t.size - order
-        u = np.linspace(t[0], t[-1], 600)
+        u = np.linspace(t[0], t[-1] - 1e-9 * (t[-1] - t[0]), 600)  # basis elements are half-open
         for i in range(n):
             element = BSpline.basis_element(t[i : i + order + 1], extrapolate=False)
             y = np.nan_to_num(element(u))
@@ -189,7 +191,9 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
         forbidden = (wsmap.classes != PointClass.ACCEPTABLE).astype(float)
         half = wsmap.resolution_cm / 2.0
         extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
-        ax.imshow(forbidden, origin="lower", extent=extent, cmap="Greys", alpha=0.15, vmin=0, vmax=1)
+        ax.imshow(
+            forbidden, origin="lower", extent=extent, cmap="Greys", alpha=0.15, vmin=0, vmax=1
+        )
     _draw_obstacles(ax, scenario.obstacles)
     curve = getattr(scenario.planners[plan.planner], "curve", None)
     if curve is not None:
@@ -198,8 +202,15 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
     idx = np.linspace(0, len(run.trajectory.time_s) - 1, poses).round().astype(int)
     elbow, tip = forward_kinematics(scenario.arm, run.trajectory.q_rad[idx])
     for k, (e, p) in enumerate(zip(elbow, tip, strict=True)):
-        ax.plot([0, e[0], p[0]], [0, e[1], p[1]], "-o", color="black", lw=1.5, ms=3,
-                alpha=0.35 + 0.65 * k / max(poses - 1, 1))
+        ax.plot(
+            [0, e[0], p[0]],
+            [0, e[1], p[1]],
+            "-o",
+            color="black",
+            lw=1.5,
+            ms=3,
+            alpha=0.35 + 0.65 * k / max(poses - 1, 1),
+        )
     ax.plot(*scenario.start, "g^", ms=9, label="start")
     ax.plot(*scenario.goal, "rs", ms=8, label="goal")
     (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range

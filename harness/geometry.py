@@ -242,8 +242,7 @@ class Rectangle:
         corners = [(-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh)]
         return ConvexPolygon(
             tuple(
-                (self.center[0] + c * x - s * y, self.center[1] + s * x + c * y)
-                for x, y in corners
+                (self.center[0] + c * x - s * y, self.center[1] + s * x + c * y) for x, y in corners
             )
         )
 

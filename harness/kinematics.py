@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +28,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-class Elbow(str, Enum):
+class Elbow(StrEnum):
     """Which of the two inverse-kinematics branches the arm uses."""
 
     UP = "elbow-up"

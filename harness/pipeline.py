@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
@@ -76,17 +74,11 @@ class RunResult:
     times: dict[str, StageTime]
 
 
-def trajectory_meta(scenario: Scenario, plan: PlanResult, npz_dir: Path | None) -> dict[str, Any]:
+def trajectory_meta(scenario: Scenario, plan: PlanResult) -> dict[str, Any]:
     """The metadata a trajectory file carries so that a replay can find and check its inputs."""
-    source = scenario.source
-    rel = None
-    if source is not None:
-        base = npz_dir if npz_dir is not None else Path.cwd()
-        rel = os.path.relpath(source.resolve(), base.resolve())
     planner = scenario.planners[plan.planner]
     return {
         "scenario": scenario.name,
-        "scenario_file": rel,
         "scenario_sha256": scenario.digest,
         "planner": plan.planner,
         "planner_kind": plan.kind,
@@ -106,7 +98,6 @@ def plan_scenario(
     planner_name: str,
     *,
     repeats: int = 0,
-    npz_dir: Path | None = None,
     workspace: WorkspaceMap | None = None,
 ) -> RunResult:
     """Plan one scenario with one of its planners, check the path and time it.
@@ -115,8 +106,6 @@ def plan_scenario(
         scenario: the scenario.
         planner_name: a ``[planners.NAME]`` of the scenario.
         repeats: timed repetitions per stage (0: each stage runs once, timed once).
-        npz_dir: where the trajectory file will be written, so that the scenario path it
-            records is relative to it.
         workspace: a workspace map already computed, to skip timing that stage.
 
     Raises:
@@ -132,9 +121,12 @@ def plan_scenario(
     path, times["planning"] = time_stage(lambda: planner.generate(scenario), reps)
     check, times["validation"] = time_stage(lambda: check_path(scenario, planner_name, path), reps)
     plan = PlanResult(planner_name, planner.kind, path, check)
-    meta = trajectory_meta(scenario, plan, npz_dir)
+    meta = trajectory_meta(scenario, plan)
     trajectory, times["trajectory"] = time_stage(
-        lambda: trajectory_from_path(scenario.arm, check.q, path.xy, meta), reps
+        lambda: trajectory_from_path(
+            scenario.arm, check.q, path.xy, meta, scenario_file=scenario.source
+        ),
+        reps,
     )
     curve = getattr(planner, "curve", None)
     arc = curve.arc_length() if curve is not None else float("nan")

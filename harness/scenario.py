@@ -58,9 +58,7 @@ class Workspace:
 
     def contains(self, x: float, y: float) -> bool:
         """Whether (x, y) [cm] lies inside the workspace rectangle (bounds included)."""
-        return (
-            self.x_range[0] <= x <= self.x_range[1] and self.y_range[0] <= y <= self.y_range[1]
-        )
+        return self.x_range[0] <= x <= self.x_range[1] and self.y_range[0] <= y <= self.y_range[1]
 
 
 @dataclass(frozen=True)
@@ -121,7 +119,9 @@ class Scenario:
         except KeyError:
             known = ", ".join(self.planners) or "none"
             raise ScenarioError(
-                self.source, f"planners.{name}", f"no such planner in this scenario; it has: {known}"
+                self.source,
+                f"planners.{name}",
+                f"no such planner in this scenario; it has: {known}",
             ) from None
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,12 +54,14 @@ class Trajectory:
         q_rad: joint angles (theta1, theta2), shape (N, 2) [rad].
         xy_cm: tip positions, forward kinematics of ``q_rad``, shape (N, 2) [cm].
         meta: what a replay needs to know: scenario, planner, inputs, units, limits.
+        scenario_file: the scenario file it was planned from; saved relative to the .npz.
     """
 
     time_s: FloatArray
     q_rad: FloatArray
     xy_cm: FloatArray
     meta: dict[str, Any] = field(default_factory=dict)
+    scenario_file: Path | None = None
 
     @property
     def duration_s(self) -> float:
@@ -70,6 +73,10 @@ class Trajectory:
         path = Path(path)
         meta = dict(self.meta)
         meta.setdefault("units", {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"})
+        if self.scenario_file is not None:
+            meta["scenario_file"] = os.path.relpath(
+                self.scenario_file.resolve(), path.parent.resolve()
+            ).replace(os.sep, "/")
         write_npz_atomic(
             path,
             format=np.array(TRAJECTORY_FORMAT),
@@ -124,7 +131,11 @@ class _PiecewiseSpline:
         return dq, ddq
 
     def __call__(self, s_query: FloatArray) -> FloatArray:
-        idx = np.clip(np.searchsorted(self.s[self.bounds[1:-1]], s_query, side="right"), 0, len(self.pieces) - 1)
+        idx = np.clip(
+            np.searchsorted(self.s[self.bounds[1:-1]], s_query, side="right"),
+            0,
+            len(self.pieces) - 1,
+        )
         out = np.empty((s_query.size, 2))
         for k, piece in enumerate(self.pieces):
             mask = idx == k
@@ -276,7 +287,7 @@ def _resample(
     sdot = np.sqrt(x)
     t_knots = np.concatenate([[0.0], np.cumsum(seg_t)])
     total = float(t_knots[-1])
-    k = max(int(math.ceil(total / dt - 1e-9)), 1) + 1
+    k = max(math.ceil(total / dt - 1e-9), 1) + 1
     t = np.linspace(0.0, total, k)
     # Inside a segment s'' is constant: s = s_i + v_i tau + (v_{i+1}^2 - v_i^2) tau^2 / (4 ds).
     seg = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, n - 2)
@@ -290,13 +301,19 @@ def _resample(
 
 
 def trajectory_from_path(
-    arm: Arm, q: FloatArray, xy: FloatArray, meta: dict[str, Any], *, dt: float = DEFAULT_DT_S
+    arm: Arm,
+    q: FloatArray,
+    xy: FloatArray,
+    meta: dict[str, Any],
+    *,
+    scenario_file: Path | None = None,
+    dt: float = DEFAULT_DT_S,
 ) -> Trajectory:
     """Time a checked path (see :func:`time_parameterise`) into a :class:`Trajectory`."""
     t, q_t = time_parameterise(arm, q, xy, dt=dt)
     _, tip = forward_kinematics(arm, q_t)
     meta = {**meta, "dt_s": float(t[1] - t[0]), "time_law": "time-optimal (TOPP), rest to rest"}
-    return Trajectory(time_s=t, q_rad=q_t, xy_cm=tip, meta=meta)
+    return Trajectory(time_s=t, q_rad=q_t, xy_cm=tip, meta=meta, scenario_file=scenario_file)
 
 
 _REQUIRED = ("format", "format_version", "time_s", "q_rad", "xy_cm", "meta_json")
@@ -355,4 +372,6 @@ def load_trajectory(path: str | Path) -> Trajectory:
         raise TrajectoryFileError(path, "meta_json", f"not valid JSON ({e.msg})") from None
     if not isinstance(meta, dict):
         raise TrajectoryFileError(path, "meta_json", "must be a JSON object")
-    return Trajectory(time_s=t, q_rad=q, xy_cm=xy, meta=meta)
+    rel = meta.get("scenario_file")
+    source = (path.parent / rel).resolve() if isinstance(rel, str) else None
+    return Trajectory(time_s=t, q_rad=q, xy_cm=xy, meta=meta, scenario_file=source)

@@ -203,10 +203,10 @@ def analyse_workspace(scenario: Scenario, *, resolution: float = 0.5) -> Workspa
     if not (math.isfinite(resolution) and resolution > 0.0):
         raise ValueError(f"resolution must be a positive length in cm (got {resolution!r})")
     (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
-    nx = int(math.floor((x1 - x0) / resolution + 1e-9)) + 1
-    ny = int(math.floor((y1 - y0) / resolution + 1e-9)) + 1
-    x = x0 + resolution * np.arange(nx)
-    y = y0 + resolution * np.arange(ny)
+    nx = math.floor((x1 - x0) / resolution + 1e-9) + 1
+    ny = math.floor((y1 - y0) / resolution + 1e-9) + 1
+    x = np.asarray(x0 + resolution * np.arange(nx), dtype=np.float64)
+    y = np.asarray(y0 + resolution * np.arange(ny), dtype=np.float64)
     gx, gy = np.meshgrid(x, y)
     found = classify_points(scenario, np.stack([gx.ravel(), gy.ravel()], axis=1))
     return WorkspaceMap(

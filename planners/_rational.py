@@ -7,6 +7,7 @@ B-spline with the clamped knot vector [0]*(n+1) + [1]*(n+1).
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -51,7 +52,9 @@ def check_weights(weights: tuple[float, ...], n_points: int) -> None:
         FieldError: on field ``weights``.
     """
     if len(weights) != n_points:
-        raise FieldError("weights", f"needs one weight per control point ({n_points})", list(weights))
+        raise FieldError(
+            "weights", f"needs one weight per control point ({n_points})", list(weights)
+        )
     if any(w < 0.0 for w in weights):
         raise FieldError("weights", "must not be negative", list(weights))
     if not any(w > 0.0 for w in weights):
@@ -206,7 +209,7 @@ class RationalCurve:
             return float(np.linalg.norm(self.derivative(np.array([u]))[0]))
 
         total = 0.0
-        for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+        for a, b in itertools.pairwise(breaks):
             # Open spans so that a derivative jump at a repeated knot is never straddled.
             value, _ = quad(speed, a, b, epsabs=1e-11, epsrel=1e-11, limit=200)
             total += value

@@ -8,7 +8,7 @@ import numpy as np
 
 from harness.fields import Fields
 from harness.geometry import FieldError
-from harness.scenario import Scenario  # noqa: TC001
+from harness.scenario import Scenario
 from planners import Planner, SampledPath
 from planners._rational import RationalCurve, bezier_knots
 
@@ -42,12 +42,13 @@ class RationalBezierPlanner(Planner):
         if degree != len(points) - 1:
             fields.fail(
                 "degree",
-                f"a Bezier curve over {len(points)} control points has degree "
-                f"{len(points) - 1}",
+                f"a Bezier curve over {len(points)} control points has degree {len(points) - 1}",
                 degree,
             )
         try:
-            curve = RationalCurve(np.array(points), np.array(weights), degree, np.array(bezier_knots(degree)))
+            curve = RationalCurve(
+                np.array(points), np.array(weights), degree, np.array(bezier_knots(degree))
+            )
         except FieldError as e:
             fields.rethrow(e)
         return cls(name, curve, samples)

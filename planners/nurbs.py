@@ -8,7 +8,7 @@ import numpy as np
 
 from harness.fields import Fields
 from harness.geometry import FieldError
-from harness.scenario import Scenario  # noqa: TC001
+from harness.scenario import Scenario
 from planners import Planner, SampledPath
 from planners._rational import RationalCurve, open_uniform_knots, periodic_uniform_knots
 
@@ -24,8 +24,9 @@ class NurbsPlanner(Planner):
     Scenario inputs (``[planners.NAME]`` with ``kind = "nurbs"``): ``control_points`` [cm],
     ``weights``, ``order`` (the paper's k = degree + 1), ``knot_vector`` (a list of n + k
     non-decreasing numbers, or "open-uniform" or "periodic-uniform"), and optional ``samples``
-    (default 1001; the interior knots are sampled too). Only a clamped ("open") knot vector makes the curve start and end on the
-    first and last control points; with another the path misses the start and is refused.
+    (default 1001; the interior knots are sampled too). Only a clamped ("open") knot vector
+    makes the curve start and end on the first and last control points; with another the path
+    misses the start and is refused.
     """
 
     kind = "nurbs"

@@ -1,0 +1,108 @@
+"""The command line: help, one plan, the benchmark, and clean failures on bad input."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.cli import main
+from harness.trajectory import load_trajectory
+from tests.conftest import ROOT, SCENARIOS
+
+
+def test_help_lists_the_commands() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "harness", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    for command in ("analyse", "plan", "benchmark"):
+        assert command in out
+
+
+def test_plan_writes_a_loadable_trajectory(tmp_path: Path, capsys) -> None:
+    assert (
+        main(["plan", str(SCENARIOS / "case2.toml"), "--planner", "bezier", "--out", str(tmp_path)])
+        == 0
+    )
+    traj = load_trajectory(tmp_path / "case2_bezier.npz")
+    assert traj.meta["planner"] == "bezier"
+    assert "arc length 66.7024 cm" in capsys.readouterr().out
+
+
+def test_unknown_planner_lists_the_known_ones(tmp_path: Path, capsys) -> None:
+    code = main(
+        ["plan", str(SCENARIOS / "case2.toml"), "--planner", "astar", "--out", str(tmp_path)]
+    )
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "this scenario has: bezier, nurbs, nurbs_uniform" in err
+    assert "planner kinds available: bezier, nurbs" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_analyse_prints_the_classes_and_saves_the_map(tmp_path: Path, capsys) -> None:
+    code = main(
+        ["analyse", str(SCENARIOS / "case1.toml"), "--resolution", "1", "--out", str(tmp_path)]
+    )
+    assert code == 0
+    assert "acceptable" in capsys.readouterr().out
+    with np.load(tmp_path / "case1_workspace.npz") as npz:
+        assert npz["classes"].shape == (51, 101)
+
+
+def test_benchmark_writes_table_3_and_every_trajectory(tmp_path: Path) -> None:
+    code = main(
+        [
+            "benchmark",
+            str(SCENARIOS / "case2.toml"),
+            "--repeats",
+            "1",
+            "--quiet",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {
+        "table3.csv",
+        "table3.md",
+        "case2_bezier.npz",
+        "case2_nurbs.npz",
+        "case2_nurbs_uniform.npz",
+    } <= names
+    assert "fig4_basis_functions.png" in names and "case2_workspace.png" in names
+    assert not [n for n in names if n.startswith(".")], "no temporary file is left behind"
+    assert "Table 2 reproduces Case 2" in (tmp_path / "table3.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [("radius = 5.0", "radius = -5.0"), ("[arm]", "[arm")],
+)
+def test_benchmark_on_a_bad_scenario_fails_and_writes_nothing(
+    edited_case, tmp_path: Path, capsys, old: str, new: str
+) -> None:
+    bad = edited_case((old, new))
+    out = tmp_path / "out"
+    code = main(
+        ["benchmark", str(SCENARIOS / "case1.toml"), str(bad), "--quiet", "--out", str(out)]
+    )
+    assert code == 1
+    assert str(bad) in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_path_that_collides_exits_non_zero(edited_case, tmp_path: Path, capsys) -> None:
+    bad = edited_case(("[23.0, 23.0], [3.0, 31.0]", "[23.0, 23.0], [22.0, 35.0]"))
+    code = main(["plan", str(bad), "--planner", "bezier", "--out", str(tmp_path)])
+    assert code == 1
+    assert "leaves the acceptable area" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.npz"))
