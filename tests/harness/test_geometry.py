@@ -75,7 +75,8 @@ def test_polygon_clearance_matches_minkowski_hull_oracle(seed: int) -> None:
     rng = np.random.default_rng(seed)
     angles = np.sort(rng.uniform(0, 2 * np.pi, 7))
     radii = rng.uniform(2.0, 4.0)
-    verts = [*np.column_stack([radii * np.cos(angles), radii * np.sin(angles)]), 1.0, -0.5]
+    centre = np.array([1.0, -0.5])
+    verts = np.column_stack([radii * np.cos(angles), radii * np.sin(angles)]) + centre
     hull = ConvexHull(verts)
     poly = ConvexPolygon(tuple(map(tuple, verts[hull.vertices])))
     a = rng.uniform(-8, 8, (300, 2))
