@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 
 from harness import figures
 from harness.pipeline import RunResult, StageTime, plan_scenario, time_stage
-from harness.scenario import Scenario, load_scenario
+from harness.scenario import Scenario
 from harness.workspace import WorkspaceMap, analyse_workspace
 
 __all__ = ["BenchmarkResult", "run_benchmark", "write_results"]
@@ -75,7 +75,7 @@ def _row(run: RunResult, ws_time: StageTime) -> dict[str, object]:
 
 
 def run_benchmark(
-    scenario_paths: Sequence[Path],
+    scenarios: Sequence[Scenario],
     *,
     repeats: int = 30,
     progress: Callable[[str], None] | None = None,
@@ -85,10 +85,8 @@ def run_benchmark(
     Nothing is written here; see :func:`write_results`.
 
     Raises:
-        ScenarioError: a scenario file is invalid.
         PlanningError: a planner of a scenario cannot produce an acceptable path.
     """
-    scenarios: list[Scenario] = [load_scenario(p) for p in scenario_paths]
     result = BenchmarkResult()
     rows = []
     for sc in scenarios:

@@ -107,10 +107,13 @@ def _benchmark(args: argparse.Namespace) -> int:
         print("error: no scenario files given and none in scenarios/", file=sys.stderr)
         return 2
     out = Path(args.out)
-    n_runs = sum(len(load_scenario(p).planners) + 1 for p in paths)
-    progress = Progress(n_runs + 3 + 3 * n_runs, enabled=not args.quiet)
+    scenarios = [load_scenario(p) for p in paths]
+    n_plans = sum(len(sc.planners) for sc in scenarios)
+    # Steps: one per analysis and plan, then one per figure (3 + a map each + 2 per plan).
+    steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans
+    progress = Progress(steps, enabled=not args.quiet)
     try:
-        result = run_benchmark(paths, repeats=args.repeats, progress=progress)
+        result = run_benchmark(scenarios, repeats=args.repeats, progress=progress)
         written = write_results(result, out, progress=progress)
     finally:
         progress.close()
