@@ -1,0 +1,60 @@
+<!-- planar2r: the paper's 2R planar arm, links 0.30 m and 0.20 m, joints about z. The robot
+     only; scene.xml adds floor and light, obstacles come per scenario through MjSpec.
+     Where each number comes from: models/README.md. -->
+<mujoco model="planar2r">
+  <compiler angle="radian" autolimits="true"/>
+  <option integrator="implicitfast" gravity="0 0 -9.81"/>
+
+  <default>
+    <default class="planar2r">
+      <joint axis="0 0 1" damping="0.05" armature="0.002"/>
+      <general gaintype="fixed" biastype="affine"/>
+      <default class="visual">
+        <geom type="capsule" contype="0" conaffinity="0" group="2" material="link"/>
+      </default>
+      <default class="collision">
+        <!-- contype 2 / conaffinity 1: links collide with obstacles (contype 1 / conaffinity 2)
+             and with nothing else, not each other, the base or the floor. -->
+        <geom type="capsule" contype="2" conaffinity="1" group="3"/>
+      </default>
+    </default>
+  </default>
+
+  <asset>
+    <material name="link" rgba="0.85 0.55 0.15 1"/>
+    <material name="base" rgba="0.3 0.3 0.3 1"/>
+  </asset>
+
+  <worldbody>
+    <body name="base" childclass="planar2r">
+      <geom name="base" type="cylinder" size="0.03 0.01" pos="0 0 -0.01" contype="0"
+            conaffinity="0" material="base"/>
+      <body name="link1">
+        <joint name="shoulder" range="0 3.141592653589793"/>
+        <inertial pos="0.15 0 0" mass="0.45" diaginertia="0.0001 0.0035 0.0035"/>
+        <geom name="link1_visual" class="visual" fromto="0 0 0 0.3 0 0" size="0.01"/>
+        <geom name="link1" class="collision" fromto="0 0 0 0.3 0 0" size="0.01"/>
+        <body name="link2" pos="0.3 0 0">
+          <joint name="elbow" range="-2.4188584057763776 2.4188584057763776"/>
+          <inertial pos="0.1 0 0" mass="0.2" diaginertia="0.00003 0.0007 0.0007"/>
+          <geom name="link2_visual" class="visual" fromto="0 0 0 0.2 0 0" size="0.01"/>
+          <geom name="link2" class="collision" fromto="0 0 0 0.2 0 0" size="0.01"/>
+          <site name="tool" pos="0.2 0 0" size="0.005"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <!-- Position servos standing in for stepper drivers; gains untuned (models/README.md). -->
+    <general name="shoulder" joint="shoulder" class="planar2r" gainprm="60" biasprm="0 -60 -4"
+             forcerange="-1.9 1.9"/>
+    <general name="elbow" joint="elbow" class="planar2r" gainprm="20" biasprm="0 -20 -1"
+             forcerange="-0.45 0.45"/>
+  </actuator>
+
+  <keyframe>
+    <key name="home" qpos="1.5707963267948966 -1.5707963267948966"
+         ctrl="1.5707963267948966 -1.5707963267948966"/>
+  </keyframe>
+</mujoco>
