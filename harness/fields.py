@@ -63,32 +63,17 @@ class Fields:
             self.fail(key, "must be a string", value)
         return value
 
-    def number(
-        self,
-        key: str,
-        default: Any = _MISSING,
-        *,
-        positive: bool = False,
-        nonnegative: bool = False,
-        integer: bool = False,
-    ) -> float:
-        """A finite number; optionally > 0, >= 0, or a whole number."""
-        value = self.raw(key, default)
-        return self._check_number(key, value, positive, nonnegative, integer)
+    def number(self, key: str, default: Any = _MISSING, *, positive: bool = False) -> float:
+        """A finite number; optionally > 0."""
+        return self._check_number(key, self.raw(key, default), positive)
 
-    def _check_number(
-        self, key: str, value: Any, positive: bool, nonnegative: bool, integer: bool
-    ) -> float:
+    def _check_number(self, key: str, value: Any, positive: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, "must be a number", value)
         if not math.isfinite(value):
             self.fail(key, "must be finite (NaN and infinity are not accepted)", value)
-        if integer and float(value) != int(value):
-            self.fail(key, "must be a whole number", value)
         if positive and value <= 0:
             self.fail(key, "must be positive", value)
-        if nonnegative and value < 0:
-            self.fail(key, "must not be negative", value)
         return float(value)
 
     def integer(self, key: str, default: Any = _MISSING, *, minimum: int | None = None) -> int:
@@ -101,14 +86,7 @@ class Fields:
         return int(value)
 
     def numbers(
-        self,
-        key: str,
-        default: Any = _MISSING,
-        *,
-        length: int | None = None,
-        min_length: int | None = None,
-        nonnegative: bool = False,
-        positive: bool = False,
+        self, key: str, default: Any = _MISSING, *, length: int | None = None
     ) -> tuple[float, ...]:
         """A list of finite numbers, optionally of a given length."""
         value = self.raw(key, default)
@@ -116,12 +94,7 @@ class Fields:
             self.fail(key, "must be a list of numbers", value)
         if length is not None and len(value) != length:
             self.fail(key, f"must hold exactly {length} numbers", value)
-        if min_length is not None and len(value) < min_length:
-            self.fail(key, f"must hold at least {min_length} numbers", value)
-        return tuple(
-            self._check_number(f"{key}[{i}]", v, positive, nonnegative, False)
-            for i, v in enumerate(value)
-        )
+        return tuple(self._check_number(f"{key}[{i}]", v) for i, v in enumerate(value))
 
     def pair(self, key: str, default: Any = _MISSING) -> tuple[float, float]:
         """A pair of finite numbers, [x, y] or [lower, upper]."""
@@ -141,10 +114,7 @@ class Fields:
             if not isinstance(p, list) or len(p) != 2:
                 self.fail(sub, "must be a pair [x, y]", p)
             out.append(
-                (
-                    self._check_number(f"{sub}[0]", p[0], False, False, False),
-                    self._check_number(f"{sub}[1]", p[1], False, False, False),
-                )
+                (self._check_number(f"{sub}[0]", p[0]), self._check_number(f"{sub}[1]", p[1]))
             )
         return tuple(out)
 

@@ -81,14 +81,12 @@ def _weight_curves(
     ax: Axes, points: np.ndarray, index: int, degree: int, knots: np.ndarray
 ) -> None:
     ax.plot(*points.T, "o--", color="grey", lw=1, label="control polygon")
-    u_all = None
     for w in WEIGHTS:
         weights = np.ones(len(points))
         weights[index] = w
         curve = RationalCurve(points, weights, degree, knots)
         lo, hi = curve.domain
-        u_all = np.linspace(lo, hi, 400)
-        ax.plot(*curve.evaluate(u_all).T, label=f"$w_{index}$ = {w:g}")
+        ax.plot(*curve.evaluate(np.linspace(lo, hi, 400)).T, label=f"$w_{index}$ = {w:g}")
     ax.annotate(f"$P_{index}$", points[index], textcoords="offset points", xytext=(6, 6))
     ax.set_aspect("equal")
     ax.set_xlabel("x [cm]")

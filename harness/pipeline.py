@@ -37,9 +37,14 @@ class StageTime:
 
 
 def time_stage(fn: Callable[[], T], repeats: int) -> tuple[T, StageTime]:
-    """Run ``fn`` once to warm up, then ``repeats`` times under ``perf_counter``."""
-    result = fn()
+    """Time ``fn`` under ``perf_counter``: once when ``repeats`` <= 1, else after a warm-up run."""
     samples = []
+    if repeats <= 1:
+        t0 = time.perf_counter()
+        result = fn()
+        samples.append((time.perf_counter() - t0) * 1e3)
+        return result, StageTime(samples[0], samples[0], samples[0], 1)
+    result = fn()
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
@@ -105,7 +110,7 @@ def plan_scenario(
     Args:
         scenario: the scenario.
         planner_name: a ``[planners.NAME]`` of the scenario.
-        repeats: timed repetitions per stage (0: each stage runs once, timed once).
+        repeats: timed repetitions per stage (0 or 1: each stage runs once, timed once).
         workspace: a workspace map already computed, to skip timing that stage.
 
     Raises:
@@ -114,19 +119,20 @@ def plan_scenario(
         PlanningError: the path misses the start or the goal.
     """
     planner = scenario.planner(planner_name)
-    reps = max(repeats, 1)
     times: dict[str, StageTime] = {}
     if workspace is None:
-        _, times["workspace"] = time_stage(lambda: analyse_workspace(scenario), reps)
-    path, times["planning"] = time_stage(lambda: planner.generate(scenario), reps)
-    check, times["validation"] = time_stage(lambda: check_path(scenario, planner_name, path), reps)
+        _, times["workspace"] = time_stage(lambda: analyse_workspace(scenario), repeats)
+    path, times["planning"] = time_stage(lambda: planner.generate(scenario), repeats)
+    check, times["validation"] = time_stage(
+        lambda: check_path(scenario, planner_name, path), repeats
+    )
     plan = PlanResult(planner_name, planner.kind, path, check)
     meta = trajectory_meta(scenario, plan)
     trajectory, times["trajectory"] = time_stage(
         lambda: trajectory_from_path(
             scenario.arm, check.q, path.xy, meta, scenario_file=scenario.source
         ),
-        reps,
+        repeats,
     )
     curve = getattr(planner, "curve", None)
     arc = curve.arc_length() if curve is not None else float("nan")

@@ -171,19 +171,14 @@ def _max_x(dq: FloatArray, ddq: FloatArray, v_max: FloatArray, a_max: FloatArray
     return bound
 
 
-def _accel_interval(
-    x: float, dq: FloatArray, ddq: FloatArray, a_max: FloatArray
-) -> tuple[float, float]:
-    """Interval of s'' [cm/s^2] that keeps every joint inside its acceleration limit at x."""
-    lo, hi = -math.inf, math.inf
+def _max_path_accel(x: float, dq: FloatArray, ddq: FloatArray, a_max: FloatArray) -> float:
+    """Largest s'' [cm/s^2] that keeps every joint inside its acceleration limit at x."""
+    hi = math.inf
     for j in range(2):
         a = float(dq[j])
-        if abs(a) <= _EPS:
-            continue
-        base = -float(ddq[j]) * x / a
-        half = float(a_max[j]) / abs(a)
-        lo, hi = max(lo, base - half), min(hi, base + half)
-    return lo, hi
+        if abs(a) > _EPS:
+            hi = min(hi, (-float(ddq[j]) * x + float(a_max[j]) * math.copysign(1.0, a)) / a)
+    return hi
 
 
 def time_parameterise(
@@ -246,7 +241,7 @@ def time_parameterise(
     x = np.empty(n)
     x[0] = 0.0
     for i in range(n - 1):
-        _, hi = _accel_interval(x[i], dq[i], ddq[i], a_max)
+        hi = _max_path_accel(x[i], dq[i], ddq[i], a_max)
         x[i + 1] = max(min(reach[i + 1], x[i] + 2.0 * ds[i] * hi), 0.0)
     x[-1] = 0.0
 
