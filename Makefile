@@ -4,8 +4,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
+# Mesa renders MuJoCo offscreen on the CPU: EGL first, OSMesa as the fallback.
+DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+
 .DEFAULT_GOAL := help
-.PHONY: help setup benchmark test check format clean
+.PHONY: help setup system-packages benchmark test check format clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -20,14 +23,17 @@ $(STAMP): requirements.lock
 
 setup: $(STAMP)  ## create .venv with the pinned packages
 
-benchmark: $(STAMP)  ## plan every case, write Table 3, trajectories and figures to results/
+system-packages:  ## install the Debian packages the renderer needs, when missing
+	@tools/ensure-debian-packages $(DEBIAN_PACKAGES)
+
+benchmark: $(STAMP) system-packages  ## plan and replay every case: Table 3, trajectories, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
 	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
 		--benchmark-json=.benchmarks/speed.json -p no:cacheprovider -q
 
-test: $(STAMP)  ## lint, type-check and run the test suite
+test: $(STAMP) system-packages  ## lint, type-check and run the test suite
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q

@@ -7,8 +7,17 @@ import platform
 from pathlib import Path
 from typing import Any
 
+# The render benchmark draws in this process: MuJoCo reads MUJOCO_GL when first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 RESULTS = Path(__file__).resolve().parent.parent / "results"
-TARGETS_MS = {"test_workspace_analysis_1mm": 500.0, "test_plan_and_validate": 2.0}
+TARGETS_MS = {
+    "test_workspace_analysis_1mm": 500.0,
+    "test_plan_and_validate": 2.0,
+    "test_build_mujoco_model": 5.0,
+    "test_kinematic_replay_10k_samples": 200.0,  # 50,000 samples/s
+    "test_render_30_frames": 1033.0,  # 30 frames/s at 640 x 480 (31 frames)
+}
 
 
 def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict) -> None:
@@ -30,6 +39,10 @@ def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict
             "Written by `make benchmark`; times in ms, measured side by side in one run on "
             f"{platform.machine()} with {os.cpu_count()} CPUs "
             f"(Python {platform.python_version()}).",
+            "",
+            "The replay target is 10,000 samples in 200 ms (50,000 samples/s); the render "
+            "target is 31 frames of 640 x 480 in 1 s (30 frames/s), drawn by Mesa's EGL on "
+            "the CPU.",
             "",
             "| benchmark | median | IQR | min | rounds | target | |",
             "| --- | ---: | ---: | ---: | ---: | --- | --- |",

@@ -34,3 +34,44 @@ def test_workspace_analysis_5mm(benchmark, scenario) -> None:
 def test_plan_and_validate(benchmark, scenario, planner: str) -> None:
     result = benchmark(scenario.planners[planner].plan, scenario)
     assert result.check.min_clearance_cm > 0.0
+
+
+def test_build_mujoco_model(benchmark, scenario) -> None:
+    from harness.mujoco_model import build_model
+
+    benchmark(build_model, scenario)
+
+
+def test_kinematic_replay_10k_samples(benchmark, scenario) -> None:
+    import numpy as np
+
+    from harness.kinematics import inverse_kinematics
+    from harness.mujoco_model import build_model
+    from harness.replay import kinematic_replay
+
+    arm_model = build_model(scenario)
+    xy = scenario.planners["bezier"].plan(scenario).path.xy
+    q = np.tile(inverse_kinematics(scenario.arm, xy), (10, 1))
+    benchmark.extra_info["samples"] = len(q)
+    report = benchmark(kinematic_replay, arm_model, scenario, q)
+    assert report.disagreements.size == 0
+
+
+def test_render_30_frames(benchmark, scenario) -> None:
+    import numpy as np
+
+    from harness.mujoco_model import build_model
+    from harness.video import render_frames
+
+    arm_model = build_model(scenario)
+    t = np.linspace(0.0, 1.0, 31)
+    q = np.column_stack([np.linspace(0.2, 2.0, 31), np.linspace(-0.5, -2.0, 31)])
+    try:
+        next(render_frames(arm_model, t[:2], q[:2], fps=2))
+    except Exception as e:  # no GL backend here: say so rather than fail the speed run
+        pytest.skip(f"no GL backend: {e}")
+
+    def render() -> int:
+        return sum(1 for _ in render_frames(arm_model, t, q, fps=30))
+
+    assert benchmark(render) == 31

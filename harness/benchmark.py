@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 import platform
-import tempfile
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
@@ -16,9 +16,15 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from harness import figures
+from harness.atomic import write_atomic
+from harness.kinematics import inverse_kinematics
+from harness.mujoco_model import build_model
 from harness.pipeline import RunResult, StageTime, plan_scenario, time_stage
+from harness.replay import DynamicReport, KinematicReport, dynamic_replay, kinematic_replay
 from harness.scenario import Scenario
+from harness.video import render_videos
 from harness.workspace import WorkspaceMap, analyse_workspace
+from planners.line import StraightLinePlanner
 
 __all__ = ["BenchmarkResult", "run_benchmark", "write_results"]
 
@@ -34,16 +40,25 @@ class BenchmarkResult:
         runs: one per scenario and planner.
         maps: the workspace map of each scenario, by name.
         fine_analysis: the 1 mm analysis time of each scenario, by name.
+        kinematic: MuJoCo's cross-check of each run, in the order of ``runs``.
+        dynamic: the physics replay of each run, in the order of ``runs``.
+        colliding: the cross-check of a straight start-goal line per scenario, by name: a
+            path that collides on purpose.
         table: Table 3, one row per run.
     """
 
     runs: list[RunResult] = field(default_factory=list)
     maps: dict[str, WorkspaceMap] = field(default_factory=dict)
     fine_analysis: dict[str, StageTime] = field(default_factory=dict)
+    kinematic: list[KinematicReport] = field(default_factory=list)
+    dynamic: list[DynamicReport] = field(default_factory=list)
+    colliding: dict[str, KinematicReport] = field(default_factory=dict)
     table: pd.DataFrame = field(default_factory=pd.DataFrame)
 
 
-def _row(run: RunResult, ws_time: StageTime) -> dict[str, object]:
+def _row(
+    run: RunResult, ws_time: StageTime, kin: KinematicReport, dyn: DynamicReport
+) -> dict[str, object]:
     sc, plan = run.scenario, run.plan
     planner = sc.planners[plan.planner]
     paper = sc.paper_results.get(plan.planner)
@@ -63,6 +78,7 @@ def _row(run: RunResult, ws_time: StageTime) -> dict[str, object]:
         "min_clearance_cm": plan.check.min_clearance_cm,
         "collision_free": bool(plan.check.min_clearance_cm > 0.0),
         "motion_time_s": run.trajectory.duration_s,
+        "trajectory_samples": len(run.trajectory.time_s),
     }
     for name, st in stages.items():
         row[f"{name}_ms_median"] = st.median_ms
@@ -71,6 +87,14 @@ def _row(run: RunResult, ws_time: StageTime) -> dict[str, object]:
     row["compute_ms_median"] = sum(st.median_ms for st in stages.values())
     row["paper_time_s"] = paper.time_s if paper else math.nan
     row["repeats"] = ws_time.repeats
+    row["mujoco_contact_samples"] = int(kin.mujoco_contact_samples.size)
+    row["geometric_contact_samples"] = int(kin.geometric_contact_samples.size)
+    row["contact_disagreements"] = int(kin.disagreements.size)
+    row["max_clearance_difference_cm"] = kin.max_clearance_difference_cm
+    err, peak = dyn.max_tracking_error_mrad, dyn.peak_torque_nm
+    row["tracking_error_shoulder_mrad"], row["tracking_error_elbow_mrad"] = err
+    row["peak_torque_shoulder_nm"], row["peak_torque_elbow_nm"] = peak
+    row["followable"] = dyn.followable
     return row
 
 
@@ -97,12 +121,21 @@ def run_benchmark(
         _, result.fine_analysis[sc.name] = time_stage(
             partial(analyse_workspace, sc, resolution=FINE_RESOLUTION_CM), max(repeats // 6, 3)
         )
+        arm_model = build_model(sc)
+        line = StraightLinePlanner("line").generate(sc)
+        result.colliding[sc.name] = kinematic_replay(
+            arm_model, sc, inverse_kinematics(sc.arm, line.xy, check=False)
+        )
         for name in sc.planners:
             if progress:
                 progress(f"{sc.name}: {name}")
             run = plan_scenario(sc, name, repeats=repeats, workspace=wsmap)
+            kin = kinematic_replay(arm_model, sc, run.trajectory.q_rad)
+            dyn = dynamic_replay(arm_model, run.trajectory)
             result.runs.append(run)
-            rows.append(_row(run, ws_time))
+            result.kinematic.append(kin)
+            result.dynamic.append(dyn)
+            rows.append(_row(run, ws_time, kin, dyn))
     result.table = pd.DataFrame(rows)
     return result
 
@@ -111,6 +144,13 @@ def _fmt(value: object, digits: int = 4) -> str:
     if isinstance(value, float):
         return "n/a" if math.isnan(value) else f"{value:.{digits}f}"
     return str(value)
+
+
+def _limits(result: BenchmarkResult) -> str:
+    if not result.dynamic:
+        return "n/a"
+    lim = result.dynamic[0].torque_limit_nm
+    return f"{lim[0]:g} / {lim[1]:g}"
 
 
 def _reproduction_notes(table: pd.DataFrame, runs: Sequence[RunResult]) -> list[str]:
@@ -204,6 +244,49 @@ def render_markdown(result: BenchmarkResult) -> str:
             f"{name} {st.median_ms:.1f} ms median [{st.p25_ms:.1f}-{st.p75_ms:.1f}] for "
             f"{points:,} points ({st.repeats} runs)."
         )
+    out += [
+        "",
+        "## MuJoCo replay",
+        "",
+        "Kinematic replay: the model posed at every trajectory sample; MuJoCo's own contacts "
+        "and signed distances (`mj_collision`, distance sensors) against the geometric "
+        "analysis. Dynamic replay: the trajectory tracked under physics by the joint "
+        "actuators (stepper-like position servos; assumed, untuned numbers in "
+        "`models/README.md`).",
+        "",
+        "| case | planner | samples | contacts MuJoCo / geometric | disagreements | largest "
+        "clearance difference [cm] | tracking error [mrad] | peak torque [N m] | followable |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for _, r in t.iterrows():
+        out.append(
+            f"| {r['case']} | {r['planner']} | {r['trajectory_samples']} | "
+            f"{r['mujoco_contact_samples']} / {r['geometric_contact_samples']} | "
+            f"{r['contact_disagreements']} | {r['max_clearance_difference_cm']:.1e} | "
+            f"{r['tracking_error_shoulder_mrad']:.2f} / {r['tracking_error_elbow_mrad']:.2f} | "
+            f"{r['peak_torque_shoulder_nm']:.3f} / {r['peak_torque_elbow_nm']:.3f} | "
+            f"{'yes' if r['followable'] else 'NO'} |"
+        )
+    out += [
+        "",
+        "Tracking error and peak torque are shoulder / elbow; the motors' limits are "
+        f"{_limits(result)} N m, and a trajectory is followable when neither motor reaches its "
+        "limit nor lags by a full step (31.4 mrad).",
+        "",
+        "A path that collides on purpose, the straight line from start to goal, replayed "
+        "unchecked:",
+        "",
+    ]
+    for name, rep in result.colliding.items():
+        same = np.array_equal(rep.mujoco_contact_samples, rep.geometric_contact_samples)
+        out.append(
+            f"- {name}: contacts at {rep.mujoco_contact_samples.size} of "
+            f"{rep.mujoco_distance_cm.shape[0]} samples by MuJoCo and "
+            f"{rep.geometric_contact_samples.size} by the geometric analysis, "
+            f"{'at the same samples' if same else 'AT DIFFERENT SAMPLES'}; "
+            f"{rep.disagreements.size} disagreements, largest clearance difference "
+            f"{rep.max_clearance_difference_cm:.1e} cm."
+        )
     out += ["", "## What reproduces and what does not", ""]
     out += _reproduction_notes(t, result.runs)
     notes = {
@@ -231,20 +314,20 @@ def render_markdown(result: BenchmarkResult) -> str:
 
 
 def _write_text_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def write_results(
-    result: BenchmarkResult, out_dir: Path, *, progress: Callable[[str], None] | None = None
+    result: BenchmarkResult,
+    out_dir: Path,
+    *,
+    videos: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> list[Path]:
-    """Write Table 3, the trajectories, the workspace maps and the figures to ``out_dir``.
+    """Write Table 3, the trajectories, the workspace maps, the figures and the videos.
+
+    A video that cannot be rendered (no GL backend starts) is skipped with a message on
+    stderr; everything else is still written.
 
     Every file goes through a temporary name and a rename.
 
@@ -260,9 +343,11 @@ def write_results(
     written += [csv_path, md_path]
     for name, wsmap in result.maps.items():
         written.append(wsmap.save(out_dir / f"{name}_workspace.npz"))
+    trajectories = []
     for run in result.runs:
         stem = f"{run.scenario.name}_{run.plan.planner}"
-        written.append(run.trajectory.save(out_dir / f"{stem}.npz"))
+        trajectories.append(run.trajectory.save(out_dir / f"{stem}.npz"))
+    written += trajectories
     jobs: list[tuple[str, Callable[[], Figure]]] = [
         ("fig3_bezier_weights.png", figures.bezier_weight_figure),
         ("fig4_basis_functions.png", figures.basis_functions_figure),
@@ -280,6 +365,13 @@ def write_results(
         if progress:
             progress(f"figure {filename}")
         written.append(figures.save_figure(make(), out_dir / filename))
+    if videos:
+        if progress:
+            progress("videos")
+        outcome = render_videos(trajectories, out_dir)
+        for line in outcome.messages:
+            print(line, file=sys.stderr)
+        written += outcome.written
     return written
 
 

@@ -109,16 +109,76 @@ def _benchmark(args: argparse.Namespace) -> int:
     out = Path(args.out)
     scenarios = [load_scenario(p) for p in paths]
     n_plans = sum(len(sc.planners) for sc in scenarios)
-    # Steps: one per analysis and plan, then one per figure (3 + a map each + 2 per plan).
-    steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans
+    # Steps: one per analysis and plan, one per figure (3 + a map each + 2 per plan), videos.
+    steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans + 1
     progress = Progress(steps, enabled=not args.quiet)
     try:
         result = run_benchmark(scenarios, repeats=args.repeats, progress=progress)
-        written = write_results(result, out, progress=progress)
+        written = write_results(result, out, videos=not args.no_video, progress=progress)
     finally:
         progress.close()
     print((out / "table3.md").read_text(encoding="utf-8"))
     print(f"wrote {len(written)} files to {out}/")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from harness.replay import dynamic_replay, kinematic_replay, load_replay_inputs
+    from harness.video import render_videos
+
+    trajectory, scenario, arm_model = load_replay_inputs(args.trajectory)
+    kin = kinematic_replay(arm_model, scenario, trajectory.q_rad)
+    dyn = dynamic_replay(arm_model, trajectory)
+    print(f"{args.trajectory}: {scenario.name} / {trajectory.meta.get('planner', '?')}")
+    print(f"  {kin.summary()}")
+    print(f"  {dyn.summary()}")
+    status = 0
+    if kin.disagreements.size:
+        print(f"  MuJoCo and the geometric analysis disagree at samples {kin.disagreements[:10]}")
+        status = 1
+    if not dyn.followable:
+        status = 1
+    if not args.no_video:
+        outcome = render_videos([Path(args.trajectory)], Path(args.out))
+        for line in outcome.messages:
+            print(f"  {line}")
+        for path in outcome.written:
+            print(f"  wrote {path} ({outcome.backend})")
+    return status
+
+
+def _view(args: argparse.Namespace) -> int:
+    import os
+
+    from harness.replay import load_replay_inputs
+
+    trajectory, _, arm_model = load_replay_inputs(args.trajectory)
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        print(
+            "error: the viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
+            "use `python -m harness replay` for an offscreen video",
+            file=sys.stderr,
+        )
+        return 2
+    import mujoco
+    import mujoco.viewer
+    import numpy as np
+
+    m = arm_model.model
+    d = mujoco.MjData(m)
+    with mujoco.viewer.launch_passive(m, d) as viewer:
+        while viewer.is_running():
+            start = time.monotonic()
+            for t in trajectory.time_s:
+                if not viewer.is_running():
+                    break
+                d.qpos[:2] = [
+                    np.interp(t, trajectory.time_s, trajectory.q_rad[:, j]) for j in (0, 1)
+                ]
+                mujoco.mj_forward(m, d)
+                viewer.sync()
+                time.sleep(max(0.0, start + t - time.monotonic()))
+            time.sleep(1.0)
     return 0
 
 
@@ -142,11 +202,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder (results)")
     p.set_defaults(func=_plan)
 
+    p = sub.add_parser("replay", help="replay a trajectory in MuJoCo: contacts, physics, video")
+    p.add_argument("trajectory", help="trajectory .npz written by plan or benchmark")
+    p.add_argument("--out", default="results", help="folder for the video (results)")
+    p.add_argument("--no-video", action="store_true", help="skip the offscreen video")
+    p.set_defaults(func=_replay)
+
+    p = sub.add_parser("view", help="play a trajectory in MuJoCo's viewer (needs a display)")
+    p.add_argument("trajectory", help="trajectory .npz")
+    p.set_defaults(func=_view)
+
     p = sub.add_parser("benchmark", help="every scenario with every planner: Table 3 and figures")
     p.add_argument("scenarios", nargs="*", help="scenario files (default: scenarios/case*.toml)")
     p.add_argument("--repeats", type=int, default=30, help="timed runs per stage (30)")
     p.add_argument("--out", default="results", help="output folder (results)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.add_argument("--no-video", action="store_true", help="skip the offscreen videos")
     p.set_defaults(func=_benchmark)
     return parser
 
@@ -162,6 +233,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except HarnessError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    except ValueError as e:
+    except (ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -20,6 +18,7 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 from scipy.interpolate import BSpline
 
+from harness.atomic import write_atomic
 from harness.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
 from harness.kinematics import forward_kinematics
 from harness.pipeline import RunResult
@@ -50,16 +49,10 @@ TABLE2_POINTS = np.array([[49.0, 2.0], [29.0, 6.0], [23.0, 23.0], [3.0, 31.0], [
 
 def save_figure(fig: Figure, path: Path) -> Path:
     """Write ``fig`` as PNG to ``path`` through a temporary file and a rename, then close it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, format="png")
-        os.replace(tmp, path)
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
-        Path(tmp).unlink(missing_ok=True)
         plt.close(fig)
-    return path
 
 
 def _draw_obstacles(ax: Axes, obstacles: Sequence[Obstacle]) -> None:

@@ -25,6 +25,7 @@ CM_PER_M = 100.0
 MIN_LINK_RADIUS_M = 0.0005
 OBSTACLE_HALF_HEIGHT_M = 0.2  # tall, so that a penetration escapes sideways, never vertically
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 1, 2
+SENSOR_CUTOFF_M = 1.0  # distances beyond 1 m read as 1 m; the workspace is 1 m across
 
 
 class ModelError(HarnessError):
@@ -55,7 +56,7 @@ def _add_obstacle(spec: mujoco.MjSpec, index: int, obstacle: Obstacle) -> None:
         "name": name,
         "contype": OBSTACLE_CONTYPE,
         "conaffinity": OBSTACLE_CONAFFINITY,
-        "rgba": [0.45, 0.45, 0.45, 1.0],
+        "rgba": [0.3, 0.33, 0.4, 1.0],
     }
     h = OBSTACLE_HALF_HEIGHT_M
     if isinstance(obstacle, Circle):
@@ -104,6 +105,19 @@ def build_model(scenario: Scenario, *, scene: Path = MODELS / "scene.xml") -> Ar
     spec.joint("elbow").range = list(arm.elbow_limits)
     for i, obstacle in enumerate(scenario.obstacles):
         _add_obstacle(spec, i, obstacle)
+    # One signed-distance sensor per link-obstacle pair: mj_sensorPos evaluates them all in
+    # one call, about twice as fast as calling mj_geomDistance pair by pair from Python.
+    for link in ("link1", "link2"):
+        for i in range(len(scenario.obstacles)):
+            spec.add_sensor(
+                name=f"{link}_obstacle{i + 1}",
+                type=mujoco.mjtSensor.mjSENS_GEOMDIST,
+                objtype=mujoco.mjtObj.mjOBJ_GEOM,
+                objname=link,
+                reftype=mujoco.mjtObj.mjOBJ_GEOM,
+                refname=f"obstacle{i + 1}",
+                cutoff=SENSOR_CUTOFF_M,
+            )
     try:
         model = spec.compile()
     except ValueError as e:
@@ -132,11 +146,11 @@ def mujoco_link_distance(arm_model: ArmModel, q: NDArray[np.float64]) -> NDArray
     m = arm_model.model
     d = mujoco.MjData(m)
     q = np.asarray(q, dtype=float)
-    out = np.empty((q.shape[0], 2, len(arm_model.obstacle_geoms)))
+    n_obs = len(arm_model.obstacle_geoms)
+    out = np.empty((q.shape[0], 2 * n_obs))
     for i, pose in enumerate(q):
         d.qpos[:2] = pose
         mujoco.mj_kinematics(m, d)
-        for k, link in enumerate(arm_model.link_geoms):
-            for j, ob in enumerate(arm_model.obstacle_geoms):
-                out[i, k, j] = mujoco.mj_geomDistance(m, d, link, ob, 1.0, None)
-    return out * CM_PER_M + arm_model.radius_offset_cm
+        mujoco.mj_sensorPos(m, d)
+        out[i] = d.sensordata[: 2 * n_obs]
+    return out.reshape(-1, 2, n_obs) * CM_PER_M + arm_model.radius_offset_cm

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
+import zipfile
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.atomic import write_atomic
 from harness.collision import clearance
 from harness.kinematics import inverse_kinematics
 
@@ -174,16 +174,21 @@ class WorkspaceMap:
 
 
 def write_npz_atomic(path: Path, **arrays: NDArray[np.generic]) -> None:
-    """Save arrays to an .npz at ``path``, never leaving a half-written file there."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".npz.tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Save arrays to a compressed .npz at ``path``, never leaving a half-written file there.
+
+    Unlike ``np.savez_compressed``, the zip entries carry a fixed date, so the same arrays
+    always give the same bytes and a re-run leaves committed results unchanged.
+    """
+
+    def write(tmp: str) -> None:
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for name, array in arrays.items():
+                info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                with zf.open(info, "w", force_zip64=True) as fh:
+                    np.lib.format.write_array(fh, np.asanyarray(array), allow_pickle=False)
+
+    write_atomic(path, write)
 
 
 def analyse_workspace(scenario: Scenario, *, resolution: float = 0.5) -> WorkspaceMap:

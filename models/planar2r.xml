@@ -3,7 +3,7 @@
      Where each number comes from: models/README.md. -->
 <mujoco model="planar2r">
   <compiler angle="radian" autolimits="true"/>
-  <option integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option integrator="implicitfast" timestep="0.001" gravity="0 0 -9.81"/>
 
   <default>
     <default class="planar2r">
@@ -46,10 +46,11 @@
   </worldbody>
 
   <actuator>
-    <!-- Position servos standing in for stepper drivers; gains untuned (models/README.md). -->
-    <general name="shoulder" joint="shoulder" class="planar2r" gainprm="60" biasprm="0 -60 -4"
+    <!-- Position servos standing in for stepper motors: stiffness = holding torque x 50 rotor
+         teeth, damping near critical, force limited to the holding torque (models/README.md). -->
+    <general name="shoulder" joint="shoulder" class="planar2r" gainprm="95" biasprm="0 -95 -3.6"
              forcerange="-1.9 1.9"/>
-    <general name="elbow" joint="elbow" class="planar2r" gainprm="20" biasprm="0 -20 -1"
+    <general name="elbow" joint="elbow" class="planar2r" gainprm="22.5" biasprm="0 -22.5 -0.5"
              forcerange="-0.45 0.45"/>
   </actuator>
 

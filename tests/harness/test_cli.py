@@ -22,7 +22,7 @@ def test_help_lists_the_commands() -> None:
         text=True,
         check=True,
     ).stdout
-    for command in ("analyse", "plan", "benchmark"):
+    for command in ("analyse", "plan", "replay", "view", "benchmark"):
         assert command in out
 
 
@@ -43,7 +43,7 @@ def test_unknown_planner_lists_the_known_ones(tmp_path: Path, capsys) -> None:
     assert code == 2
     err = capsys.readouterr().err
     assert "this scenario has: bezier, nurbs, nurbs_uniform" in err
-    assert "planner kinds available: bezier, nurbs" in err
+    assert "planner kinds available: bezier, line, nurbs" in err
     assert list(tmp_path.iterdir()) == []
 
 
@@ -106,3 +106,28 @@ def test_a_path_that_collides_exits_non_zero(edited_case, tmp_path: Path, capsys
     assert code == 1
     assert "leaves the acceptable area" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.npz"))
+
+
+def test_replay_reports_contacts_and_physics(tmp_path: Path, capsys) -> None:
+    code = main(["replay", str(ROOT / "results" / "case2_nurbs.npz"), "--no-video"])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "0 disagreements" in out
+    assert "followable" in out and "NOT followable" not in out
+
+
+def test_replay_of_a_trajectory_without_its_scenario_fails_cleanly(tmp_path: Path, capsys) -> None:
+    import shutil
+
+    moved = tmp_path / "t.npz"
+    shutil.copy(ROOT / "results" / "case2_nurbs.npz", moved)
+    assert main(["replay", str(moved), "--no-video"]) == 1
+    err = capsys.readouterr().err
+    assert str(moved) in err and "does not exist" in err
+
+
+def test_view_without_a_display_says_so(monkeypatch, capsys) -> None:
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", str(ROOT / "results" / "case2_nurbs.npz")]) == 2
+    assert "needs a display" in capsys.readouterr().err

@@ -129,7 +129,7 @@ def _cases():
         pytest.param(
             (('kind = "bezier"', 'kind = "dstar"'),),
             "planners.bezier.kind",
-            "known kinds: bezier, nurbs",
+            "known kinds: bezier, line, nurbs",
             id="unknown-planner-kind",
         ),
         pytest.param(
