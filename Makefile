@@ -4,11 +4,14 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-# Mesa renders MuJoCo offscreen on the CPU: EGL first, OSMesa as the fallback.
-DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+# Mesa renders MuJoCo offscreen on the CPU (EGL first, OSMesa as the fallback); the AVR
+# toolchain builds the firmware and simavr runs it.
+DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
+	gcc libc6-dev pkg-config gcc-avr binutils-avr avr-libc arduino-core-avr simavr libsimavr-dev \
+	libelf-dev
 
 .DEFAULT_GOAL := help
-.PHONY: help setup system-packages benchmark test check format clean
+.PHONY: help setup system-packages firmware benchmark test check format clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -26,14 +29,18 @@ setup: $(STAMP)  ## create .venv with the pinned packages
 system-packages:  ## install the Debian packages the renderer needs, when missing
 	@tools/ensure-debian-packages $(DEBIAN_PACKAGES)
 
-benchmark: $(STAMP) system-packages  ## plan and replay every case: Table 3, trajectories, figures, videos
+firmware: $(STAMP) system-packages  ## build the firmware and the simulator; print flash and RAM use
+	$(BIN)/python -m hw.build
+
+benchmark: firmware  ## plan and replay every case: Table 3, trajectories, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
+	$(BIN)/python -m hw.stress --out results/hw_stress.md
 	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
 		--benchmark-json=.benchmarks/speed.json -p no:cacheprovider -q
 
-test: $(STAMP) system-packages  ## lint, type-check and run the test suite
+test: firmware  ## lint, type-check and run the test suite
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
@@ -48,4 +55,4 @@ format: $(STAMP)  ## apply ruff's fixes and formatting
 	$(BIN)/ruff format .
 
 clean:  ## remove the virtual environment and caches (results/ stays)
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .benchmarks
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .benchmarks hw/build

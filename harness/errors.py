@@ -7,6 +7,7 @@ from typing import Any
 
 __all__ = [
     "HarnessError",
+    "InputFileError",
     "ReachError",
     "ScenarioError",
     "TrajectoryFileError",
@@ -22,8 +23,8 @@ def _show(value: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-class ScenarioError(HarnessError):
-    """A scenario file is unreadable or one of its fields is invalid.
+class InputFileError(HarnessError):
+    """An input data file is unreadable or one of its fields is invalid.
 
     The message names the file, the dotted field path and the offending value.
     """
@@ -36,12 +37,16 @@ class ScenarioError(HarnessError):
         *,
         value: Any = ...,
     ) -> None:
-        self.file = str(file) if file is not None else "<scenario>"
+        self.file = str(file) if file is not None else "<input>"
         self.field = field
         self.value = value
         where = f"{self.file}: {field}" if field else self.file
         shown = "" if value is ... else f" (got {_show(value)})"
         super().__init__(f"{where}: {message}{shown}")
+
+
+class ScenarioError(InputFileError):
+    """A scenario file is unreadable or one of its fields is invalid."""
 
 
 class ReachError(HarnessError):

@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NoReturn
 
-from harness.errors import ScenarioError
+from harness.errors import InputFileError, ScenarioError
 from harness.geometry import FieldError
 
 __all__ = ["Fields"]
@@ -22,9 +22,17 @@ class Fields:
     the keys this table accepts.
     """
 
-    def __init__(self, data: Mapping[str, Any], *, file: str | Path | None, path: str = "") -> None:
+    def __init__(
+        self,
+        data: Mapping[str, Any],
+        *,
+        file: str | Path | None,
+        path: str = "",
+        error: type[InputFileError] = ScenarioError,
+    ) -> None:
+        self.error = error
         if not isinstance(data, Mapping):
-            raise ScenarioError(file, path, "must be a table", value=data)
+            raise error(file, path, "must be a table", value=data)
         self.data = data
         self.file = file
         self.path = path
@@ -35,13 +43,13 @@ class Fields:
         return f"{self.path}.{key}" if self.path else key
 
     def fail(self, key: str, message: str, value: Any = ...) -> NoReturn:
-        """Raise a :class:`ScenarioError` about ``key``."""
-        raise ScenarioError(self.file, self.where(key), message, value=value)
+        """Raise this table's error class (a :class:`ScenarioError` by default) about ``key``."""
+        raise self.error(self.file, self.where(key), message, value=value)
 
     def rethrow(self, error: FieldError, prefix: str = "") -> NoReturn:
         """Re-raise a value object's :class:`FieldError` with this table's file and path."""
         key = f"{prefix}.{error.field}" if prefix else error.field
-        raise ScenarioError(self.file, self.where(key), error.message, value=error.value) from error
+        raise self.error(self.file, self.where(key), error.message, value=error.value) from error
 
     def has(self, key: str) -> bool:
         """Whether the table holds ``key``."""
@@ -61,6 +69,13 @@ class Fields:
         value = self.raw(key, default)
         if not isinstance(value, str):
             self.fail(key, "must be a string", value)
+        return value
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+        """A true or false value."""
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, "must be true or false", value)
         return value
 
     def number(self, key: str, default: Any = _MISSING, *, positive: bool = False) -> float:
@@ -121,7 +136,7 @@ class Fields:
     def table(self, key: str, default: Any = _MISSING) -> Fields:
         """A sub-table as a new :class:`Fields`."""
         value = self.raw(key, default)
-        return Fields(value, file=self.file, path=self.where(key))
+        return Fields(value, file=self.file, path=self.where(key), error=self.error)
 
     def tables(self, key: str) -> list[Fields]:
         """An array of tables (``[[key]]``), each as a :class:`Fields`; missing means empty."""
@@ -129,7 +144,8 @@ class Fields:
         if not isinstance(value, list):
             self.fail(key, "must be an array of tables ([[...]])", value)
         return [
-            Fields(v, file=self.file, path=f"{self.where(key)}[{i}]") for i, v in enumerate(value)
+            Fields(v, file=self.file, path=f"{self.where(key)}[{i}]", error=self.error)
+            for i, v in enumerate(value)
         ]
 
     def finish(self) -> None:

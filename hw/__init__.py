@@ -1,1 +1,1 @@
-"""Hardware: streaming trajectories to an Arduino UNO with two stepper drivers (to come)."""
+"""Hardware: streaming planar2r trajectories to an Arduino UNO with two stepper drivers."""

@@ -1,0 +1,82 @@
+/* Step generator logic (portable C). */
+#include "stepgen.h"
+#include "protocol.h"
+
+void stepgen_init(p2r_stepgen *g)
+{
+    for (uint8_t a = 0; a < P2R_AXES; a++) {
+        p2r_axis *x = &g->axis[a];
+        x->head = x->tail = 0;
+        x->left = 0;
+        x->active = 0;
+        x->position = 0;
+        x->flags = 0;
+    }
+    g->state = P2R_STATE_IDLE;
+    g->errors = 0;
+}
+
+uint8_t stepgen_depth(const p2r_stepgen *g, uint8_t axis)
+{
+    const p2r_axis *x = &g->axis[axis];
+    return (uint8_t)((x->tail + P2R_QUEUE_LEN - x->head) % P2R_QUEUE_LEN);
+}
+
+uint8_t stepgen_free(const p2r_stepgen *g, uint8_t axis)
+{
+    return (uint8_t)(P2R_QUEUE_LEN - 1 - stepgen_depth(g, axis));
+}
+
+int stepgen_push(p2r_stepgen *g, uint8_t axis, const p2r_move *m)
+{
+    if (axis >= P2R_AXES || m->count == 0 || m->interval < P2R_MIN_INTERVAL)
+        return -1;
+    p2r_axis *x = &g->axis[axis];
+    uint8_t next = (uint8_t)((x->tail + 1) % P2R_QUEUE_LEN);
+    if (next == x->head)
+        return -1;
+    x->queue[x->tail] = *m;
+    x->tail = next; /* published last: the ISR only reads slots before tail */
+    return 0;
+}
+
+static int load_next(p2r_axis *x)
+{
+    if (x->head == x->tail)
+        return 0;
+    const p2r_move *m = &x->queue[x->head];
+    x->interval = m->interval;
+    x->left = m->count;
+    x->add = m->add;
+    x->flags = m->flags;
+    x->head = (uint8_t)((x->head + 1) % P2R_QUEUE_LEN);
+    return 1;
+}
+
+uint8_t stepgen_start(p2r_stepgen *g, uint16_t first_interval[P2R_AXES])
+{
+    uint8_t mask = 0;
+    g->errors = 0;
+    for (uint8_t a = 0; a < P2R_AXES; a++) {
+        p2r_axis *x = &g->axis[a];
+        x->active = (uint8_t)load_next(x);
+        if (x->active) {
+            mask |= (uint8_t)(1u << a);
+            first_interval[a] = x->interval;
+        }
+    }
+    g->state = mask ? P2R_STATE_RUNNING : P2R_STATE_IDLE;
+    return mask;
+}
+
+void stepgen_halt(p2r_stepgen *g, uint8_t error)
+{
+    for (uint8_t a = 0; a < P2R_AXES; a++) {
+        p2r_axis *x = &g->axis[a];
+        x->active = 0;
+        x->left = 0;
+        x->head = x->tail;
+    }
+    g->errors |= error;
+    g->state = error ? P2R_STATE_ERROR : P2R_STATE_IDLE;
+}

@@ -1,0 +1,302 @@
+"""From a joint trajectory to timed step moves: exact step counts, checked limits.
+
+Each axis' target position is the joint angle in micro-steps, rounded to the nearest step:
+the motor steps when that rounded value changes, at the time the linearly interpolated
+trajectory crosses the half-step between the two values. Counting against the rounded
+absolute position, never summing rounded increments, means no drift: the step count of a
+run is exactly round(end) - round(start).
+
+Step times [ticks of the board's 2 MHz timer] become the firmware's moves: count events,
+the first `interval` ticks after the previous one, each next one `add` ticks longer
+(Klipper's compression), each event within TOLERANCE_TICKS of its planned time. A gap too
+long for one 16-bit interval becomes a dwell.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hw.config import AxisConfig, StepperConfig, radians_to_steps
+from hw.errors import LimitError
+
+__all__ = [
+    "FLAG_DIR",
+    "FLAG_DWELL",
+    "FLAG_LAST",
+    "TICK_HZ",
+    "AxisPlan",
+    "StepPlan",
+    "check_limits",
+    "expand_moves",
+    "plan_steps",
+]
+
+TICK_HZ = 2_000_000
+MIN_INTERVAL = 80  # the firmware's P2R_MIN_INTERVAL
+MAX_INTERVAL = 65535
+TOLERANCE_TICKS = 8  # 4 us: each step within this of its planned time
+FLAG_DIR, FLAG_DWELL, FLAG_LAST = 0x01, 0x02, 0x04
+IntArray = NDArray[np.int64]
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AxisPlan:
+    """The steps of one axis.
+
+    Attributes:
+        config: the axis.
+        start_steps: position at the start [micro-steps].
+        end_steps: position at the end [micro-steps].
+        step_ticks: planned time of each step from the run's start, shape (S,) [ticks].
+        step_dirs: +1 or -1 for each step, shape (S,).
+        moves: the firmware moves (interval, count, add, flags), shape (K, 4).
+    """
+
+    config: AxisConfig
+    start_steps: int
+    end_steps: int
+    step_ticks: IntArray
+    step_dirs: IntArray
+    moves: IntArray
+
+    @property
+    def peak_step_rate_hz(self) -> float:
+        """Highest step rate between two consecutive steps [steps/s]."""
+        if self.step_ticks.size < 2:
+            return 0.0
+        return float(TICK_HZ / np.diff(self.step_ticks).min())
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """Both axes' steps for one trajectory.
+
+    Attributes:
+        axes: (shoulder, elbow).
+        duration_s: motion time of the trajectory [s].
+    """
+
+    axes: tuple[AxisPlan, AxisPlan]
+    duration_s: float
+
+    def summary(self) -> str:
+        """The plan in a few lines, as ``--dry-run`` prints it."""
+        lines = [f"duration {self.duration_s:.3f} s"]
+        for ax in self.axes:
+            net = ax.end_steps - ax.start_steps
+            lines.append(
+                f"{ax.config.name:>8}: {ax.step_ticks.size} steps (net {net:+d}, from "
+                f"{ax.start_steps} to {ax.end_steps}), {len(ax.moves)} moves, peak "
+                f"{ax.peak_step_rate_hz:.0f} steps/s"
+            )
+        return "\n".join(lines)
+
+
+def check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> None:
+    """Check every sample against the configured angle, speed, acceleration, step-rate limits.
+
+    Raises:
+        LimitError: naming the first sample, the joint and the limit broken.
+    """
+    h = np.diff(time_s)
+    qd = np.diff(q_rad, axis=0) / h[:, None]
+    qdd = np.diff(qd, axis=0) / ((h[:-1] + h[1:]) / 2.0)[:, None]
+    for j, ax in enumerate(config.axes):
+        lo, hi = ax.angle_limits_rad
+        checks = [
+            (q_rad[:, j] < lo - 1e-9, q_rad[:, j], "angle", f"[{lo:.4f}, {hi:.4f}] rad"),
+            (q_rad[:, j] > hi + 1e-9, q_rad[:, j], "angle", f"[{lo:.4f}, {hi:.4f}] rad"),
+            (
+                np.abs(qd[:, j]) > ax.max_velocity_rad_s * (1 + 1e-9),
+                qd[:, j],
+                "speed",
+                f"{ax.max_velocity_rad_s:g} rad/s",
+            ),
+            (
+                np.abs(qdd[:, j]) > ax.max_acceleration_rad_s2 * (1 + 1e-9),
+                qdd[:, j],
+                "acceleration",
+                f"{ax.max_acceleration_rad_s2:g} rad/s^2",
+            ),
+            (
+                np.abs(qd[:, j] * ax.steps_per_rad) > ax.max_step_rate_hz,
+                qd[:, j] * ax.steps_per_rad,
+                "step rate",
+                f"{ax.max_step_rate_hz:g} steps/s",
+            ),
+        ]
+        for bad, values, what, limit in checks:
+            if np.any(bad):
+                i = int(np.argmax(bad))
+                raise LimitError(
+                    f"sample {i} (t = {time_s[i]:.3f} s): {ax.name} {what} {values[i]:.4g} "
+                    f"breaks the limit {limit}"
+                )
+
+
+def _step_events(time_s: FloatArray, s: FloatArray) -> tuple[FloatArray, IntArray]:
+    """Times [s] and directions of the integer changes of round(s(t)), s linear in t."""
+    times, dirs = [], []
+    for i in range(s.size - 1):
+        a, b = s[i], s[i + 1]
+        na, nb = round(a), round(b)
+        if na == nb:
+            continue
+        d = 1 if nb > na else -1
+        # The half-steps crossed between a and b: na + d/2, na + 3d/2, ...
+        for k in range(abs(nb - na)):
+            boundary = na + d * (k + 0.5)
+            frac = (boundary - a) / (b - a)
+            times.append(time_s[i] + frac * (time_s[i + 1] - time_s[i]))
+            dirs.append(d)
+    return np.asarray(times, dtype=float), np.asarray(dirs, dtype=np.int64)
+
+
+def _dwell_moves(ticks: int) -> list[tuple[int, int, int, int]]:
+    """Dwell moves that wait exactly `ticks` (>= MIN_INTERVAL) without stepping."""
+    pieces = math.ceil(ticks / 60000)
+    base, rem = divmod(ticks, pieces)
+    out = []
+    if rem:
+        out.append((base + 1, rem, 0, FLAG_DWELL))
+    if pieces - rem:
+        out.append((base, pieces - rem, 0, FLAG_DWELL))
+    return out
+
+
+def _fit(gaps: IntArray, planned: IntArray, t0: int, n: int) -> tuple[int, int] | None:
+    """(interval, add) for the next n events after t0, each within tolerance of its plan.
+
+    Candidates: the integer neighbours of the least-squares fit of
+    t_k = t0 + k interval + add k (k - 1) / 2, and of the fit that keeps the first gap and
+    lands the last event exactly. Of those within tolerance, the one whose last event is
+    closest to its plan wins, so that no offset is handed on to the next move.
+    """
+    if n == 1:
+        return (int(gaps[0]), 0) if MIN_INTERVAL <= gaps[0] <= MAX_INTERVAL else None
+    k = np.arange(1, n + 1)
+    target = (planned[:n] - t0).astype(float)
+    tri = k * (k - 1) / 2.0
+    (i_ls, a_ls), *_ = np.linalg.lstsq(np.column_stack([k, tri]), target, rcond=None)
+    first = float(gaps[0])
+    a_end = (target[-1] - n * first) / tri[-1]
+    i_flat = target[-1] / n
+    candidates = {
+        (i, a)
+        for i_real, a_real in ((i_ls, a_ls), (first, a_end), (i_flat, 0.0))
+        for i in (math.floor(i_real), math.ceil(i_real))
+        for a in (math.floor(a_real), math.ceil(a_real))
+    }
+    best: tuple[int, int] | None = None
+    best_end = math.inf
+    for interval, add in candidates:
+        if abs(add) > 32767:
+            continue
+        last = interval + add * (n - 1)
+        if min(interval, last) < MIN_INTERVAL or max(interval, last) > MAX_INTERVAL:
+            continue
+        err = t0 + k * interval + add * k * (k - 1) // 2 - planned[:n]
+        if np.abs(err).max() <= TOLERANCE_TICKS and abs(err[-1]) < best_end:
+            best, best_end = (interval, add), abs(err[-1])
+    return best
+
+
+def _compress(ticks: IntArray, dirs: IntArray) -> IntArray:
+    """Moves for steps at absolute `ticks` with directions `dirs`."""
+    moves: list[tuple[int, int, int, int]] = []
+    now = 0  # actual time of the last event the moves produce
+    i = 0
+    while i < ticks.size:
+        gap = int(ticks[i]) - now
+        if gap > MAX_INTERVAL:
+            wait = gap - 30000
+            moves += _dwell_moves(wait)
+            now += wait
+            gap = 30000
+        flags = FLAG_DIR if dirs[i] < 0 else 0
+        # The longest run of same-direction steps, each gap in range, that one move fits.
+        j = i
+        while (
+            j + 1 < ticks.size
+            and dirs[j + 1] == dirs[i]
+            and ticks[j + 1] - ticks[j] <= MAX_INTERVAL
+        ):
+            j += 1
+        planned = ticks[i : j + 1]
+        gaps = np.diff(np.concatenate([[now], planned]))
+        best, n = _fit(gaps, planned, now, 1), 1
+        lo, hi = 1, min(planned.size, 65535)
+        probe = 2
+        while probe <= hi and (fit := _fit(gaps, planned, now, probe)) is not None:
+            best, lo = fit, probe
+            probe *= 2
+        hi = min(probe - 1, hi)
+        while lo < hi:  # the largest count that still fits, between lo and hi
+            mid = (lo + hi + 1) // 2
+            fit = _fit(gaps, planned, now, mid)
+            if fit is not None:
+                best, lo = fit, mid
+            else:
+                hi = mid - 1
+        n = lo
+        assert best is not None
+        interval, add = best
+        moves.append((interval, n, add, flags))
+        now = int(now + n * interval + add * n * (n - 1) // 2)
+        i += n
+    out = np.asarray(moves, dtype=np.int64).reshape(-1, 4)
+    if out.size:
+        out[-1, 3] |= FLAG_LAST
+    return out
+
+
+def expand_moves(moves: IntArray) -> tuple[IntArray, IntArray]:
+    """The step times [ticks] and directions a list of moves produces, as the firmware runs it.
+
+    An independent re-implementation of the firmware's rule, for checking plans.
+    """
+    now = 0
+    times, dirs = [], []
+    for interval, count, add, flags in moves:
+        ival = int(interval)
+        for _ in range(int(count)):
+            now += ival
+            if not flags & FLAG_DWELL:
+                times.append(now)
+                dirs.append(-1 if flags & FLAG_DIR else 1)
+            ival += int(add)
+    return np.asarray(times, dtype=np.int64), np.asarray(dirs, dtype=np.int64)
+
+
+def plan_steps(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> StepPlan:
+    """Check the limits, then plan both axes' steps and moves.
+
+    Raises:
+        LimitError: a sample breaks a limit of the configuration.
+    """
+    check_limits(config, time_s, q_rad)
+    axes = []
+    for j, ax in enumerate(config.axes):
+        s = radians_to_steps(ax, q_rad[:, j])
+        t, dirs = _step_events(time_s, s)
+        # Planned ticks from the start; at least MIN_INTERVAL after the start and apart.
+        ticks = np.round(t * TICK_HZ).astype(np.int64)
+        ticks = np.maximum(ticks, MIN_INTERVAL)
+        for k in range(1, ticks.size):
+            ticks[k] = max(ticks[k], ticks[k - 1] + MIN_INTERVAL)
+        axes.append(
+            AxisPlan(
+                config=ax,
+                start_steps=round(s[0]),
+                end_steps=round(s[-1]),
+                step_ticks=ticks,
+                step_dirs=dirs,
+                moves=_compress(ticks, dirs),
+            )
+        )
+    return StepPlan((axes[0], axes[1]), float(time_s[-1]))

@@ -1,0 +1,281 @@
+"""``python -m hw.replay TRAJECTORY.npz``: stream a planned trajectory to the Arduino arm.
+
+Nothing is sent to a board before every check passes: the file is ours, the stepper
+configuration is valid, and every sample keeps the configured angle, speed, acceleration
+and step-rate limits. The board must stand at the trajectory's start: its step counters are
+read and the run refuses unless they equal the start, unless ``--set-start`` (you placed the
+arm at the start pose by hand) or ``--approach`` (a joint-space move from where the board
+says it is, collision-checked against the scenario before it runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from contextlib import ExitStack
+
+import numpy as np
+
+from harness.errors import HarnessError
+from harness.trajectory import Trajectory, load_trajectory
+from hw import protocol as p
+from hw.config import DEFAULT_CONFIG, StepperConfig, load_config
+from hw.errors import HardwareError, PortError
+from hw.link import Link
+from hw.plan import StepPlan, plan_steps
+from hw.runner import RunReport, run_plan
+
+__all__ = ["approach_trajectory", "find_board", "main", "open_board"]
+
+# USB vendor ids of UNOs and their clones: Arduino, Arduino.org, WCH CH340, FTDI.
+BOARD_VIDS = {0x2341, 0x2A03, 0x1A86, 0x0403}
+BOOT_WAIT_S = 2.5
+
+
+def find_board() -> str:
+    """The serial port of the one board plugged in.
+
+    Raises:
+        PortError: none or several found; the message lists the ports seen and the options.
+    """
+    from serial.tools import list_ports
+
+    ports = list(list_ports.comports())
+    boards = [port.device for port in ports if port.vid in BOARD_VIDS]
+    if len(boards) == 1:
+        return boards[0]
+    seen = ", ".join(f"{port.device} ({port.description})" for port in ports) or "none"
+    what = "no Arduino board found" if not boards else f"several boards found: {', '.join(boards)}"
+    raise PortError(
+        f"{what}; serial ports seen: {seen}. Use --port PORT to choose one, --sim to run "
+        "against the simulated UNO, or --dry-run to see the plan without a board."
+    )
+
+
+def open_board(port: str, baud: int):  # type: ignore[no-untyped-def]
+    """Open a board's port and let it boot.
+
+    Opening the port pulls the UNO's DTR line, which resets it: the firmware then announces
+    itself with a BOOT frame. This is the one place that knows that quirk; a board or a
+    simulator that does not reset simply sends nothing, and the wait ends early.
+
+    Raises:
+        PortError: the port does not exist or is busy.
+    """
+    import serial
+
+    try:
+        stream = serial.Serial(port, baud, timeout=0, write_timeout=2)
+    except serial.SerialException as e:
+        raise PortError(f"cannot open {port}: {e}") from None
+    deadline = time.monotonic() + BOOT_WAIT_S
+    parser = p.FrameParser()
+    while time.monotonic() < deadline:
+        data = stream.read(stream.in_waiting or 1)
+        if any(f.payload[:1] == bytes([p.Rsp.BOOT]) for f in parser.feed(data)):
+            break
+        if not data:
+            time.sleep(0.01)
+            if time.monotonic() > deadline - BOOT_WAIT_S + 0.3 and not parser.buffer:
+                break  # nothing at all in 0.3 s: a board that did not reset
+    return stream
+
+
+def approach_trajectory(
+    trajectory: Trajectory, config: StepperConfig, current_steps: tuple[int, int]
+) -> Trajectory:
+    """A rest-to-rest joint-space move from the board's position to the trajectory's start.
+
+    Each joint follows a smooth cubic profile at 40% of its configured speed and
+    acceleration. The move is checked against the scenario's obstacles with the geometric
+    analysis before it is returned.
+
+    Raises:
+        HardwareError: the move would hit an obstacle or leave the joint limits.
+    """
+    from harness.collision import clearance
+    from harness.kinematics import forward_kinematics
+    from harness.scenario import load_scenario
+
+    q0 = np.array([s / ax.steps_per_rad for s, ax in zip(current_steps, config.axes, strict=True)])
+    q1 = trajectory.q_rad[0]
+    dq = np.abs(q1 - q0)
+    vmax = 0.4 * np.array([ax.max_velocity_rad_s for ax in config.axes])
+    amax = 0.4 * np.array([ax.max_acceleration_rad_s2 for ax in config.axes])
+    # Cubic s(t) = 3u^2 - 2u^3: peak speed 1.5 dq/T, peak acceleration 6 dq/T^2.
+    duration = float(max((1.5 * dq / vmax).max(), np.sqrt((6 * dq / amax).max()), 0.1))
+    t = np.linspace(0.0, duration, max(int(duration / 0.01), 2) + 1)
+    u = t / duration
+    shape = 3 * u**2 - 2 * u**3
+    q = q0 + shape[:, None] * (q1 - q0)
+    source = trajectory.scenario_file
+    if source is None or not source.is_file():
+        raise HardwareError("cannot check the approach move: the trajectory's scenario is missing")
+    scenario = load_scenario(source)
+    if not np.all(scenario.arm.within_limits(q)):
+        raise HardwareError("the approach move leaves the scenario's joint limits; refusing")
+    if scenario.obstacles:
+        worst = clearance(scenario.arm, scenario.obstacles, q).min(axis=1)
+        if np.any(worst <= 0.0):
+            i = int(np.argmax(worst <= 0.0))
+            raise HardwareError(
+                f"the approach move would touch an obstacle at {t[i]:.2f} s; move the arm near "
+                "the start by hand and use --set-start"
+            )
+    _, tip = forward_kinematics(scenario.arm, q)
+    return Trajectory(t, q, tip, {"planner": "approach"}, source)
+
+
+def _progress_bar(fraction: float) -> None:
+    width = 30
+    filled = int(width * fraction)
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {100 * fraction:5.1f} %")
+    sys.stderr.flush()
+
+
+def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
+    stop = threading.Event()
+    result: dict[str, object] = {}
+
+    def work() -> None:
+        try:
+            result["report"] = run_plan(
+                link, plan, progress=_progress_bar if show else None, stop=stop
+            )
+        except BaseException as e:  # handed to the main thread
+            result["error"] = e
+
+    worker = threading.Thread(target=work, name=f"run {label}", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(0.1)
+    except KeyboardInterrupt:
+        stop.set()  # the worker sends STOP and reads the counters back
+        worker.join(5.0)
+    if show:
+        sys.stderr.write("\n")
+    if "error" in result:
+        raise result["error"]  # type: ignore[misc]
+    return result["report"]  # type: ignore[return-value]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m hw.replay``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m hw.replay", description="Stream a planar2r trajectory to the Arduino arm."
+    )
+    parser.add_argument("trajectory", help="trajectory .npz written by `python -m harness`")
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="stepper configuration TOML")
+    parser.add_argument("--port", help="serial port (default: find the board)")
+    parser.add_argument("--dry-run", action="store_true", help="print the plan; no port")
+    parser.add_argument("--sim", action="store_true", help="run against the simulated UNO")
+    start = parser.add_mutually_exclusive_group()
+    start.add_argument(
+        "--set-start",
+        action="store_true",
+        help="declare that the arm stands at the trajectory's start pose",
+    )
+    start.add_argument(
+        "--approach",
+        action="store_true",
+        help="first move to the start along a collision-checked joint path",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    return parser
+
+
+def run(args: argparse.Namespace, *, port: str | None = None) -> int:
+    """Everything after parsing; ``port`` overrides the search (tests pass a proxy's pty)."""
+    trajectory = load_trajectory(args.trajectory)
+    config = load_config(args.config)
+    plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    print(
+        f"{args.trajectory}: {trajectory.meta.get('scenario', '?')} / "
+        f"{trajectory.meta.get('planner', '?')}"
+    )
+    print(plan.summary())
+    if args.dry_run:
+        return 0
+    show = not args.quiet and sys.stderr.isatty()
+    with ExitStack() as stack:
+        if args.sim and port is None:
+            from hw.sim import SimulatedUno
+
+            sim = stack.enter_context(SimulatedUno())
+            port = sim.port
+            print(f"simulated UNO on {port}")
+        elif port is None:
+            port = args.port or find_board()
+        stream = open_board(port, config.baud)
+        stack.callback(stream.close)
+        link = Link(stream)
+        info = link.identify()
+        print(f"board: planar2r firmware {info.firmware_version}, protocol {info.protocol_version}")
+        status = link.status()
+        start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
+        if status.state == "running":
+            raise HardwareError("the board is still running a move; wait or power-cycle it")
+        if args.set_start or args.sim:
+            link.send(p.cmd_set_position(*start))
+            link.flush(1.0)
+        elif status.position_steps != start:
+            if not args.approach:
+                raise HardwareError(
+                    f"the board stands at {status.position_steps} steps, the trajectory starts at "
+                    f"{start}: use --approach for a collision-checked move there, or place the "
+                    "arm at the start pose by hand and use --set-start"
+                )
+            move = approach_trajectory(trajectory, config, status.position_steps)
+            approach = plan_steps(config, move.time_s, move.q_rad)
+            approach = _shift_start(approach, status.position_steps)
+            print(f"approach: {approach.summary().splitlines()[0]}, collision-checked")
+            report = _execute(link, approach, "approach", show)
+            if not report.exact or report.stopped:
+                raise HardwareError(f"the approach move ended at {report.final.position_steps}")
+            link.send(p.cmd_set_position(*start))
+            link.flush(1.0)
+        report = _execute(link, plan, "trajectory", show)
+        link.send(p.cmd_enable(False) if report.stopped else p.cmd_status())
+        link.flush(1.0)
+    counted = report.final.position_steps
+    print(
+        f"commanded end {report.expected_steps} steps, board counted {counted} "
+        f"({report.resends} frames resent)"
+    )
+    if report.stopped:
+        print("stopped on request: both axes halted, queue flushed, drivers disabled")
+        return 130
+    if not report.exact:
+        print("MISMATCH between commanded and counted steps", file=sys.stderr)
+        return 1
+    print("step counts exact")
+    return 0
+
+
+def _shift_start(plan: StepPlan, current: tuple[int, int]) -> StepPlan:
+    # The approach starts exactly where the board stands, not at the rounded angle.
+    import dataclasses
+
+    axes = tuple(
+        dataclasses.replace(ax, start_steps=c, end_steps=ax.end_steps + (c - ax.start_steps))
+        for ax, c in zip(plan.axes, current, strict=True)
+    )
+    return dataclasses.replace(plan, axes=axes)  # type: ignore[arg-type]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except (HarnessError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""Both axes at a high step rate in the simulated UNO: the timing error of every pulse.
+
+``python -m hw.stress`` ramps both axes to 10 kHz together, holds, and ramps down, streams
+the plan through the reliable link, and compares each STEP pulse the simulator logged with
+its planned time. Written to results/hw_stress.md by ``make benchmark``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hw.config import load_config
+from hw.link import Link
+from hw.plan import TICK_HZ, AxisPlan, StepPlan, _compress
+from hw.runner import RunReport, run_plan
+from hw.sim import PinLog, SimulatedUno
+
+__all__ = ["StressResult", "ramp_plan", "run_stress", "timing_errors_us"]
+
+
+def _ramp_ticks(rate_hz: float, ramp_s: float, hold_s: float) -> np.ndarray:
+    """Step times [ticks] of a trapezoidal speed profile peaking at rate_hz."""
+    accel = rate_hz / ramp_s  # [steps/s^2]
+    n_ramp = int(0.5 * accel * ramp_s**2)
+    n_hold = int(rate_hz * hold_s)
+    k = np.arange(1, n_ramp + 1)
+    up = np.sqrt(2.0 * k / accel)
+    hold = ramp_s + np.arange(1, n_hold + 1) / rate_hz
+    t_end_hold = ramp_s + n_hold / rate_hz
+    down = t_end_hold + ramp_s - up[::-1]
+    times = np.concatenate([up, hold, down[1:]])
+    return np.round(times * TICK_HZ).astype(np.int64)
+
+
+def ramp_plan(rate_hz: float = 10_000.0, ramp_s: float = 0.2, hold_s: float = 0.6) -> StepPlan:
+    """Both axes: the same trapezoidal profile, the elbow in the negative direction."""
+    config = load_config()
+    ticks = _ramp_ticks(rate_hz, ramp_s, hold_s)
+    axes = []
+    for j, sign in ((0, 1), (1, -1)):
+        dirs = np.full(ticks.size, sign, dtype=np.int64)
+        axes.append(
+            AxisPlan(config.axes[j], 0, sign * ticks.size, ticks, dirs, _compress(ticks, dirs))
+        )
+    return StepPlan((axes[0], axes[1]), float(ticks[-1] / TICK_HZ))
+
+
+def timing_errors_us(plan: StepPlan, pins: PinLog) -> tuple[np.ndarray, np.ndarray]:
+    """Each logged pulse minus its planned time [us], after one common offset for both axes
+    (the run's start, taken from the axis whose first step is planned earliest)."""
+    first = min(
+        (0, 1), key=lambda a: plan.axes[a].step_ticks[0] if plan.axes[a].step_ticks.size else 1e18
+    )
+    offset = pins.step_us[first][0] - plan.axes[first].step_ticks[0] / (TICK_HZ / 1e6)
+    return tuple(
+        pins.step_us[a] - (plan.axes[a].step_ticks / (TICK_HZ / 1e6) + offset) for a in (0, 1)
+    )
+
+
+@dataclass(frozen=True)
+class StressResult:
+    """What one stress run measured."""
+
+    plan: StepPlan
+    report: RunReport
+    pins: PinLog
+    errors_us: tuple[np.ndarray, np.ndarray]
+
+
+def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: ignore[no-untyped-def]
+    """Stream ``plan`` into a fresh simulated UNO and measure every pulse."""
+    import serial
+
+    with SimulatedUno() as sim:
+        port = sim.port
+        proxy = port_wrapper(port) if port_wrapper else None
+        stream = serial.Serial(proxy.port if proxy else port, 250000, timeout=0)
+        try:
+            link = Link(stream)
+            link.identify()
+            report = run_plan(link, plan)
+        finally:
+            stream.close()
+            if proxy:
+                proxy.close()
+        sim.close()
+        pins = sim.pins()
+    return StressResult(plan, report, pins, timing_errors_us(plan, pins))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the 10 kHz stress test and write its figures."""
+    parser = argparse.ArgumentParser(prog="python -m hw.stress")
+    parser.add_argument("--rate", type=float, default=10_000.0, help="peak step rate [Hz]")
+    parser.add_argument("--out", default="results/hw_stress.md")
+    args = parser.parse_args(argv)
+    plan = ramp_plan(args.rate)
+    result = run_stress(plan)
+    lines = ["# Firmware in the simulator: both axes at a high step rate", ""]
+    lines.append(
+        f"Both axes ramp to {args.rate:g} steps/s together in 0.2 s, hold 0.6 s and ramp down "
+        f"({plan.axes[0].step_ticks.size} steps each, {len(plan.axes[0].moves)} and "
+        f"{len(plan.axes[1].moves)} moves), streamed at 250000 baud into the firmware in simavr."
+    )
+    lines.append("")
+    lines.append(
+        "| axis | pulses logged / planned | net steps counted / commanded | "
+        "largest timing error [us] | 99th percentile [us] |"
+    )
+    lines.append("| --- | ---: | ---: | ---: | ---: |")
+    ok = result.report.exact
+    for a, name in enumerate(("shoulder", "elbow")):
+        err = np.abs(result.errors_us[a]) if result.errors_us[a].size else np.zeros(1)
+        lines.append(
+            f"| {name} | {result.pins.step_us[a].size} / {plan.axes[a].step_ticks.size} | "
+            f"{result.pins.net_steps(a)} / {plan.axes[a].end_steps} | {err.max():.2f} | "
+            f"{np.percentile(err, 99):.2f} |"
+        )
+        ok &= result.pins.step_us[a].size == plan.axes[a].step_ticks.size
+    lines += [
+        "",
+        f"Board counters {result.report.final.position_steps}, state "
+        f"{result.report.final.state}, underrun {result.report.final.underrun}; "
+        f"{result.report.resends} frames resent.",
+        "",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(out)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,66 @@
+"""Stepper configuration: defaults, the radians-to-steps conversion, bad files."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hw.config import DEFAULT_CONFIG, load_config, radians_to_steps
+from hw.errors import ConfigError
+
+
+def test_defaults_are_200_full_steps_and_16_microsteps() -> None:
+    config = load_config()
+    shoulder, elbow = config.axes
+    assert (shoulder.full_steps_per_rev, shoulder.microsteps) == (200, 16)
+    assert radians_to_steps(shoulder, 2 * math.pi) == pytest.approx(3200.0)
+    assert config.baud == 250000
+    assert elbow.name == "elbow"
+
+
+def test_gear_ratio_and_inversion_scale_and_flip_the_steps(tmp_path: Path) -> None:
+    text = DEFAULT_CONFIG.read_text().replace("gear_ratio = 1.0", "gear_ratio = 3.0", 1)
+    text = text.replace("invert = false", "invert = true", 1)
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    shoulder = load_config(path).axes[0]
+    np.testing.assert_allclose(radians_to_steps(shoulder, np.array([math.pi])), [-4800.0])
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field", "fragment"),
+    [
+        ("microsteps = 16", "microsteps = 12", "shoulder.microsteps", "power of two"),
+        ("gear_ratio = 1.0", "gear_ratio = nan", "shoulder.gear_ratio", "finite"),
+        ("gear_ratio = 1.0", "gear_ratio = -2.0", "shoulder.gear_ratio", "positive"),
+        ("baud = 250000", "baud = 12345", "baud", "must be one of"),
+        ("invert = false", "invert = 'no'", "shoulder.invert", "true or false"),
+        (
+            "max_step_rate_hz = 20000.0",
+            "max_step_rate_hz = 90000.0",
+            "shoulder.max_step_rate_hz",
+            "at most 25000",
+        ),
+        (
+            "full_steps_per_rev = 200",
+            "full_steps_per_rev = 200\nteeth = 3",
+            "shoulder.teeth",
+            "unknown key",
+        ),
+        ("max_velocity_rad_s = 1.5\n", "\n", "shoulder.max_velocity_rad_s", "missing"),
+        ("[elbow]", "[elbow", "", "not valid TOML"),
+    ],
+)
+def test_bad_configuration_names_file_field_and_value(tmp_path, old, new, field, fragment) -> None:
+    text = DEFAULT_CONFIG.read_text()
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert err.value.field == field
+    assert fragment in str(err.value)
+    assert str(path) in str(err.value)

@@ -1,0 +1,136 @@
+"""``python -m hw.replay``: dry run, clear errors, and nothing sent before every check passes."""
+
+from __future__ import annotations
+
+import os
+import struct
+import threading
+import tty
+
+import numpy as np
+import pytest
+
+from hw import protocol as p
+from hw import replay
+from tests.conftest import ROOT
+
+TRAJ = ROOT / "results" / "case1_bezier.npz"
+
+
+def test_dry_run_prints_the_plan_without_a_port(capsys) -> None:
+    assert replay.main([str(TRAJ), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "shoulder:" in out and "elbow:" in out and "peak" in out and "moves" in out
+
+
+@pytest.mark.parametrize(
+    ("make", "fragment"),
+    [
+        (lambda d: d.joinpath("x.npz").write_bytes(b"not a zip") and d / "x.npz", "not a readable"),
+        (
+            lambda d: (np.savez(d / "y.npz", a=np.zeros(3)), d / "y.npz")[1],
+            "not a planar2r trajectory",
+        ),
+    ],
+)
+def test_a_bad_file_fails_before_any_port_is_opened(
+    tmp_path, capsys, monkeypatch, make, fragment
+) -> None:
+    opened = []
+    monkeypatch.setattr(replay, "open_board", lambda *a: opened.append(a))
+    path = make(tmp_path)
+    assert replay.main([str(path), "--port", "/dev/null"]) == 1
+    assert fragment in capsys.readouterr().err
+    assert opened == []
+
+
+def test_a_trajectory_beyond_a_limit_is_refused_before_any_port(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    config = (
+        (ROOT / "hw" / "steppers.toml")
+        .read_text()
+        .replace("max_velocity_rad_s = 2.0", "max_velocity_rad_s = 0.3")
+    )
+    (tmp_path / "c.toml").write_text(config)
+    opened = []
+    monkeypatch.setattr(replay, "open_board", lambda *a: opened.append(a))
+    assert (
+        replay.main([str(TRAJ), "--config", str(tmp_path / "c.toml"), "--port", "/dev/null"]) == 1
+    )
+    err = capsys.readouterr().err
+    assert "elbow speed" in err and "breaks the limit 0.3 rad/s" in err
+    assert opened == []
+
+
+def test_a_port_that_does_not_exist_is_named(capsys) -> None:
+    assert replay.main([str(TRAJ), "--port", "/dev/planar2r-nope"]) == 1
+    assert "cannot open /dev/planar2r-nope" in capsys.readouterr().err
+
+
+def test_no_board_found_lists_the_ports_and_the_options(monkeypatch, capsys) -> None:
+    class Port:
+        device, description, vid = "/dev/ttyS0", "a serial port", None
+
+    import serial.tools.list_ports as lp
+
+    monkeypatch.setattr(lp, "comports", lambda: [Port()])
+    assert replay.main([str(TRAJ)]) == 1
+    err = capsys.readouterr().err
+    assert "no Arduino board found" in err and "/dev/ttyS0 (a serial port)" in err
+    assert "--port" in err and "--sim" in err and "--dry-run" in err
+
+
+def _fake_board(reply_version: int | None):
+    """A pty whose far end answers IDENTIFY with the given protocol version, or never."""
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    stop = threading.Event()
+
+    def serve() -> None:
+        parser = p.FrameParser()
+        while not stop.is_set():
+            try:
+                data = os.read(master, 256)
+            except OSError:
+                return
+            for frame in parser.feed(data):
+                if reply_version is not None and frame.payload[0] == p.Cmd.IDENTIFY:
+                    info = bytes([p.Rsp.IDENTIFY, frame.payload[1], reply_version, 1, 47])
+                    os.write(master, p.encode_frame(0, info + struct.pack("<I", 2_000_000)))
+
+    threading.Thread(target=serve, daemon=True).start()
+    return os.ttyname(slave), lambda: (stop.set(), os.close(master), os.close(slave))
+
+
+@pytest.mark.parametrize(
+    ("version", "fragment"), [(2, "speaks protocol version 2"), (None, "no answer")]
+)
+def test_a_board_of_another_protocol_or_none_is_refused(version, fragment, capsys) -> None:
+    port, close = _fake_board(version)
+    try:
+        args = replay.build_parser().parse_args([str(TRAJ), "--set-start"])
+        with pytest.raises(Exception, match=fragment):
+            replay.run(args, port=port)
+    finally:
+        close()
+
+
+def test_the_run_refuses_when_the_board_is_not_at_the_start(capsys) -> None:
+    from hw.sim import SimulatedUno
+
+    with SimulatedUno() as sim:
+        args = replay.build_parser().parse_args([str(TRAJ)])
+        with pytest.raises(Exception, match="use --approach"):
+            replay.run(args, port=sim.port)
+
+
+def test_approach_moves_to_the_start_along_a_checked_path_then_runs(capsys) -> None:
+    from hw.sim import SimulatedUno
+
+    with SimulatedUno() as sim:
+        args = replay.build_parser().parse_args([str(TRAJ), "--approach", "--quiet"])
+        # The simulated board starts at (0, 0) steps: the arm stretched along +x.
+        assert replay.run(args, port=sim.port) == 0
+    out = capsys.readouterr().out
+    assert "approach:" in out and "collision-checked" in out and "step counts exact" in out

@@ -1,0 +1,157 @@
+"""The firmware in the simulated UNO: every STEP pulse counted and timed from the pin log."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+
+import numpy as np
+import pytest
+import serial
+
+from harness.trajectory import load_trajectory
+from hw.config import load_config
+from hw.errors import BoardResetError
+from hw.faultproxy import FaultyProxy
+from hw.link import Link
+from hw.plan import plan_steps
+from hw.replay import run
+from hw.runner import run_plan
+from hw.sim import SimulatedUno
+from hw.stress import ramp_plan, run_stress, timing_errors_us
+from tests.conftest import ROOT
+
+SHIPPED = sorted(p for p in (ROOT / "results").glob("case*_*.npz") if "workspace" not in p.name)
+CONFIG = load_config()
+# Each pulse within this of its planned time: the plan's 4 us compression tolerance, plus
+# the step interrupt's latency (about 8 us measured) and margin.
+TIMING_TOLERANCE_US = 20.0
+
+
+def _args(path, **extra) -> argparse.Namespace:
+    values = {
+        "trajectory": str(path),
+        "config": str(ROOT / "hw" / "steppers.toml"),
+        "port": None,
+        "dry_run": False,
+        "sim": False,
+        "set_start": True,
+        "approach": False,
+        "quiet": True,
+    }
+    values.update(extra)
+    return argparse.Namespace(**values)
+
+
+def _check_pulses(plan, pins) -> None:
+    for a in (0, 1):
+        ax = plan.axes[a]
+        assert pins.step_us[a].size == ax.step_ticks.size
+        np.testing.assert_array_equal(pins.step_dirs[a], ax.step_dirs)
+        assert pins.net_steps(a) == ax.end_steps - ax.start_steps
+    errors = timing_errors_us(plan, pins)
+    for a in (0, 1):
+        if errors[a].size:
+            assert np.abs(errors[a]).max() < TIMING_TOLERANCE_US, np.abs(errors[a]).max()
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> None:
+    traj = load_trajectory(path)
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    with SimulatedUno() as sim:
+        assert run(_args(path), port=sim.port) == 0
+        sim.close()
+        pins = sim.pins()
+    assert "step counts exact" in capsys.readouterr().out
+    _check_pulses(plan, pins)
+
+
+def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(capsys) -> None:
+    path = ROOT / "results" / "case2_bezier.npz"
+    traj = load_trajectory(path)
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    with SimulatedUno() as sim:
+        proxy = FaultyProxy(sim.port, rate=0.01, seed=7)
+        try:
+            assert run(_args(path), port=proxy.port) == 0
+        finally:
+            proxy.close()
+        sim.close()
+        pins = sim.pins()
+    assert min(proxy.counts.values()) > 0, proxy.counts
+    out = capsys.readouterr().out
+    assert "step counts exact" in out
+    resent = int(out.split("(")[-1].split(" frames resent")[0])
+    assert resent > 0
+    _check_pulses(plan, pins)
+
+
+def _start_run(sim: SimulatedUno, plan):
+    stream = serial.Serial(sim.port, 250000, timeout=0)
+    link = Link(stream)
+    link.identify()
+    from hw import protocol as p
+
+    link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+    stop = threading.Event()
+    box: dict = {}
+
+    def work() -> None:
+        try:
+            box["report"] = run_plan(link, plan, stop=stop)
+        except BaseException as e:
+            box["error"] = e
+
+    thread = threading.Thread(target=work, daemon=True)
+    thread.start()
+    return stream, stop, thread, box
+
+
+def test_an_emergency_stop_halts_both_axes_at_once() -> None:
+    traj = load_trajectory(ROOT / "results" / "case1_bezier.npz")
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    with SimulatedUno() as sim:
+        stream, stop, thread, box = _start_run(sim, plan)
+        time.sleep(1.2)
+        stop.set()
+        stopped_at = time.monotonic()
+        thread.join(10)
+        stream.close()
+        time.sleep(0.3)
+        sim.close()
+        pins = sim.pins()
+    report = box["report"]
+    assert report.stopped and report.final.stopped and report.final.state == "error"
+    assert report.final.queue_depth == 0
+    for a in (0, 1):
+        counted = plan.axes[a].start_steps + pins.net_steps(a)
+        assert report.final.position_steps[a] == counted
+        assert 0 < pins.step_us[a].size < plan.axes[a].step_ticks.size
+    # Nothing stepped after the stop: the last pulses of both axes are close together in time.
+    last = max(pins.step_us[0][-1], pins.step_us[1][-1])
+    assert time.monotonic() - stopped_at > 0.3 and last < pins.step_us[0][0] + 1.3e6
+
+
+def test_a_firmware_reset_mid_run_ends_the_run_with_a_clear_error() -> None:
+    traj = load_trajectory(ROOT / "results" / "case2_nurbs.npz")
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    with SimulatedUno() as sim:
+        stream, _, thread, box = _start_run(sim, plan)
+        time.sleep(1.0)
+        sim.reset()
+        thread.join(10)
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    assert isinstance(box.get("error"), BoardResetError), box
+    assert "reset during the run" in str(box["error"])
+    assert pins.resets.size == 1
+    assert pins.step_us[0][pins.step_us[0] > pins.resets[0]].size == 0
+
+
+def test_both_axes_at_10_khz_keep_every_pulse_within_20_us() -> None:
+    result = run_stress(ramp_plan(10_000.0, ramp_s=0.1, hold_s=0.3))
+    assert result.report.exact and not result.report.final.underrun
+    _check_pulses(result.plan, result.pins)

@@ -1,0 +1,52 @@
+"""The Arduino sketch builds unchanged against the Arduino core, and that build works too."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import serial
+
+from harness.trajectory import load_trajectory
+from hw import protocol as p
+from hw.build import build_sketch
+from hw.config import load_config
+from hw.link import Link
+from hw.plan import plan_steps
+from hw.runner import run_plan
+from hw.sim import SimulatedUno
+from tests.conftest import ROOT
+
+
+def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Path) -> None:
+    elf = build_sketch(tmp_path)
+    size = subprocess.run(
+        ["avr-size", "-A", str(elf)], capture_output=True, text=True, check=True
+    ).stdout
+    sections = {
+        line.split()[0]: int(line.split()[1])
+        for line in size.splitlines()[2:]
+        if line.split() and line.split()[1].isdigit()
+    }
+    assert sections[".text"] + sections.get(".data", 0) < 32256  # flash less the bootloader
+    assert sections.get(".data", 0) + sections.get(".bss", 0) < 2048 - 512  # RAM, stack left
+
+
+def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path) -> None:
+    elf = build_sketch(tmp_path)
+    traj = load_trajectory(ROOT / "results" / "case2_nurbs_uniform.npz")
+    plan = plan_steps(load_config(), traj.time_s, traj.q_rad)
+    with SimulatedUno(firmware=elf) as sim:
+        stream = serial.Serial(sim.port, 250000, timeout=0)
+        link = Link(stream)
+        info = link.identify()
+        assert info.protocol_version == p.PROTOCOL_VERSION
+        link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+        report = run_plan(link, plan)
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    assert report.exact
+    assert [pins.net_steps(a) for a in (0, 1)] == [
+        ax.end_steps - ax.start_steps for ax in plan.axes
+    ]
