@@ -5,10 +5,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 # Mesa renders MuJoCo offscreen on the CPU (EGL first, OSMesa as the fallback); the AVR
-# toolchain builds the firmware and simavr runs it.
+# toolchain builds the firmware and simavr runs it; Xvfb gives the viewer test a display.
 DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
 	gcc libc6-dev pkg-config gcc-avr binutils-avr avr-libc arduino-core-avr simavr libsimavr-dev \
-	libelf-dev
+	libelf-dev xvfb xauth
 
 .DEFAULT_GOAL := help
 .PHONY: help setup system-packages firmware benchmark test check format clean

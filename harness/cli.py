@@ -167,7 +167,9 @@ def _view(args: argparse.Namespace) -> int:
     m = arm_model.model
     d = mujoco.MjData(m)
     with mujoco.viewer.launch_passive(m, d) as viewer:
-        while viewer.is_running():
+        played = 0
+        while viewer.is_running() and (args.loops == 0 or played < args.loops):
+            played += 1
             start = time.monotonic()
             for t in trajectory.time_s:
                 if not viewer.is_running():
@@ -210,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("view", help="play a trajectory in MuJoCo's viewer (needs a display)")
     p.add_argument("trajectory", help="trajectory .npz")
+    p.add_argument("--loops", type=int, default=0, help="play this many times (0: until closed)")
     p.set_defaults(func=_view)
 
     p = sub.add_parser("benchmark", help="every scenario with every planner: Table 3 and figures")

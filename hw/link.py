@@ -138,9 +138,32 @@ class Link:
         """Some sent command is not acknowledged yet."""
         return bool(self._pending)
 
-    def discard_replies(self) -> None:
-        """Forget data replies nobody waits for (the STATUS sent for queue space)."""
-        self._replies.clear()
+    def request_status(self) -> None:
+        """Ask for a STATUS without waiting; :meth:`take_status` returns it when it arrives.
+
+        Every acknowledgement also brings fresh queue space, so this is how a host that has
+        nothing else to send learns that the board has room again.
+        """
+        self.send(p.cmd_status())
+
+    def take_status(self) -> Status | None:
+        """The newest STATUS reply received since the last call, if any."""
+        newest = None
+        kept: deque[p.Frame] = deque()
+        for frame in self._replies:
+            if frame.payload[0] == p.Rsp.STATUS:
+                newest = frame
+            else:
+                kept.append(frame)
+        self._replies = kept
+        return self._parse_status(newest) if newest is not None else None
+
+    def _parse_status(self, frame: p.Frame) -> Status:
+        payload = frame.payload
+        self._check_session(payload[1])
+        state, errors = payload[2], payload[3]
+        pos0, pos1 = struct.unpack_from("<ii", payload, 4)
+        return Status(p.STATE_NAMES.get(state, f"?{state}"), errors, (pos0, pos1), payload[12])
 
     def free_slots(self, axis: int) -> int:
         """Queue slots of `axis` known free on the board, less the moves still in flight."""
@@ -302,8 +325,4 @@ class Link:
             except NoAnswerError:
                 if time.monotonic() > deadline:
                     raise
-        payload = frame.payload
-        self._check_session(payload[1])
-        state, errors = payload[2], payload[3]
-        pos0, pos1 = struct.unpack_from("<ii", payload, 4)
-        return Status(p.STATE_NAMES.get(state, f"?{state}"), errors, (pos0, pos1), payload[12])
+        return self._parse_status(frame)

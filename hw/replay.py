@@ -137,7 +137,7 @@ def _progress_bar(fraction: float) -> None:
 
 
 def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
-    stop = threading.Event()
+    stop, done = threading.Event(), threading.Event()
     result: dict[str, object] = {}
 
     def work() -> None:
@@ -147,15 +147,21 @@ def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
             )
         except BaseException as e:  # handed to the main thread
             result["error"] = e
+        finally:
+            done.set()
 
-    worker = threading.Thread(target=work, name=f"run {label}", daemon=True)
-    worker.start()
-    try:
-        while worker.is_alive():
-            worker.join(0.1)
-    except KeyboardInterrupt:
-        stop.set()  # the worker sends STOP and reads the counters back
-        worker.join(5.0)
+    # The run goes on in a thread so that Ctrl-C reaches this one; waiting on an Event, not
+    # on Thread.join, which a KeyboardInterrupt can leave reporting a live thread as dead.
+    threading.Thread(target=work, name=f"run {label}", daemon=True).start()
+    deadline = None
+    while not done.is_set():
+        try:
+            done.wait(0.1)
+        except KeyboardInterrupt:
+            stop.set()  # the worker sends STOP and reads the counters back
+            deadline = deadline or time.monotonic() + 10.0
+        if deadline and time.monotonic() > deadline:
+            raise HardwareError("a stop was requested but the board did not confirm it")
     if show:
         sys.stderr.write("\n")
     if "error" in result:

@@ -98,8 +98,9 @@ def _run(link, plan, queues, starts, feed, progress, stop) -> RunReport:  # type
     link.send(p.cmd_start(START_DELAY_TICKS))
     t0 = time.monotonic()
     total = plan.duration_s + START_DELAY_TICKS / TICK_HZ
-    last_status = last_credit = t0
+    last_request = t0
     stopped = False
+    # The loop never waits for an answer: a lost STATUS reply must not stop the feeding.
     while True:
         if stop is not None and stop.is_set():
             link.send(p.cmd_stop())
@@ -109,20 +110,15 @@ def _run(link, plan, queues, starts, feed, progress, stop) -> RunReport:  # type
         link.poll(0.001)
         feed()
         now = time.monotonic()
-        waiting = any(queues[a] and link.free_slots(a) <= 0 for a in (0, 1))
-        if waiting and not link.busy and now - last_credit > CREDIT_EVERY_S:
-            # The board reports its free space in every acknowledgement: a STATUS costs a
-            # few bytes and brings a fresh count when nothing else is in flight.
-            last_credit = now
-            link.send(p.cmd_status())
-            link.discard_replies()
         if progress:
             progress(min((now - t0) / total, 1.0))
-        if now - last_status > STATUS_EVERY_S or (
-            not queues[0] and not queues[1] and now - t0 > total
-        ):
-            last_status = now
-            status = link.status()
+        waiting = any(queues[a] and link.free_slots(a) <= 0 for a in (0, 1))
+        due = now - last_request > STATUS_EVERY_S
+        if due or (waiting and not link.busy and now - last_request > CREDIT_EVERY_S):
+            last_request = now
+            link.request_status()
+        status = link.take_status()
+        if status is not None:
             if status.state == "error":
                 raise HardwareError(_error_text(status))
             if status.state == "idle" and not queues[0] and not queues[1] and now - t0 > 0.1:

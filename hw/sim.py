@@ -82,8 +82,9 @@ class SimulatedUno:
         folder = log_dir or Path(self._tmp.name)  # type: ignore[union-attr]
         self.pin_log = folder / "pins.bin"
         cmd = [str(SIMULATOR), str(firmware), str(self.pin_log)] + (["--fast"] if fast else [])
+        # Its own session: a Ctrl-C meant for the host must not end the simulated board.
         self.process = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
         )
         assert self.process.stdout is not None
         for line in self.process.stdout:

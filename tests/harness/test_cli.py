@@ -131,3 +131,33 @@ def test_view_without_a_display_says_so(monkeypatch, capsys) -> None:
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["view", str(ROOT / "results" / "case2_nurbs.npz")]) == 2
     assert "needs a display" in capsys.readouterr().err
+
+
+def test_view_plays_a_trajectory_in_the_viewer_on_a_virtual_display() -> None:
+    import time
+
+    traj = ROOT / "results" / "case2_bezier.npz"
+    start = time.monotonic()
+    done = subprocess.run(
+        [
+            "xvfb-run",
+            "-a",
+            "-s",
+            "-screen 0 1024x768x24",
+            sys.executable,
+            "-m",
+            "harness",
+            "view",
+            str(traj),
+            "--loops",
+            "1",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    # It played in real time: at least the trajectory's motion time went by.
+    assert time.monotonic() - start >= load_trajectory(traj).duration_s

@@ -155,3 +155,56 @@ def test_both_axes_at_10_khz_keep_every_pulse_within_20_us() -> None:
     result = run_stress(ramp_plan(10_000.0, ramp_s=0.1, hold_s=0.3))
     assert result.report.exact and not result.report.final.underrun
     _check_pulses(result.plan, result.pins)
+
+
+def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -> None:
+    from hw import protocol as p
+
+    with SimulatedUno() as sim:
+        stream = serial.Serial(sim.port, 250000, timeout=0)
+        link = Link(stream)
+        link.identify()
+        # 50 steps per axis at 1 kHz, and no LAST flag: the queue runs dry mid-motion.
+        for axis in (0, 1):
+            link.send(p.cmd_queue_move(axis, 2000, 50, 0, 0))
+        link.send(p.cmd_start(1000))
+        link.flush(1.0)
+        time.sleep(0.3)
+        status = link.status()
+        link.send(p.cmd_queue_move(0, 2000, 5, 0, 0))  # refused in the error state
+        with pytest.raises(Exception, match="refused"):
+            link.flush(1.0)
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    assert status.state == "error" and status.underrun
+    assert status.position_steps == (50, 50)
+    assert pins.step_us[0].size == pins.step_us[1].size == 50
+    # Both stopped together: their last pulses are the same instant, nothing after.
+    assert abs(pins.step_us[0][-1] - pins.step_us[1][-1]) < 20
+
+
+def test_ctrl_c_sends_a_stop_and_reads_the_counters_back() -> None:
+    import signal
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hw.replay",
+            str(ROOT / "results" / "case2_bezier.npz"),
+            "--sim",
+            "--quiet",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(2.5)  # past the start-up, into the motion
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130, err
+    assert "stopped on request" in out and "board counted" in out

@@ -121,9 +121,7 @@ void board_stop_axes(void)
  * (about 2 us). */
 static inline __attribute__((always_inline)) void axis_done(uint8_t axis, p2r_step_action act)
 {
-    if (act.stop_all) {
-        TIMSK1 &= (uint8_t) ~((1 << OCIE1A) | (1 << OCIE1B));
-    } else if (act.stop) {
+    if (act.stop) {
         TIMSK1 &= (uint8_t) ~(axis ? (1 << OCIE1B) : (1 << OCIE1A));
     } else if (axis) {
         OCR1B += act.interval;
@@ -146,16 +144,23 @@ static inline __attribute__((always_inline)) void service(uint8_t a_due, uint8_t
     if (b_due && wants_pulse(1))
         rise |= STEP1;
     PORTD |= rise;
-    uint8_t dir_set = 0, dir_clear = 0;
+    uint8_t dir_set = 0, dir_clear = 0, underrun = 0;
     if (a_due) {
         p2r_step_action act = stepgen_event(&g_stepgen, 0);
         axis_done(0, act);
+        underrun |= act.stop_all;
         if (act.dir) dir_set |= DIR0; else dir_clear |= DIR0;
     }
     if (b_due) {
         p2r_step_action act = stepgen_event(&g_stepgen, 1);
         axis_done(1, act);
+        underrun |= act.stop_all;
         if (act.dir) dir_set |= DIR1; else dir_clear |= DIR1;
+    }
+    if (underrun) {
+        /* Both pulses of this tick are counted; nothing after it. */
+        stepgen_underrun(&g_stepgen);
+        TIMSK1 &= (uint8_t) ~((1 << OCIE1A) | (1 << OCIE1B));
     }
     PORTD &= (uint8_t)~rise;
     PORTD = (uint8_t)((PORTD | dir_set) & ~dir_clear);

@@ -44,7 +44,7 @@ typedef struct {
     uint8_t pulse;      /* emit a STEP pulse now */
     uint8_t dir;        /* DIR level for the next step (1 = negative) */
     uint8_t stop;       /* disable this axis' interrupt (done or error) */
-    uint8_t stop_all;   /* disable both axes (underrun) */
+    uint8_t stop_all;   /* underrun: stop both axes with stepgen_underrun() */
     uint16_t interval;  /* ticks until the next event */
 } p2r_step_action;
 
@@ -58,6 +58,17 @@ int stepgen_push(p2r_stepgen *g, uint8_t axis, const p2r_move *m);
 uint8_t stepgen_start(p2r_stepgen *g, uint16_t first_interval[P2R_AXES]);
 /* Halt both axes, flush the queues and record `error` (0: a normal end). */
 void stepgen_halt(p2r_stepgen *g, uint8_t error);
+
+/* ISR side: stop both axes after an underrun, flush the queues, record the error. */
+static inline __attribute__((always_inline)) void stepgen_underrun(p2r_stepgen *g)
+{
+    for (uint8_t a = 0; a < P2R_AXES; a++) {
+        g->axis[a].active = 0;
+        g->axis[a].head = g->axis[a].tail;
+    }
+    g->errors |= 0x01; /* P2R_ERR_UNDERRUN */
+    g->state = 2;      /* P2R_STATE_ERROR */
+}
 
 /* ISR side: the event of `axis` is due now. Inline and call-free, because it runs inside
  * the step interrupt, where every cycle delays the other axis' pulse. */
@@ -91,13 +102,8 @@ static inline __attribute__((always_inline)) p2r_step_action stepgen_event(p2r_s
         x->active = 0;
         act.stop = 1;
         if (!(flags & 0x04 /* P2R_FLAG_LAST */)) {
-            /* Underrun: the host did not keep up. Both axes stop here, together. */
-            for (uint8_t a = 0; a < P2R_AXES; a++) {
-                g->axis[a].active = 0;
-                g->axis[a].head = g->axis[a].tail;
-            }
-            g->errors |= 0x01; /* P2R_ERR_UNDERRUN */
-            g->state = 2;      /* P2R_STATE_ERROR */
+            /* Underrun: the host did not keep up. The caller stops both axes together with
+             * stepgen_underrun(), after the other axis' event of this same tick, if any. */
             act.stop_all = 1;
         } else if (!g->axis[0].active && !g->axis[1].active) {
             g->state = 0; /* P2R_STATE_IDLE */
