@@ -136,8 +136,24 @@ def run_benchmark(
             result.kinematic.append(kin)
             result.dynamic.append(dyn)
             rows.append(_row(run, ws_time, kin, dyn))
-    result.table = pd.DataFrame(rows)
+    result.table = _label_inputs(pd.DataFrame(rows))
     return result
+
+
+def _label_inputs(table: pd.DataFrame) -> pd.DataFrame:
+    """Say per row whether the paper's published inputs (Table 2) are this case's own: they
+    are when they reproduce the case's published Bezier length."""
+    bez = table[(table["kind"] == "bezier") & table["paper_length_cm"].notna()]
+    own = {
+        r["case"]: abs(r["arc_minus_paper_cm"]) <= REPRODUCE_TOLERANCE_CM for _, r in bez.iterrows()
+    }
+
+    def label(case: str) -> str:
+        if case not in own:
+            return "-"
+        return "published (Table 2)" if own[case] else "not published; Table 2 used"
+
+    return table.assign(paper_inputs=table["case"].map(label))
 
 
 def _fmt(value: object, digits: int = 4) -> str:
@@ -207,14 +223,14 @@ def render_markdown(result: BenchmarkResult) -> str:
         "not measured on the same machine, nor of the same work**, so only their order is "
         "comparable.",
         "",
-        "| case | planner | knot vector | arc length | polyline length (samples) | paper length "
-        "| arc - paper | compute [ms] | paper time [s] | min clearance | collision-free "
-        "| motion time [s] |",
-        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        "| case | planner | knot vector | inputs | arc length | polyline length (samples) | "
+        "paper length | arc - paper | compute [ms] | paper time [s] | min clearance | "
+        "collision-free | motion time [s] |",
+        "| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
     ]
     for _, r in t.iterrows():
         out.append(
-            f"| {r['case']} | {r['planner']} | {r['knot_vector'] or '-'} | "
+            f"| {r['case']} | {r['planner']} | {r['knot_vector'] or '-'} | {r['paper_inputs']} | "
             f"{_fmt(r['arc_length_cm'])} | {_fmt(r['polyline_length_cm'])} ({r['samples']}) | "
             f"{_fmt(r['paper_length_cm'])} | {_fmt(r['arc_minus_paper_cm'])} | "
             f"{_fmt(r['compute_ms_median'], 3)} | {_fmt(r['paper_time_s'])} | "

@@ -160,6 +160,8 @@ def _view(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    import threading
+
     import mujoco
     import mujoco.viewer
     import numpy as np
@@ -181,6 +183,11 @@ def _view(args: argparse.Namespace) -> int:
                 viewer.sync()
                 time.sleep(max(0.0, start + t - time.monotonic()))
             time.sleep(1.0)
+    # The viewer renders in a thread of its own; GLFW must not be torn down at exit under
+    # its feet (a segmentation fault), so let it finish first.
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread():
+            thread.join(timeout=5.0)
     return 0
 
 

@@ -68,9 +68,12 @@ def open_board(port: str, baud: int):  # type: ignore[no-untyped-def]
     import serial
 
     try:
-        stream = serial.Serial(port, baud, timeout=0, write_timeout=2)
+        # exclusive: a port another program holds is refused instead of shared.
+        stream = serial.Serial(port, baud, timeout=0, write_timeout=2, exclusive=True)
     except serial.SerialException as e:
-        raise PortError(f"cannot open {port}: {e}") from None
+        busy = "lock" in str(e).lower() or "busy" in str(e).lower()
+        what = "is busy (another program holds it)" if busy else "cannot be opened"
+        raise PortError(f"{port} {what}: {e}") from None
     deadline = time.monotonic() + BOOT_WAIT_S
     parser = p.FrameParser()
     while time.monotonic() < deadline:

@@ -65,7 +65,22 @@ def test_a_trajectory_beyond_a_limit_is_refused_before_any_port(
 
 def test_a_port_that_does_not_exist_is_named(capsys) -> None:
     assert replay.main([str(TRAJ), "--port", "/dev/planar2r-nope"]) == 1
-    assert "cannot open /dev/planar2r-nope" in capsys.readouterr().err
+    assert "/dev/planar2r-nope cannot be opened" in capsys.readouterr().err
+
+
+def test_a_busy_port_is_refused(capsys) -> None:
+    import serial
+
+    master, slave = os.openpty()
+    name = os.ttyname(slave)
+    holder = serial.Serial(name, exclusive=True)
+    try:
+        assert replay.main([str(TRAJ), "--port", name]) == 1
+        assert f"{name} is busy" in capsys.readouterr().err
+    finally:
+        holder.close()
+        os.close(master)
+        os.close(slave)
 
 
 def test_no_board_found_lists_the_ports_and_the_options(monkeypatch, capsys) -> None:
