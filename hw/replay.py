@@ -14,7 +14,7 @@ import argparse
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 
 import numpy as np
@@ -55,12 +55,13 @@ def find_board() -> str:
     )
 
 
-def open_board(port: str, baud: int):  # type: ignore[no-untyped-def]
+def open_board(port: str, baud: int, reset: Callable[[], None] | None = None):  # type: ignore[no-untyped-def]
     """Open a board's port and let it boot.
 
     Opening the port pulls the UNO's DTR line, which resets it: the firmware then announces
-    itself with a BOOT frame. This is the one place that knows that quirk; a board or a
-    simulator that does not reset simply sends nothing, and the wait ends early.
+    itself with a BOOT frame. This is the one place that knows that quirk. A simulated board
+    is reset through ``reset`` instead; a board that does not reset sends nothing, and the
+    wait ends after BOOT_WAIT_S.
 
     Raises:
         PortError: the port does not exist or is busy.
@@ -74,6 +75,10 @@ def open_board(port: str, baud: int):  # type: ignore[no-untyped-def]
         busy = "lock" in str(e).lower() or "busy" in str(e).lower()
         what = "is busy (another program holds it)" if busy else "cannot be opened"
         raise PortError(f"{port} {what}: {e}") from None
+    if reset is not None:
+        stream.reset_input_buffer()
+        reset()
+    # An UNO's bootloader listens for about a second after the reset before the sketch runs.
     deadline = time.monotonic() + BOOT_WAIT_S
     parser = p.FrameParser()
     while time.monotonic() < deadline:
@@ -82,8 +87,6 @@ def open_board(port: str, baud: int):  # type: ignore[no-untyped-def]
             break
         if not data:
             time.sleep(0.01)
-            if time.monotonic() > deadline - BOOT_WAIT_S + 0.3 and not parser.buffer:
-                break  # nothing at all in 0.3 s: a board that did not reset
     return stream
 
 
@@ -130,6 +133,47 @@ def approach_trajectory(
             )
     _, tip = forward_kinematics(scenario.arm, q)
     return Trajectory(t, q, tip, {"planner": "approach"}, source)
+
+
+def check_collision_free(trajectory: Trajectory, *, allow_unchecked: bool) -> str:
+    """Check every sample of the trajectory against its scenario's obstacles.
+
+    Returns a line saying what was checked. Planned trajectories were checked when planned;
+    this repeats it, so that a file from elsewhere cannot move the arm unchecked.
+
+    Raises:
+        HardwareError: a sample touches an obstacle or breaks the scenario's joint limits, or
+            the scenario file is missing and ``allow_unchecked`` is not set.
+    """
+    from harness.collision import clearance
+    from harness.scenario import load_scenario
+
+    source = trajectory.scenario_file
+    if source is None or not source.is_file():
+        if not allow_unchecked:
+            raise HardwareError(
+                f"the trajectory's scenario file ({source}) is missing, so its path cannot be "
+                "collision-checked; give --unchecked to run it anyway"
+            )
+        return "NOT collision-checked (scenario missing, --unchecked given)"
+    scenario = load_scenario(source)
+    q = trajectory.q_rad
+    inside = scenario.arm.within_limits(q)
+    if not np.all(inside):
+        i = int(np.argmax(~inside))
+        raise HardwareError(f"sample {i} breaks the joint limits of {source.name}; refusing")
+    if scenario.obstacles:
+        c = clearance(scenario.arm, scenario.obstacles, q)
+        worst = c.min(axis=1)
+        if np.any(worst <= 0.0):
+            i = int(np.argmax(worst <= 0.0))
+            j = int(np.argmin(c[i]))
+            raise HardwareError(
+                f"sample {i} (t = {trajectory.time_s[i]:.3f} s) touches obstacle {j + 1} of "
+                f"{source.name}; refusing"
+            )
+        return f"collision-checked against {source.name}: min clearance {worst.min():.3f} cm"
+    return f"collision-checked against {source.name} (no obstacles)"
 
 
 def _progress_bar(fraction: float) -> None:
@@ -181,7 +225,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="stepper configuration TOML")
     parser.add_argument("--port", help="serial port (default: find the board)")
     parser.add_argument("--dry-run", action="store_true", help="print the plan; no port")
-    parser.add_argument("--sim", action="store_true", help="run against the simulated UNO")
+    parser.add_argument(
+        "--sim",
+        action="store_true",
+        help="run against the simulated UNO (its counters are set to the start)",
+    )
     start = parser.add_mutually_exclusive_group()
     start.add_argument(
         "--set-start",
@@ -193,18 +241,30 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="first move to the start along a collision-checked joint path",
     )
+    parser.add_argument(
+        "--unchecked",
+        action="store_true",
+        help="run even when the trajectory's scenario is missing and it cannot be checked",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
     return parser
 
 
-def run(args: argparse.Namespace, *, port: str | None = None) -> int:
-    """Everything after parsing; ``port`` overrides the search (tests pass a proxy's pty)."""
+def run(
+    args: argparse.Namespace,
+    *,
+    port: str | None = None,
+    reset: Callable[[], None] | None = None,
+) -> int:
+    """Everything after parsing; ``port`` overrides the search (tests pass a simulator's or a
+    proxy's pty) and ``reset`` resets that board as opening a real UNO's port does."""
     trajectory = load_trajectory(args.trajectory)
     config = load_config(args.config)
+    checked = check_collision_free(trajectory, allow_unchecked=args.unchecked)
     plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
     print(
         f"{args.trajectory}: {trajectory.meta.get('scenario', '?')} / "
-        f"{trajectory.meta.get('planner', '?')}"
+        f"{trajectory.meta.get('planner', '?')}, {checked}"
     )
     print(plan.summary())
     if args.dry_run:
@@ -215,14 +275,14 @@ def run(args: argparse.Namespace, *, port: str | None = None) -> int:
             from hw.sim import SimulatedUno
 
             sim = stack.enter_context(SimulatedUno())
-            port = sim.port
+            port, reset = sim.port, sim.reset
             print(f"simulated UNO on {port}")
         elif port is None:
             port = args.port or find_board()
-        stream = open_board(port, config.baud)
+        stream = open_board(port, config.baud, reset)
         stack.callback(stream.close)
         link = Link(stream)
-        info = link.identify()
+        info = link.identify(timeout_s=2.0)
         print(f"board: planar2r firmware {info.firmware_version}, protocol {info.protocol_version}")
         status = link.status()
         start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
@@ -240,13 +300,10 @@ def run(args: argparse.Namespace, *, port: str | None = None) -> int:
                 )
             move = approach_trajectory(trajectory, config, status.position_steps)
             approach = plan_steps(config, move.time_s, move.q_rad)
-            approach = _shift_start(approach, status.position_steps)
             print(f"approach: {approach.summary().splitlines()[0]}, collision-checked")
             report = _execute(link, approach, "approach", show)
             if not report.exact or report.stopped:
                 raise HardwareError(f"the approach move ended at {report.final.position_steps}")
-            link.send(p.cmd_set_position(*start))
-            link.flush(1.0)
         report = _execute(link, plan, "trajectory", show)
         link.send(p.cmd_enable(False) if report.stopped else p.cmd_status())
         link.flush(1.0)
@@ -265,17 +322,6 @@ def run(args: argparse.Namespace, *, port: str | None = None) -> int:
     return 0
 
 
-def _shift_start(plan: StepPlan, current: tuple[int, int]) -> StepPlan:
-    # The approach starts exactly where the board stands, not at the rounded angle.
-    import dataclasses
-
-    axes = tuple(
-        dataclasses.replace(ax, start_steps=c, end_steps=ax.end_steps + (c - ax.start_steps))
-        for ax, c in zip(plan.axes, current, strict=True)
-    )
-    return dataclasses.replace(plan, axes=axes)  # type: ignore[arg-type]
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -284,6 +330,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HarnessError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("interrupted before the run started: nothing moved", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -149,3 +149,29 @@ def test_approach_moves_to_the_start_along_a_checked_path_then_runs(capsys) -> N
         assert replay.run(args, port=sim.port) == 0
     out = capsys.readouterr().out
     assert "approach:" in out and "collision-checked" in out and "step counts exact" in out
+
+
+def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path, capsys) -> None:
+    from harness.kinematics import inverse_kinematics
+    from harness.scenario import load_scenario
+    from harness.trajectory import Trajectory, load_trajectory
+    from planners.line import StraightLinePlanner
+
+    good = load_trajectory(TRAJ)
+    scenario = load_scenario(good.scenario_file)
+    xy = StraightLinePlanner("line", 400).generate(scenario).xy
+    q = inverse_kinematics(scenario.arm, xy, check=False)
+    t = np.linspace(0.0, 20.0, len(q))  # slow enough for every speed limit
+    Trajectory(t, q, xy, dict(good.meta), good.scenario_file).save(tmp_path / "line.npz")
+    assert replay.main([str(tmp_path / "line.npz"), "--dry-run"]) == 1
+    assert "touches obstacle" in capsys.readouterr().err
+
+
+def test_without_its_scenario_a_trajectory_runs_only_when_told(tmp_path, capsys) -> None:
+    import shutil
+
+    shutil.copy(TRAJ, tmp_path / "t.npz")
+    assert replay.main([str(tmp_path / "t.npz"), "--dry-run"]) == 1
+    assert "give --unchecked" in capsys.readouterr().err
+    assert replay.main([str(tmp_path / "t.npz"), "--dry-run", "--unchecked"]) == 0
+    assert "NOT collision-checked" in capsys.readouterr().out

@@ -38,6 +38,7 @@ def _args(path, **extra) -> argparse.Namespace:
         "sim": False,
         "set_start": True,
         "approach": False,
+        "unchecked": False,
         "quiet": True,
     }
     values.update(extra)
@@ -61,7 +62,7 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> Non
     traj = load_trajectory(path)
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
-        assert run(_args(path), port=sim.port) == 0
+        assert run(_args(path), port=sim.port, reset=sim.reset) == 0
         sim.close()
         pins = sim.pins()
     assert "step counts exact" in capsys.readouterr().out
@@ -75,7 +76,7 @@ def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(cap
     with SimulatedUno() as sim:
         proxy = FaultyProxy(sim.port, rate=0.01, seed=7)
         try:
-            assert run(_args(path), port=proxy.port) == 0
+            assert run(_args(path), port=proxy.port, reset=sim.reset) == 0
         finally:
             proxy.close()
         sim.close()
@@ -185,6 +186,7 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
 
 
 def test_ctrl_c_sends_a_stop_and_reads_the_counters_back() -> None:
+    import os
     import signal
     import subprocess
     import sys
@@ -199,12 +201,46 @@ def test_ctrl_c_sends_a_stop_and_reads_the_counters_back() -> None:
             "--quiet",
         ],
         cwd=ROOT,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(2.5)  # past the start-up, into the motion
+    assert proc.stdout is not None
+    for line in proc.stdout:  # wait for the board to answer, then into the motion
+        if line.startswith("board:"):
+            break
+    time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=20)
     assert proc.returncode == 130, err
     assert "stopped on request" in out and "board counted" in out
+
+
+def test_a_duplicate_frame_runs_once_and_an_out_of_order_one_is_rejected() -> None:
+    from hw import protocol as p
+
+    def replies(stream, parser, wait=0.15):
+        time.sleep(wait)
+        return [f.payload for f in parser.feed(stream.read(stream.in_waiting))]
+
+    with SimulatedUno() as sim:
+        stream = serial.Serial(sim.port, 250000, timeout=0)
+        parser = p.FrameParser()
+        time.sleep(0.1)
+        stream.read(stream.in_waiting)  # the BOOT frame
+        stream.write(p.encode_frame(0, p.cmd_identify(9)))
+        replies(stream, parser)
+        move = p.encode_frame(1, p.cmd_queue_move(0, 2000, 10, 0, 0x04))
+        stream.write(move + move)  # the same frame twice: a resend the board already has
+        acks = [r for r in replies(stream, parser) if r[0] == p.Rsp.ACK]
+        assert [(r[2], r[3]) for r in acks] == [(2, 46), (2, 46)]  # both acknowledged, one queued
+        stream.write(p.encode_frame(5, p.cmd_start(1000)))  # seq 5 while 2 is expected
+        naks = [r for r in replies(stream, parser) if r[0] == p.Rsp.NAK]
+        assert naks and naks[0][2] == 2 and naks[0][3] == 2  # expected 2, out of sequence
+        stream.write(p.encode_frame(2, p.cmd_start(1000)))
+        time.sleep(0.3)
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    assert pins.step_us[0].size == 10  # the duplicated move ran once
