@@ -12,6 +12,7 @@ import pytest
 
 from harness.scenario import load_scenario
 from harness.workspace import analyse_workspace
+from planners import build_planner
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -32,7 +33,7 @@ def test_workspace_analysis_5mm(benchmark, scenario) -> None:
 
 @pytest.mark.parametrize("planner", ["bezier", "nurbs", "nurbs_uniform"])
 def test_plan_and_validate(benchmark, scenario, planner: str) -> None:
-    result = benchmark(scenario.planners[planner].plan, scenario)
+    result = benchmark(build_planner(scenario, planner).plan, scenario)
     assert result.check.min_clearance_cm > 0.0
 
 
@@ -50,7 +51,7 @@ def test_kinematic_replay_10k_samples(benchmark, scenario) -> None:
     from harness.replay import kinematic_replay
 
     arm_model = build_model(scenario)
-    xy = scenario.planners["bezier"].plan(scenario).path.xy
+    xy = build_planner(scenario, "bezier").plan(scenario).path.xy
     q = np.tile(inverse_kinematics(scenario.arm, xy), (10, 1))
     benchmark.extra_info["samples"] = len(q)
     report = benchmark(kinematic_replay, arm_model, scenario, q)

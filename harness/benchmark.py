@@ -24,6 +24,7 @@ from harness.replay import DynamicReport, KinematicReport, dynamic_replay, kinem
 from harness.scenario import Scenario
 from harness.video import render_videos
 from harness.workspace import WorkspaceMap, analyse_workspace
+from planners import build_planners
 from planners.line import StraightLinePlanner
 
 __all__ = ["BenchmarkResult", "run_benchmark", "write_results"]
@@ -60,7 +61,8 @@ def _row(
     run: RunResult, ws_time: StageTime, kin: KinematicReport, dyn: DynamicReport
 ) -> dict[str, object]:
     sc, plan = run.scenario, run.plan
-    planner = sc.planners[plan.planner]
+    planner = run.planner
+    assert planner is not None
     paper = sc.paper_results.get(plan.planner)
     inputs = planner.inputs()
     stages = {"workspace": ws_time, **run.times}
@@ -126,10 +128,10 @@ def run_benchmark(
         result.colliding[sc.name] = kinematic_replay(
             arm_model, sc, inverse_kinematics(sc.arm, line.xy, check=False)
         )
-        for name in sc.planners:
+        for name, planner in build_planners(sc).items():
             if progress:
                 progress(f"{sc.name}: {name}")
-            run = plan_scenario(sc, name, repeats=repeats, workspace=wsmap)
+            run = plan_scenario(sc, name, repeats=repeats, workspace=wsmap, planner=planner)
             kin = kinematic_replay(arm_model, sc, run.trajectory.q_rad)
             dyn = dynamic_replay(arm_model, run.trajectory)
             result.runs.append(run)
@@ -184,7 +186,7 @@ def _reproduction_notes(table: pd.DataFrame, runs: Sequence[RunResult]) -> list[
         run = next(
             x for x in runs if x.scenario.name == r["case"] and x.plan.planner == r["planner"]
         )
-        curve = run.scenario.planners[r["planner"]].curve  # type: ignore[attr-defined]
+        curve = run.planner.curve  # type: ignore[union-attr]
         xy = curve.evaluate(np.linspace(0.0, 1.0, 101))
         coarse = float(np.hypot(*np.diff(xy, axis=0).T).sum())
         lines.append(

@@ -72,7 +72,7 @@ def _plan(args: argparse.Namespace) -> int:
     from harness import figures
     from harness.pipeline import plan_scenario
     from harness.scenario import load_scenario
-    from planners import known_kinds
+    from planners import NoPath, build_planner, known_kinds
 
     scenario = load_scenario(args.scenario)
     if args.planner not in scenario.planners:
@@ -83,7 +83,13 @@ def _plan(args: argparse.Namespace) -> int:
         )
         return 2
     out = Path(args.out)
-    run = plan_scenario(scenario, args.planner)
+    planner = build_planner(scenario, args.planner)
+    try:
+        run = plan_scenario(scenario, args.planner, planner=planner, seed=args.seed)
+    except NoPath as e:
+        tail = f" ({e.detail})" if e.detail else ""
+        print(f"{scenario.name}/{args.planner}: no path: {e.reason}{tail}", file=sys.stderr)
+        return 3
     check = run.plan.check
     print(
         f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
@@ -101,6 +107,7 @@ def _plan(args: argparse.Namespace) -> int:
 def _benchmark(args: argparse.Namespace) -> int:
     from harness.benchmark import default_scenarios, run_benchmark, write_results
     from harness.scenario import load_scenario
+    from planners import build_planners
 
     paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
     if not paths:
@@ -108,6 +115,8 @@ def _benchmark(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     scenarios = [load_scenario(p) for p in paths]
+    for sc in scenarios:
+        build_planners(sc)  # refuse a bad planner table before anything runs
     n_plans = sum(len(sc.planners) for sc in scenarios)
     # Steps: one per analysis and plan, one per figure (3 + a map each + 2 per plan), videos.
     steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans + 1
@@ -208,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plan", help="plan one scenario with one of its planners")
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument("--planner", required=True, help="a [planners.NAME] of the scenario")
+    p.add_argument("--seed", type=int, default=0, help="planning seed (0)")
     p.add_argument("--out", default="results", help="output folder (results)")
     p.set_defaults(func=_plan)
 

@@ -186,7 +186,7 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
             forbidden, origin="lower", extent=extent, cmap="Greys", alpha=0.15, vmin=0, vmax=1
         )
     _draw_obstacles(ax, scenario.obstacles)
-    curve = getattr(scenario.planners[plan.planner], "curve", None)
+    curve = getattr(run.planner, "curve", None)
     if curve is not None:
         ax.plot(*curve.control_points.T, "o--", color="tab:orange", lw=1, label="control polygon")
     ax.plot(*plan.path.xy.T, color="tab:blue", lw=2, label=f"{plan.planner} path")

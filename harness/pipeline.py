@@ -12,7 +12,7 @@ import numpy as np
 from harness.scenario import Scenario
 from harness.trajectory import Trajectory, trajectory_from_path
 from harness.workspace import WorkspaceMap, analyse_workspace
-from planners import PlanResult, check_path
+from planners import Planner, PlanResult, PlanStats, build_planner, check_path
 
 __all__ = ["RunResult", "StageTime", "plan_scenario", "polyline_length", "time_stage"]
 
@@ -69,6 +69,7 @@ class RunResult:
         arc_length_cm: true arc length of the planned curve [cm], or NaN for a polyline planner.
         polyline_length_cm: length of the polyline through the path samples [cm].
         times: stage name ("workspace", "planning", "validation", "trajectory") to timing.
+        planner: the planner that ran, built from the scenario's table.
     """
 
     scenario: Scenario
@@ -77,11 +78,20 @@ class RunResult:
     arc_length_cm: float
     polyline_length_cm: float
     times: dict[str, StageTime]
+    planner: Planner | None = None
+
+    @property
+    def stats(self) -> PlanStats:
+        """The statistics of the planning run whose path was kept."""
+        return self.plan.stats
 
 
-def trajectory_meta(scenario: Scenario, plan: PlanResult) -> dict[str, Any]:
+def trajectory_meta(
+    scenario: Scenario, plan: PlanResult, planner: Planner | None = None
+) -> dict[str, Any]:
     """The metadata a trajectory file carries so that a replay can find and check its inputs."""
-    planner = scenario.planners[plan.planner]
+    if planner is None:
+        planner = build_planner(scenario, plan.planner)
     return {
         "scenario": scenario.name,
         "scenario_sha256": scenario.digest,
@@ -104,6 +114,9 @@ def plan_scenario(
     *,
     repeats: int = 0,
     workspace: WorkspaceMap | None = None,
+    planner: Planner | None = None,
+    budget_s: float | None = None,
+    seed: int = 0,
 ) -> RunResult:
     """Plan one scenario with one of its planners, check the path and time it.
 
@@ -112,22 +125,32 @@ def plan_scenario(
         planner_name: a ``[planners.NAME]`` of the scenario.
         repeats: timed repetitions per stage (0 or 1: each stage runs once, timed once).
         workspace: a workspace map already computed, to skip timing that stage.
+        planner: the planner already built from that table (built here when None).
+        budget_s: planning budget [s]; the planner's own ``budget_s`` when None.
+        seed: the planning seed.
 
     Raises:
-        ScenarioError: no such planner in the scenario.
+        ScenarioError: no such planner in the scenario, or a bad planner table.
+        NoPath: the planner found no path.
         PathRejected: the path leaves the acceptable area.
         PlanningError: the path misses the start or the goal.
     """
-    planner = scenario.planner(planner_name)
+    if planner is None:
+        planner = build_planner(scenario, planner_name)
+    budget = planner.budget_s if budget_s is None else budget_s
+    built = planner
     times: dict[str, StageTime] = {}
     if workspace is None:
         _, times["workspace"] = time_stage(lambda: analyse_workspace(scenario), repeats)
-    path, times["planning"] = time_stage(lambda: planner.generate(scenario), repeats)
+    solution, times["planning"] = time_stage(
+        lambda: built.solve(scenario, budget_s=budget, seed=seed), repeats
+    )
+    path = solution.path
     check, times["validation"] = time_stage(
         lambda: check_path(scenario, planner_name, path), repeats
     )
-    plan = PlanResult(planner_name, planner.kind, path, check)
-    meta = trajectory_meta(scenario, plan)
+    plan = PlanResult(planner_name, planner.kind, path, check, solution.stats)
+    meta = trajectory_meta(scenario, plan, planner)
     trajectory, times["trajectory"] = time_stage(
         lambda: trajectory_from_path(
             scenario.arm, check.q, path.xy, meta, scenario_file=scenario.source
@@ -143,4 +166,5 @@ def plan_scenario(
         arc_length_cm=arc,
         polyline_length_cm=polyline_length(path.xy),
         times=times,
+        planner=planner,
     )

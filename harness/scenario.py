@@ -1,6 +1,8 @@
 """Scenarios as data: the arm, the workspace, start and goal, obstacles and planner inputs.
 
 A scenario is a TOML file (see ``scenarios/``); :func:`load_scenario` reads and checks it.
+Each ``[planners.NAME]`` table stays data (a :class:`PlannerSpec`); ``planners.build_planner``
+builds the planner from it, so this module imports no planner.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -20,14 +22,11 @@ from harness.fields import Fields
 from harness.geometry import Circle, ConvexPolygon, FieldError, Obstacle, Rectangle
 from harness.kinematics import Arm
 from harness.workspace import PointClass, classify_points
-from planners import planner_class
-
-if TYPE_CHECKING:
-    from planners import Planner
 
 __all__ = [
     "SCENARIO_FORMAT",
     "PaperResult",
+    "PlannerSpec",
     "Scenario",
     "Workspace",
     "load_scenario",
@@ -75,6 +74,21 @@ class PaperResult:
 
 
 @dataclass(frozen=True)
+class PlannerSpec:
+    """One ``[planners.NAME]`` table, kept as data until a planner is built from it.
+
+    Attributes:
+        name: the table's name, the planner's name in the scenario.
+        kind: the planner kind it asks for (the ``kind`` key, or the name when absent).
+        table: the table as TOML gave it, ``kind`` included.
+    """
+
+    name: str
+    kind: str
+    table: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
 class Scenario:
     """Everything one planning problem needs; built by :func:`load_scenario`.
 
@@ -86,7 +100,10 @@ class Scenario:
         start: start tip position (x, y) [cm].
         goal: goal tip position (x, y) [cm].
         obstacles: the static obstacles.
-        planners: configured planners by name (a name is a ``[planners.NAME]`` table).
+        planners: the planner tables by name (a name is a ``[planners.NAME]`` table), in
+            file order; ``planners.build_planner(scenario, name)`` builds one.
+        min_clearance_cm: the clearance every planner that honours a margin keeps from the
+            obstacles, ``[task] min_clearance_cm`` (default 0) [cm].
         paper_case: which case of the paper this is, or "" when it is not the paper's.
         paper_note: what the paper does and does not publish for this case.
         paper_results: the paper's Table 3 values by planner name.
@@ -101,15 +118,16 @@ class Scenario:
     start: tuple[float, float]
     goal: tuple[float, float]
     obstacles: tuple[Obstacle, ...]
-    planners: Mapping[str, Planner] = field(default_factory=dict)
+    planners: Mapping[str, PlannerSpec] = field(default_factory=dict)
+    min_clearance_cm: float = 0.0
     paper_case: str = ""
     paper_note: str = ""
     paper_results: Mapping[str, PaperResult] = field(default_factory=dict)
     source: Path | None = None
     digest: str = ""
 
-    def planner(self, name: str) -> Planner:
-        """The configured planner called ``name``.
+    def planner(self, name: str) -> PlannerSpec:
+        """The planner table called ``name``.
 
         Raises:
             ScenarioError: the scenario has no such planner; the message lists the ones it has.
@@ -182,6 +200,9 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
 
     task = top.table("task")
     start, goal = task.pair("start"), task.pair("goal")
+    min_clearance = task.number("min_clearance_cm", 0.0)
+    if min_clearance < 0.0:
+        task.fail("min_clearance_cm", "must be >= 0 [cm]", min_clearance)
     task.finish()
     for key, p in (("start", start), ("goal", goal)):
         if not workspace.contains(*p):
@@ -192,17 +213,11 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
         obstacles.append(_obstacle(f))
         f.finish()
 
-    planners: dict[str, Planner] = {}
+    planners: dict[str, PlannerSpec] = {}
     plan_f = top.table("planners")
     for pname in plan_f.data:
         pf = plan_f.table(pname)
-        kind = pf.string("kind", pname)
-        try:
-            cls = planner_class(kind)
-        except KeyError as e:
-            pf.fail("kind", str(e.args[0]), kind)
-        planners[pname] = cls.from_fields(pname, pf)
-        pf.finish()
+        planners[pname] = PlannerSpec(pname, pf.string("kind", pname), pf.data)
     if not planners:
         top.fail("planners", "at least one [planners.NAME] table is needed")
 
@@ -233,6 +248,7 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
         goal=goal,
         obstacles=tuple(obstacles),
         planners=planners,
+        min_clearance_cm=min_clearance,
         paper_case=paper_case,
         paper_note=paper_note,
         paper_results=paper_results,
@@ -249,6 +265,16 @@ def _check_endpoints(scenario: Scenario, task: Fields) -> None:
         if found.classes[i] != PointClass.ACCEPTABLE:
             why = PointClass(int(found.classes[i])).describe(int(found.obstacle[i]))
             task.fail(key, f"is not an acceptable pose: {why}", list(pts[i]))
+    margin = scenario.min_clearance_cm
+    for i, key in enumerate(("start", "goal")):
+        room = float(found.min_clearance[i])
+        if margin > room:
+            task.fail(
+                "min_clearance_cm",
+                f"is larger than the free space around the {key}: the arm there is "
+                f"{room:.4g} cm from the nearest obstacle",
+                margin,
+            )
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -8,7 +8,8 @@ import pytest
 
 from harness.errors import ScenarioError
 from harness.geometry import Circle
-from harness.scenario import load_scenario
+from harness.scenario import Scenario, load_scenario
+from planners import build_planner, build_planners
 
 CP = "control_points = [[49.0, 2.0], [29.0, 6.0], [23.0, 23.0], [3.0, 31.0], [1.0, 45.0]]"
 
@@ -17,10 +18,12 @@ def test_paper_cases_hold_tables_1_and_2(case1, case2) -> None:
     assert [ob.center for ob in case1.obstacles] == [(37, 15), (35, 36), (15, 36), (-11, 39)]
     assert [ob.center for ob in case2.obstacles] == [(34, 17), (18, 31), (8, 42), (-12, 36)]
     assert all(isinstance(ob, Circle) and ob.radius == 5.0 for ob in case1.obstacles)
-    bez = case2.planners["bezier"]
-    assert bez.curve.weights.tolist() == [1.0, 1.5, 1.0, 1.0, 1.0]
-    assert case2.planners["nurbs"].curve.knots.tolist() == [0, 0, 0, 1, 1, 3, 3, 3]
-    assert case2.planners["nurbs_uniform"].curve.knots.tolist() == [0, 0, 0, 1, 2, 3, 3, 3]
+    built = build_planners(case2)
+    assert built["bezier"].curve.weights.tolist() == [1.0, 1.5, 1.0, 1.0, 1.0]  # type: ignore[attr-defined]
+    assert built["nurbs"].curve.knots.tolist() == [0, 0, 0, 1, 1, 3, 3, 3]  # type: ignore[attr-defined]
+    assert built["nurbs_uniform"].curve.knots.tolist() == [0, 0, 0, 1, 2, 3, 3, 3]  # type: ignore[attr-defined]
+    assert case2.planners["nurbs"].kind == "nurbs"
+    assert case2.min_clearance_cm == 0.0
     assert case1.arm.link_lengths == (30.0, 20.0)
     assert case1.arm.effective_inner_radius == pytest.approx(20.0)
     assert case2.paper_results["bezier"].length_cm == 66.7018
@@ -141,14 +144,51 @@ def _cases():
         pytest.param(
             (("format = 1", "format = 2"),), "format", "reads scenario format 1", id="format"
         ),
+        pytest.param(
+            (('kind = "bezier"', 'kind = "bezier"\nbudget_s = 0.0'),),
+            "planners.bezier.budget_s",
+            "must be positive",
+            id="zero-budget",
+        ),
+        pytest.param(
+            (('kind = "bezier"', 'kind = "bezier"\nseeds = 0'),),
+            "planners.bezier.seeds",
+            "at least 1",
+            id="zero-seeds",
+        ),
+        pytest.param(
+            (('kind = "bezier"', 'kind = "bezier"\nsmoothing = 2'),),
+            "planners.bezier.smoothing",
+            "unknown key; this table accepts: budget_s, control_points",
+            id="unknown-planner-option",
+        ),
+        pytest.param(
+            (("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = -1.0"),),
+            "task.min_clearance_cm",
+            ">= 0",
+            id="negative-clearance-margin",
+        ),
+        pytest.param(
+            (("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 40.0"),),
+            "task.min_clearance_cm",
+            "larger than the free space around the start",
+            id="clearance-margin-too-large",
+        ),
     ]
+
+
+def _load_and_build(path) -> Scenario:
+    """Load a scenario and build its planners, as the command line does before it runs."""
+    scenario = load_scenario(path)
+    build_planners(scenario)
+    return scenario
 
 
 @pytest.mark.parametrize(("edits", "field", "fragment"), _cases())
 def test_bad_input_names_file_field_and_value(edited_case, edits, field, fragment) -> None:
     path = edited_case(*edits)
     with pytest.raises(ScenarioError) as err:
-        load_scenario(path)
+        _load_and_build(path)
     message = str(err.value)
     assert str(path) in message
     assert err.value.field == field
@@ -182,6 +222,6 @@ def test_a_planner_name_not_in_the_scenario_lists_the_known_ones(case2) -> None:
 
 def test_knot_rules_expand_to_the_paper_vectors(edited_case) -> None:
     path = edited_case(("[0.0, 0.0, 0.0, 1.0, 1.0, 3.0, 3.0, 3.0]", '"open-uniform"'))
-    sc = load_scenario(path)
-    assert sc.planners["nurbs"].curve.knots.tolist() == [0, 0, 0, 1, 2, 3, 3, 3]
-    assert not math.isnan(sc.planners["nurbs"].curve.arc_length())
+    nurbs = build_planner(load_scenario(path), "nurbs")
+    assert nurbs.curve.knots.tolist() == [0, 0, 0, 1, 2, 3, 3, 3]  # type: ignore[attr-defined]
+    assert not math.isnan(nurbs.curve.arc_length())  # type: ignore[attr-defined]

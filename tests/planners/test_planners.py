@@ -7,7 +7,7 @@ import pytest
 
 from harness.scenario import load_scenario
 from harness.workspace import PointClass, classify_points
-from planners import PathRejected, PlanningError, known_kinds, planner_class
+from planners import PathRejected, PlanningError, build_planner, known_kinds, planner_class
 
 
 def test_registry_finds_each_planner_module_by_kind() -> None:
@@ -19,7 +19,7 @@ def test_registry_finds_each_planner_module_by_kind() -> None:
 
 @pytest.mark.parametrize("name", ["bezier", "nurbs", "nurbs_uniform"])
 def test_paper_paths_join_start_and_goal_and_stay_acceptable(case2, name: str) -> None:
-    result = case2.planners[name].plan(case2)
+    result = build_planner(case2, name).plan(case2)
     xy = result.path.xy
     np.testing.assert_allclose(xy[[0, -1]], [case2.start, case2.goal], atol=1e-9)
     assert np.all(classify_points(case2, xy).classes == PointClass.ACCEPTABLE)
@@ -28,7 +28,7 @@ def test_paper_paths_join_start_and_goal_and_stay_acceptable(case2, name: str) -
 
 
 def test_nurbs_samples_its_interior_knots(case2) -> None:
-    u = case2.planners["nurbs"].generate(case2).u
+    u = build_planner(case2, "nurbs").generate(case2).u
     assert 1.0 in u
     assert np.all(np.diff(u) > 0)
 
@@ -37,7 +37,7 @@ def test_a_path_through_an_obstacle_shuts_the_planner_down(edited_case) -> None:
     # Pull the Bezier curve through obstacle 2 at (18, 31).
     path = edited_case(("[23.0, 23.0], [3.0, 31.0]", "[23.0, 23.0], [22.0, 35.0]"))
     scenario = load_scenario(path)
-    planner = scenario.planners["bezier"]
+    planner = build_planner(scenario, "bezier")
     xy = planner.generate(scenario).xy
     found = classify_points(scenario, xy)
     first = next(i for i, c in enumerate(found.classes) if c != PointClass.ACCEPTABLE)
@@ -53,4 +53,64 @@ def test_a_curve_that_misses_the_start_is_refused(edited_case) -> None:
     path = edited_case(("[0.0, 0.0, 0.0, 1.0, 1.0, 3.0, 3.0, 3.0]", '"periodic-uniform"'))
     scenario = load_scenario(path)
     with pytest.raises(PlanningError, match="misses the scenario's start"):
-        scenario.planners["nurbs"].plan(scenario)
+        build_planner(scenario, "nurbs").plan(scenario)
+
+
+def test_solve_wraps_generate_and_times_it(case2) -> None:
+    planner = build_planner(case2, "bezier")
+    sol = planner.solve(case2, budget_s=1.0, seed=3)
+    np.testing.assert_array_equal(sol.path.xy, planner.generate(case2).xy)
+    assert sol.stats.deterministic
+    assert 0.0 < sol.stats.time_s < 1.0
+
+
+def test_a_planner_needs_solve_or_generate() -> None:
+    from planners import Planner
+
+    with pytest.raises(TypeError, match="must implement solve"):
+
+        class Empty(Planner):
+            kind = "empty"
+
+            @classmethod
+            def from_fields(cls, name, fields):  # type: ignore[no-untyped-def]
+                return cls(name)
+
+            def inputs(self):  # type: ignore[no-untyped-def]
+                return {}
+
+
+def test_no_path_names_its_reason_and_refuses_unknown_ones() -> None:
+    from planners import NoPath
+
+    err = NoPath("shortest", "disconnected", "start and goal in different components")
+    assert err.reason == "disconnected"
+    assert "no path: disconnected" in str(err)
+    with pytest.raises(ValueError, match="budget, start_enclosed"):
+        NoPath("shortest", "bad luck")
+
+
+def test_a_joint_path_is_checked_on_its_own_angles(case2) -> None:
+    from harness.kinematics import elbow_down_ik, forward_kinematics, inverse_kinematics
+    from planners import SampledPath, check_path
+
+    xy = build_planner(case2, "bezier").generate(case2).xy
+    q = inverse_kinematics(case2.arm, xy)
+    check = check_path(case2, "j", SampledPath(np.arange(len(q), dtype=float), xy, q))
+    np.testing.assert_allclose(check.q, q)
+    # The same tips on the other IK branch: the check must use these angles, not re-solve IK.
+    q_down = elbow_down_ik(case2.arm, xy, check=False)
+    _, tip = forward_kinematics(case2.arm, q_down)
+    np.testing.assert_allclose(tip, xy, atol=1e-9)
+    outside = np.flatnonzero(
+        (q_down[:, 0] < case2.arm.shoulder_limits[0])
+        | (q_down[:, 0] > case2.arm.shoulder_limits[1])
+    )
+    assert outside.size  # elbow-down starts with the shoulder below the table (theta1 < 0)
+    with pytest.raises(PathRejected) as err:
+        check_path(case2, "j", SampledPath(np.arange(len(q), dtype=float), xy, q_down))
+    assert err.value.sample == int(outside[0])
+    assert err.value.reason == PointClass.JOINT_LIMITS
+    # Angles whose tips are not the path's tips are refused.
+    with pytest.raises(PlanningError, match="not the forward kinematics"):
+        check_path(case2, "j", SampledPath(np.arange(len(q), dtype=float), xy, q + 0.01))
