@@ -25,7 +25,7 @@ from harness.scenario import Scenario
 from harness.video import render_videos
 from harness.workspace import WorkspaceMap, analyse_workspace
 from planners import build_planners
-from planners.line import StraightLinePlanner
+from planners.curves.line import StraightLinePlanner
 
 __all__ = ["BenchmarkResult", "run_benchmark", "write_results"]
 

@@ -24,7 +24,7 @@ from harness.kinematics import forward_kinematics
 from harness.pipeline import RunResult
 from harness.scenario import Scenario
 from harness.workspace import PointClass, WorkspaceMap
-from planners._rational import RationalCurve, bezier_knots, open_uniform_knots
+from planners.curves._rational import RationalCurve, bezier_knots, open_uniform_knots
 
 __all__ = [
     "basis_functions_figure",

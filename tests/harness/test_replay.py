@@ -17,7 +17,7 @@ from harness.mujoco_model import build_model, mujoco_link_distance
 from harness.replay import dynamic_replay, kinematic_replay, load_replay_inputs
 from harness.scenario import load_scenario
 from harness.trajectory import Trajectory, load_trajectory
-from planners.line import StraightLinePlanner
+from planners.curves.line import StraightLinePlanner
 from tests.conftest import ROOT, SCENARIOS
 
 SHIPPED = sorted((ROOT / "results").glob("case*_*.npz"))

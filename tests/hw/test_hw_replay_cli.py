@@ -155,7 +155,7 @@ def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path,
     from harness.kinematics import inverse_kinematics
     from harness.scenario import load_scenario
     from harness.trajectory import Trajectory, load_trajectory
-    from planners.line import StraightLinePlanner
+    from planners.curves.line import StraightLinePlanner
 
     good = load_trajectory(TRAJ)
     scenario = load_scenario(good.scenario_file)

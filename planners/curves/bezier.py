@@ -10,7 +10,7 @@ from harness.fields import Fields
 from harness.geometry import FieldError
 from harness.scenario import Scenario
 from planners import Planner, SampledPath
-from planners._rational import RationalCurve, bezier_knots
+from planners.curves._rational import RationalCurve, bezier_knots
 
 __all__ = ["PLANNER", "RationalBezierPlanner"]
 

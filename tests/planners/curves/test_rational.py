@@ -9,7 +9,7 @@ import pytest
 from geomdl import NURBS
 
 from harness.geometry import FieldError
-from planners._rational import (
+from planners.curves._rational import (
     RationalCurve,
     bezier_knots,
     open_uniform_knots,

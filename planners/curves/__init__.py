@@ -1,0 +1,1 @@
+"""Curve planners: the paper's rational Bezier and NURBS, and the straight line."""
