@@ -27,7 +27,7 @@ from harness.workspace import WorkspaceMap, analyse_workspace
 from planners import build_planners
 from planners.curves.line import StraightLinePlanner
 
-__all__ = ["BenchmarkResult", "run_benchmark", "write_results"]
+__all__ = ["BenchmarkResult", "run_benchmark", "table3_planners", "write_results"]
 
 REPRODUCE_TOLERANCE_CM = 0.01
 FINE_RESOLUTION_CM = 0.1
@@ -129,6 +129,8 @@ def run_benchmark(
             arm_model, sc, inverse_kinematics(sc.arm, line.xy, check=False)
         )
         for name, planner in build_planners(sc).items():
+            if name not in table3_planners(sc):
+                continue
             if progress:
                 progress(f"{sc.name}: {name}")
             run = plan_scenario(sc, name, repeats=repeats, workspace=wsmap, planner=planner)
@@ -140,6 +142,12 @@ def run_benchmark(
             rows.append(_row(run, ws_time, kin, dyn))
     result.table = _label_inputs(pd.DataFrame(rows))
     return result
+
+
+def table3_planners(scenario: Scenario) -> list[str]:
+    """The planners Table 3 runs: those with a ``[paper.results]`` row, else every one."""
+    named = [n for n in scenario.planners if n in scenario.paper_results]
+    return named or list(scenario.planners)
 
 
 def _label_inputs(table: pd.DataFrame) -> pd.DataFrame:

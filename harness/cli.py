@@ -105,7 +105,12 @@ def _plan(args: argparse.Namespace) -> int:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from harness.benchmark import default_scenarios, run_benchmark, write_results
+    from harness.benchmark import (
+        default_scenarios,
+        run_benchmark,
+        table3_planners,
+        write_results,
+    )
     from harness.scenario import load_scenario
     from planners import build_planners
 
@@ -117,7 +122,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     scenarios = [load_scenario(p) for p in paths]
     for sc in scenarios:
         build_planners(sc)  # refuse a bad planner table before anything runs
-    n_plans = sum(len(sc.planners) for sc in scenarios)
+    n_plans = sum(len(table3_planners(sc)) for sc in scenarios)
     # Steps: one per analysis and plan, one per figure (3 + a map each + 2 per plan), videos.
     steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans + 1
     progress = Progress(steps, enabled=not args.quiet)

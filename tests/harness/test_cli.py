@@ -38,12 +38,15 @@ def test_plan_writes_a_loadable_trajectory(tmp_path: Path, capsys) -> None:
 
 def test_unknown_planner_lists_the_known_ones(tmp_path: Path, capsys) -> None:
     code = main(
-        ["plan", str(SCENARIOS / "case2.toml"), "--planner", "astar", "--out", str(tmp_path)]
+        ["plan", str(SCENARIOS / "case2.toml"), "--planner", "dstar", "--out", str(tmp_path)]
     )
     assert code == 2
     err = capsys.readouterr().err
-    assert "this scenario has: bezier, nurbs, nurbs_uniform" in err
-    assert "planner kinds available: bezier, line, nurbs" in err
+    assert "this scenario has: bezier, nurbs, nurbs_uniform, shortest, astar" in err
+    available = err.split("planner kinds available: ")[1]
+    assert {"astar", "astar_joint", "bezier", "line", "nurbs", "shortest"} <= set(
+        available.strip(" )\n").split(", ")
+    )
     assert list(tmp_path.iterdir()) == []
 
 

@@ -132,7 +132,7 @@ def _cases():
         pytest.param(
             (('kind = "bezier"', 'kind = "dstar"'),),
             "planners.bezier.kind",
-            "known kinds: bezier, line, nurbs",
+            "known kinds: astar, astar_joint, bezier",
             id="unknown-planner-kind",
         ),
         pytest.param(
@@ -216,8 +216,8 @@ def test_the_value_is_quoted_in_the_message(edited_case) -> None:
 
 
 def test_a_planner_name_not_in_the_scenario_lists_the_known_ones(case2) -> None:
-    with pytest.raises(ScenarioError, match="it has: bezier, nurbs, nurbs_uniform"):
-        case2.planner("astar")
+    with pytest.raises(ScenarioError, match="it has: bezier, nurbs, nurbs_uniform, shortest"):
+        case2.planner("dstar")
 
 
 def test_knot_rules_expand_to_the_paper_vectors(edited_case) -> None:

@@ -13,7 +13,7 @@ from planners import PathRejected, PlanningError, build_planner, known_kinds, pl
 def test_registry_finds_each_planner_module_by_kind() -> None:
     assert {"bezier", "nurbs"} <= set(known_kinds())
     assert planner_class("nurbs").kind == "nurbs"
-    with pytest.raises(KeyError, match="known kinds: bezier, line, nurbs"):
+    with pytest.raises(KeyError, match=r"known kinds: astar, astar_joint, bezier, .*shortest"):
         planner_class("rrt-connect-ultra")
 
 

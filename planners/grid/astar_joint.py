@@ -1,0 +1,244 @@
+"""A* on the joint-space grid: the torus of both joint angles, cut by the joint limits.
+
+PythonRobotics' arm example solves this problem but ranks its open list by the heuristic
+alone (greedy best-first); this one ranks by cost so far plus heuristic. Nodes are poses on
+a regular grid of (theta1, theta2) inside the limits; a node is free when both links clear
+every obstacle by the margin and the tip lies in the workspace rectangle. Moves cost their
+joint-space length [rad]; the heuristic, the straight joint-space distance to the goal pose,
+is admissible. Both branches of the IK are on the grid, so the path may change branch
+through the stretched arm. Length is reported in tip space [cm] and joint space [rad].
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from harness.collision import clearance
+from harness.fields import Fields
+from harness.kinematics import forward_kinematics, inverse_kinematics
+from harness.scenario import Scenario
+from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners.grid._graph import astar, grid_graph
+from planners.grid.shortest import DEFAULT_SAFETY_CM, MAX_LAZY_ROUNDS
+
+__all__ = ["PLANNER", "JointAStarPlanner", "JointSpace"]
+
+FloatArray = NDArray[np.float64]
+DEFAULT_RESOLUTION_RAD = 0.02
+DEFAULT_SAMPLE_STEP_RAD = 0.005
+CHECK_STEP_RAD = 0.002
+
+
+class JointSpace:
+    """Free poses of the arm in joint space, counting every pose tested.
+
+    Attributes:
+        scenario: the problem.
+        margin_cm: clearance kept from every obstacle [cm] (strict when 0).
+        checks: poses tested so far.
+    """
+
+    def __init__(self, scenario: Scenario, margin_cm: float) -> None:
+        self.scenario = scenario
+        self.margin_cm = margin_cm
+        self.checks = 0
+
+    def free(self, q: FloatArray) -> NDArray[np.bool_]:
+        """Whether each pose of shape (N, 2) [rad] is free, shape (N,)."""
+        q = np.asarray(q, dtype=float).reshape(-1, 2)
+        self.checks += len(q)
+        sc = self.scenario
+        _, tip = forward_kinematics(sc.arm, q)
+        (x0, x1), (y0, y1) = sc.workspace.x_range, sc.workspace.y_range
+        ok = sc.arm.within_limits(q)
+        ok &= (tip[:, 0] >= x0) & (tip[:, 0] <= x1) & (tip[:, 1] >= y0) & (tip[:, 1] <= y1)
+        if sc.obstacles:
+            c = clearance(sc.arm, sc.obstacles, q).min(axis=1)
+            ok &= (c >= self.margin_cm) if self.margin_cm > 0.0 else (c > 0.0)
+        return np.asarray(ok)
+
+    def segments_free(self, a: FloatArray, b: FloatArray, step_rad: float) -> NDArray[np.bool_]:
+        """Whether each joint-linear motion a[i] -> b[i] is free at samples ``step_rad`` apart."""
+        n = np.maximum(np.ceil(np.abs(b - a).max(axis=1) / step_rad).astype(int), 1)
+        owner = np.repeat(np.arange(len(a)), n + 1)
+        first = np.concatenate([[0], np.cumsum(n + 1)[:-1]])
+        frac = ((np.arange(owner.size) - first[owner]) / n[owner])[:, None]
+        ok = self.free(a[owner] + frac * (b[owner] - a[owner]))
+        return np.logical_and.reduceat(ok, first)
+
+
+def _axis(lo: float, hi: float, step: float) -> tuple[FloatArray, bool]:
+    """Grid values over [lo, hi]; a range of a full turn or more wraps round."""
+    if hi - lo >= 2.0 * math.pi - 1e-12:
+        n = max(round(2.0 * math.pi / step), 3)
+        return np.asarray(lo + (2.0 * math.pi / n) * np.arange(n), dtype=np.float64), True
+    n = math.floor((hi - lo) / step + 1e-9) + 1
+    return np.asarray(lo + step * np.arange(n), dtype=np.float64), False
+
+
+class JointAStarPlanner(Planner):
+    """A* on the joint-angle grid with the joint limits.
+
+    Scenario inputs (``[planners.NAME]`` with ``kind = "astar_joint"``), all optional:
+    ``resolution_rad`` (grid spacing, default 0.02), ``safety_cm`` (clearance kept on top of
+    ``[task] min_clearance_cm``, default 0.01), ``sample_step_rad`` (output sample spacing
+    along each joint, default 0.005).
+    """
+
+    kind = "astar_joint"
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        resolution_rad: float = DEFAULT_RESOLUTION_RAD,
+        safety_cm: float = DEFAULT_SAFETY_CM,
+        sample_step_rad: float = DEFAULT_SAMPLE_STEP_RAD,
+    ) -> None:
+        super().__init__(name)
+        self.resolution_rad = resolution_rad
+        self.safety_cm = safety_cm
+        self.sample_step_rad = sample_step_rad
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> JointAStarPlanner:
+        """Read ``resolution_rad``, ``safety_cm`` and ``sample_step_rad``."""
+        res = fields.number("resolution_rad", DEFAULT_RESOLUTION_RAD, positive=True)
+        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
+        if safety < 0.0:
+            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
+        step = fields.number("sample_step_rad", DEFAULT_SAMPLE_STEP_RAD, positive=True)
+        return cls(name, resolution_rad=res, safety_cm=safety, sample_step_rad=step)
+
+    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+        """Search the joint grid; deterministic, so ``seed`` is unused.
+
+        Raises:
+            NoPath: no route on the grid, or ``budget`` when it outlasts ``budget_s``.
+        """
+        t0 = time.perf_counter()
+        arm = scenario.arm
+        space = JointSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
+        a1, wrap1 = _axis(*arm.shoulder_limits, self.resolution_rad)
+        a2, wrap2 = _axis(*arm.elbow_limits, self.resolution_rad)
+        g1, g2 = np.meshgrid(a1, a2)
+        nodes_q = np.stack([g1.ravel(), g2.ravel()], axis=1)
+        free = space.free(nodes_q).reshape(g1.shape)
+        d1 = float(a1[1] - a1[0])
+        d2 = float(a2[1] - a2[0])
+        graph = grid_graph(free, (d1, d2), connectivity=8, wrap=(wrap1, wrap2))
+        n = graph.n_nodes
+        q_ends = inverse_kinematics(arm, np.asarray([scenario.start, scenario.goal]))
+        extra_i, extra_j, extra_w = [], [], []
+        ends = (("start", q_ends[0]), ("goal", q_ends[1]))
+        for node, (label, q0) in zip((n, n + 1), ends, strict=True):
+            dq = _delta(nodes_q, q0, wrap1, wrap2)
+            near = np.flatnonzero(
+                (np.abs(dq) <= 2.5 * np.array([d1, d2])).all(axis=1) & free.ravel()
+            )
+            ok = space.segments_free(
+                np.repeat(q0[None], near.size, 0), q0 + dq[near], CHECK_STEP_RAD
+            )
+            if not ok.any():
+                reason = "start_enclosed" if label == "start" else "goal_enclosed"
+                raise NoPath(self.name, reason, "no free joint-grid node next to it")
+            extra_i.append(np.full(int(ok.sum()), node))
+            extra_j.append(near[ok])
+            extra_w.append(np.hypot(*dq[near[ok]].T))
+        graph = graph.with_edges(
+            np.concatenate(extra_i), np.concatenate(extra_j), np.concatenate(extra_w), 2
+        )
+        points = np.concatenate([nodes_q, q_ends])
+        goal_q = q_ends[1]
+        p1, p2 = points[:, 0].tolist(), points[:, 1].tolist()
+        span = (2.0 * math.pi if wrap1 else math.inf, 2.0 * math.pi if wrap2 else math.inf)
+
+        def heuristic(k: int) -> float:
+            e1, e2 = abs(p1[k] - goal_q[0]), abs(p2[k] - goal_q[1])
+            return math.hypot(min(e1, span[0] - e1), min(e2, span[1] - e2))
+
+        expanded = rounds = 0
+        while True:
+            rounds += 1
+            if rounds > MAX_LAZY_ROUNDS:
+                raise PlanningError(
+                    f"planner {self.name!r}: the joint route kept crossing obstacles"
+                )
+            found = astar(graph.matrix(), n, n + 1, heuristic)
+            expanded += found.expanded
+            if not math.isfinite(found.cost):
+                raise NoPath(self.name, "disconnected", "no route on the joint grid")
+            q = _unwrap(points[found.nodes], wrap1, wrap2)
+            ok = space.segments_free(q[:-1], q[1:], CHECK_STEP_RAD)
+            if ok.all():
+                break
+            bad = {(int(found.nodes[k]), int(found.nodes[k + 1])) for k in np.flatnonzero(~ok)}
+            bad |= {(b, a) for a, b in bad}
+            graph = graph.without_edges(
+                np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
+            )
+        elapsed = time.perf_counter() - t0
+        if elapsed > budget_s:
+            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        q_path = _resample_joint(q, self.sample_step_rad)
+        _, tip = forward_kinematics(arm, q_path)
+        tip[0], tip[-1] = scenario.start, scenario.goal
+        joint_len = float(np.hypot(*np.diff(q_path, axis=0).T).sum())
+        stats = PlanStats(
+            time_s=elapsed,
+            iterations=expanded,
+            states=int(free.sum()),
+            collision_checks=space.checks,
+            deterministic=True,
+            extra={
+                "joint_length_rad": joint_len,
+                "graph_cost_rad": found.cost,
+                "search_rounds": float(rounds),
+            },
+        )
+        u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(q_path, axis=0).T))])
+        return Solution(SampledPath(u, tip, q_path), stats)
+
+    def inputs(self) -> dict[str, Any]:
+        """The grid resolution, safety gap and output spacing."""
+        return {
+            "resolution_rad": self.resolution_rad,
+            "safety_cm": self.safety_cm,
+            "sample_step_rad": self.sample_step_rad,
+        }
+
+
+def _delta(q: FloatArray, q0: FloatArray, wrap1: bool, wrap2: bool) -> FloatArray:
+    """q - q0 per joint, the short way round on a wrapped axis, shape (N, 2) [rad]."""
+    d = q - q0
+    for j, w in enumerate((wrap1, wrap2)):
+        if w:
+            d[:, j] = (d[:, j] + math.pi) % (2.0 * math.pi) - math.pi
+    return d
+
+
+def _unwrap(q: FloatArray, wrap1: bool, wrap2: bool) -> FloatArray:
+    """Make a path on a wrapped axis continuous (no jump of a full turn between nodes)."""
+    q = q.copy()
+    for j, w in enumerate((wrap1, wrap2)):
+        if w:
+            q[:, j] = np.unwrap(q[:, j])
+    return q
+
+
+def _resample_joint(q: FloatArray, step: float) -> FloatArray:
+    """Joint-linear samples between the nodes, at most ``step`` apart per joint."""
+    seg = np.diff(q, axis=0)
+    n = np.maximum(np.ceil(np.abs(seg).max(axis=1) / step).astype(int), 2)
+    owner = np.repeat(np.arange(len(seg)), n)
+    first = np.concatenate([[0], np.cumsum(n)[:-1]])
+    frac = ((np.arange(owner.size) - first[owner]) / n[owner])[:, None]
+    return np.concatenate([q[owner] + frac * seg[owner], q[-1:]])
+
+
+PLANNER = JointAStarPlanner

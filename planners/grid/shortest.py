@@ -1,0 +1,354 @@
+"""The reference: the shortest collision-free tip path with the scenario's IK branch fixed.
+
+With the branch fixed the free space is the acceptable region of the workspace map (less the
+clearance margin), and the tip path length has a true minimum: straight segments and arcs
+along the forbidden boundary. Three steps find it: a Dijkstra search on a 16-connected grid
+of that region (which picks the way round the obstacles), string pulling, and the exact
+taut refinement of :mod:`planners.grid._taut`, whose result does not depend on the grid.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import dijkstra
+
+from harness.fields import Fields
+from harness.scenario import Scenario
+from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners.grid._freespace import FreeSpace, Grid, polyline_length
+from planners.grid._graph import astar, grid_graph
+from planners.grid._taut import TautSettings, string_pull, tighten
+
+__all__ = ["PLANNER", "GridRoute", "ShortestPlanner", "grid_route", "resample", "shortest_path"]
+
+FloatArray = NDArray[np.float64]
+DEFAULT_RESOLUTION_CM = 1.0
+DEFAULT_SAFETY_CM = 0.01
+DEFAULT_SAMPLE_STEP_CM = 0.1
+VERIFY_STEP_CM = 0.02
+MAX_LAZY_ROUNDS = 20
+
+
+@dataclass(frozen=True)
+class GridRoute:
+    """A free path found on the grid, from the exact start to the exact goal.
+
+    Attributes:
+        xy: its vertices, shape (K, 2) [cm].
+        length_cm: its length [cm].
+        nodes: free grid nodes [count].
+        edges: graph edges [count].
+        expanded: nodes the search expanded (all reached nodes for Dijkstra), summed over
+            the lazy-validation rounds.
+        rounds: searches run (1 + rounds that removed a failing edge).
+    """
+
+    xy: FloatArray
+    length_cm: float
+    nodes: int
+    edges: int
+    expanded: int = 0
+    rounds: int = 1
+
+
+def _attach(
+    space: FreeSpace, grid: Grid, point: tuple[float, float], node: int, step: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+    """Edges from an off-grid point (graph node ``node``) to nearby free nodes it sees."""
+    near = grid.nearest_nodes(point, 2.5 * grid.resolution_cm)
+    pts = grid.point(near)
+    ok = space.segments_free(np.repeat(np.asarray(point)[None], near.size, 0), pts, step)
+    near, pts = near[ok], pts[ok]
+    w = np.hypot(*(pts - np.asarray(point)).T)
+    return np.full(near.size, node, dtype=np.intp), near.astype(np.intp), w
+
+
+def grid_route(
+    scenario: Scenario,
+    space: FreeSpace,
+    grid: Grid,
+    *,
+    planner: str,
+    connectivity: int = 16,
+    step_cm: float = 0.05,
+    search: str = "dijkstra",
+) -> GridRoute:
+    """Dijkstra (or A*) on the grid graph, the start and goal joined to the free nodes they see.
+
+    A grid edge joins two free nodes (and the nodes it passes between), which does not prove
+    the segment free; the edges of the path found are therefore tested exactly, and any that
+    fail are removed and the search rerun (lazy validation).
+
+    Args:
+        scenario: the problem.
+        space: the free region.
+        grid: its classified grid.
+        planner: name for messages.
+        connectivity: 8 or 16.
+        step_cm: sample spacing of the exact segment tests [cm].
+        search: "dijkstra" (scipy) or "astar" (:func:`planners.grid._graph.astar` with the
+            Euclidean distance to the goal as heuristic, admissible and consistent).
+
+    Raises:
+        NoPath: the start or goal sees no free node, or no route joins them.
+    """
+    res = grid.resolution_cm
+    graph = grid_graph(grid.free, (res, res), connectivity=connectivity)
+    n = graph.n_nodes
+    start, goal = n, n + 1
+    si, sj, sw = _attach(space, grid, scenario.start, start, step_cm)
+    gi, gj, gw = _attach(space, grid, scenario.goal, goal, step_cm)
+    if not si.size:
+        raise NoPath(planner, "start_enclosed", f"no free grid node within {2.5 * res:g} cm")
+    if not gi.size:
+        raise NoPath(planner, "goal_enclosed", f"no free grid node within {2.5 * res:g} cm")
+    direct = space.segments_free(np.asarray([scenario.start]), np.asarray([scenario.goal]), step_cm)
+    extra_i, extra_j = np.concatenate([si, gi]), np.concatenate([sj, gj])
+    extra_w = np.concatenate([sw, gw])
+    if direct[0]:
+        d = math.dist(scenario.start, scenario.goal)
+        extra_i, extra_j = np.append(extra_i, start), np.append(extra_j, goal)
+        extra_w = np.append(extra_w, d)
+    graph = graph.with_edges(extra_i, extra_j, extra_w, extra_nodes=2)
+    points = np.concatenate([grid.point(np.arange(n)), [scenario.start, scenario.goal]])
+    gx, gy = scenario.goal
+    px, py = points[:, 0].tolist(), points[:, 1].tolist()
+    expanded = 0
+    for rounds in range(1, MAX_LAZY_ROUNDS + 1):
+        matrix = graph.matrix()
+        if search == "astar":
+            found = astar(matrix, start, goal, lambda k: math.hypot(px[k] - gx, py[k] - gy))
+            nodes, cost = found.nodes.tolist(), found.cost
+            expanded += found.expanded
+        else:
+            dist, pred = dijkstra(matrix, directed=False, indices=start, return_predecessors=True)
+            cost = float(dist[goal])
+            expanded += int(np.isfinite(dist).sum())
+            nodes = [goal] if math.isfinite(cost) else []
+            while nodes and nodes[-1] != start:
+                nodes.append(int(pred[nodes[-1]]))
+            nodes.reverse()
+        if not math.isfinite(cost):
+            raise NoPath(planner, "disconnected", "no route joins the start and the goal")
+        xy = points[nodes]
+        ok = space.segments_free(xy[:-1], xy[1:], step_cm)
+        if ok.all():
+            return GridRoute(xy, cost, int(grid.free.sum()), len(graph.w), expanded, rounds)
+        bad = {(nodes[k], nodes[k + 1]) for k in np.flatnonzero(~ok)}
+        bad |= {(b, a) for a, b in bad}
+        drop = np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
+        graph = graph.without_edges(drop)
+    raise PlanningError(f"planner {planner!r}: the grid route kept crossing forbidden segments")
+
+
+def resample(xy: FloatArray, step_cm: float) -> tuple[FloatArray, FloatArray]:
+    """A polyline's vertices plus points every ``step_cm`` or less along each segment.
+
+    Returns:
+        (u, points): arc length of each point, shape (M,) [cm], and the points, (M, 2) [cm].
+    """
+    seg = np.diff(xy, axis=0)
+    lengths = np.hypot(*seg.T)
+    keep = lengths > 1e-12
+    xy = np.concatenate([xy[:1], xy[1:][keep]])
+    seg, lengths = seg[keep], lengths[keep]
+    n = np.maximum(np.ceil(lengths / step_cm).astype(int), 1)
+    owner = np.repeat(np.arange(len(seg)), n)
+    first = np.concatenate([[0], np.cumsum(n)[:-1]])
+    frac = (np.arange(owner.size) - first[owner]) / n[owner]
+    pts = np.concatenate([xy[owner] + frac[:, None] * seg[owner], xy[-1:]])
+    u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    return u, pts
+
+
+@dataclass(frozen=True)
+class ShortestPath:
+    """The shortest path and how it was found.
+
+    Attributes:
+        xy: the taut polyline, shape (K, 2) [cm].
+        length_cm: its length [cm].
+        grid_length_cm: length of the grid route it started from [cm].
+        pulled_length_cm: length after string pulling [cm].
+        sweeps: refinement sweeps run.
+        nodes: free grid nodes.
+        checks: tip points tested.
+        margin_cm: the clearance it keeps [cm].
+    """
+
+    xy: FloatArray
+    length_cm: float
+    grid_length_cm: float
+    pulled_length_cm: float
+    sweeps: int
+    nodes: int
+    checks: int
+    margin_cm: float
+
+
+def shortest_path(
+    scenario: Scenario,
+    *,
+    resolution_cm: float = DEFAULT_RESOLUTION_CM,
+    safety_cm: float = DEFAULT_SAFETY_CM,
+    connectivity: int = 16,
+    settings: TautSettings | None = None,
+    planner: str = "shortest",
+) -> ShortestPath:
+    """The shortest free tip path from the scenario's start to its goal.
+
+    Args:
+        scenario: the problem; ``min_clearance_cm`` is the margin kept.
+        resolution_cm: spacing of the search grid [cm] (only which way round the obstacles
+            the path goes depends on it).
+        safety_cm: kept on top of the margin, so that the timed trajectory, which leaves the
+            path samples by far less than this, stays clear [cm].
+        connectivity: 8 or 16.
+        settings: the refinement's resolutions.
+        planner: name for messages.
+
+    Raises:
+        NoPath: no free path: ``start_enclosed``, ``goal_enclosed``, ``disconnected``, or
+            ``clearance`` when the margin closes a route that exists without it.
+    """
+    s = settings or TautSettings()
+    margin = scenario.min_clearance_cm + safety_cm
+    space = FreeSpace(scenario, margin)
+    grid = Grid.build(space, resolution_cm)
+    try:
+        route = grid_route(
+            scenario,
+            space,
+            grid,
+            planner=planner,
+            connectivity=connectivity,
+            step_cm=s.check_step_cm,
+        )
+    except NoPath as e:
+        if scenario.min_clearance_cm > 0.0:
+            bare = FreeSpace(scenario, safety_cm)
+            try:
+                grid_route(scenario, bare, Grid.build(bare, resolution_cm), planner=planner)
+            except NoPath:
+                raise e from None
+            raise NoPath(
+                planner,
+                "clearance",
+                f"a route exists, but not with min_clearance_cm = {scenario.min_clearance_cm:g}",
+            ) from None
+        raise
+    pulled = string_pull(space, route.xy, 2.0 * s.check_step_cm)
+    taut, sweeps = tighten(space, pulled, s)
+    # The hull's chords are tested only at the profile samples: test them finely, at a
+    # margin half the safety below the one searched with.
+    check = FreeSpace(scenario, scenario.min_clearance_cm + 0.5 * safety_cm)
+    ok = check.segments_free(taut[:-1], taut[1:], VERIFY_STEP_CM)
+    if not ok.all():
+        raise PlanningError(
+            f"planner {planner!r}: the taut path's segment {int(np.argmin(ok))} is not free "
+            "at the verification resolution"
+        )
+    return ShortestPath(
+        xy=taut,
+        length_cm=polyline_length(taut),
+        grid_length_cm=route.length_cm,
+        pulled_length_cm=polyline_length(pulled),
+        sweeps=sweeps,
+        nodes=route.nodes,
+        checks=space.checks + check.checks,
+        margin_cm=margin,
+    )
+
+
+class ShortestPlanner(Planner):
+    """The shortest collision-free tip path (the benchmark's reference), grid-independent.
+
+    Scenario inputs (``[planners.NAME]`` with ``kind = "shortest"``), all optional:
+    ``resolution_cm`` (search grid, default 1.0), ``connectivity`` (8 or 16, default 16),
+    ``safety_cm`` (clearance kept on top of ``[task] min_clearance_cm``, default 0.01) and
+    ``sample_step_cm`` (spacing of the output samples, default 0.1).
+    """
+
+    kind = "shortest"
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        resolution_cm: float = DEFAULT_RESOLUTION_CM,
+        connectivity: int = 16,
+        safety_cm: float = DEFAULT_SAFETY_CM,
+        sample_step_cm: float = DEFAULT_SAMPLE_STEP_CM,
+    ) -> None:
+        super().__init__(name)
+        self.resolution_cm = resolution_cm
+        self.connectivity = connectivity
+        self.safety_cm = safety_cm
+        self.sample_step_cm = sample_step_cm
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> ShortestPlanner:
+        """Read ``resolution_cm``, ``connectivity``, ``safety_cm`` and ``sample_step_cm``."""
+        res = fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True)
+        conn = fields.integer("connectivity", 16)
+        if conn not in (8, 16):
+            fields.fail("connectivity", "must be 8 or 16", conn)
+        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
+        if safety < 0.0:
+            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
+        step = fields.number("sample_step_cm", DEFAULT_SAMPLE_STEP_CM, positive=True)
+        return cls(
+            name, resolution_cm=res, connectivity=conn, safety_cm=safety, sample_step_cm=step
+        )
+
+    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+        """Find the shortest path; deterministic, so ``seed`` is unused.
+
+        Raises:
+            NoPath: no free path, or ``budget`` when the search outlasts ``budget_s``.
+        """
+        t0 = time.perf_counter()
+        found = shortest_path(
+            scenario,
+            resolution_cm=self.resolution_cm,
+            safety_cm=self.safety_cm,
+            connectivity=self.connectivity,
+            planner=self.name,
+        )
+        elapsed = time.perf_counter() - t0
+        if elapsed > budget_s:
+            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        u, xy = resample(found.xy, self.sample_step_cm)
+        stats = PlanStats(
+            time_s=elapsed,
+            iterations=found.sweeps,
+            states=found.nodes,
+            collision_checks=found.checks,
+            deterministic=True,
+            extra={
+                "grid_length_cm": found.grid_length_cm,
+                "pulled_length_cm": found.pulled_length_cm,
+                "taut_length_cm": found.length_cm,
+                "margin_cm": found.margin_cm,
+                "resolution_cm": self.resolution_cm,
+            },
+        )
+        return Solution(SampledPath(u, xy), stats)
+
+    def inputs(self) -> dict[str, Any]:
+        """The grid resolution, connectivity, safety gap and output spacing."""
+        return {
+            "resolution_cm": self.resolution_cm,
+            "connectivity": self.connectivity,
+            "safety_cm": self.safety_cm,
+            "sample_step_cm": self.sample_step_cm,
+        }
+
+
+PLANNER = ShortestPlanner

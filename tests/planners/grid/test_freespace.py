@@ -1,0 +1,44 @@
+"""The grid planners' free-space test: the compiled kernel equals the numpy classifier."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness.scenario import load_scenario
+from harness.workspace import PointClass, classify_points
+from planners.grid._freespace import FreeSpace
+from tests.conftest import SCENARIOS
+
+
+def _oracle(scenario, xy, margin):
+    """The free rule from the numpy classifier and the workspace rectangle."""
+    found = classify_points(scenario, xy)
+    (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    ok = inside & (found.classes == PointClass.ACCEPTABLE)
+    c = found.min_clearance
+    return ok & ((c >= margin) if margin > 0 else (c > 0)), c
+
+
+@pytest.mark.parametrize("name", ["case1", "case2", "shapes"])
+@pytest.mark.parametrize("margin", [0.0, 0.7])
+def test_compiled_kernel_equals_the_numpy_classifier(name: str, margin: float) -> None:
+    scenario = load_scenario(SCENARIOS / f"{name}.toml")
+    xy = np.random.default_rng(0).uniform([-52.0, -2.0], [52.0, 52.0], (40_000, 2))
+    want, c = _oracle(scenario, xy, margin)
+    # Points within 1e-9 cm of a threshold may round either way; none should be that close.
+    assert np.nanmin(np.abs(c - margin)) > 1e-9
+    got = FreeSpace(scenario, margin).free(xy)
+    assert FreeSpace(scenario, margin)._scene is not None
+    np.testing.assert_array_equal(got, want)
+    assert 0 < got.sum() < len(xy)
+
+
+def test_segments_are_free_only_when_every_sample_is(case2) -> None:
+    space = FreeSpace(case2, 0.0)
+    a = np.array([[49.0, 2.0], [49.0, 2.0]])
+    b = np.array([[44.0, 6.0], [1.0, 45.0]])  # the second crosses the obstacles
+    ok = space.segments_free(a, b, 0.1)
+    pts = [a[i] + np.linspace(0, 1, 2001)[:, None] * (b[i] - a[i]) for i in range(2)]
+    assert ok.tolist() == [bool(space.free(p).all()) for p in pts] == [True, False]

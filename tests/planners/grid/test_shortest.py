@@ -1,0 +1,109 @@
+"""The reference planner: exact where geometry gives the answer, never beaten, grid-free."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from harness.workspace import PointClass, classify_points
+from planners import NoPath, build_planner
+from planners.grid.shortest import shortest_path
+
+
+def _dense(xy: np.ndarray, step: float = 0.005) -> np.ndarray:
+    """The polyline's points every ``step`` cm, to re-check with the numpy classifier."""
+    seg = np.diff(xy, axis=0)
+    n = np.maximum(np.ceil(np.hypot(*seg.T) / step).astype(int), 1)
+    parts = [xy[k] + np.linspace(0, 1, n[k] + 1)[:, None] * seg[k] for k in range(len(seg))]
+    return np.concatenate(parts)
+
+
+def _length(xy: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(xy, axis=0).T).sum())
+
+
+def test_with_nothing_in_the_way_it_is_the_straight_line(make_scenario) -> None:
+    sc = make_scenario((45.0, 10.0), (20.0, 40.0))
+    found = shortest_path(sc)
+    assert found.length_cm == pytest.approx(math.dist(sc.start, sc.goal), abs=1e-9)
+
+
+def test_round_the_inner_zone_it_is_the_tangent_arc_tangent_geodesic(make_scenario) -> None:
+    # No obstacle; the joint-limit ring R < 20 cm blocks the straight line (which passes 1 cm
+    # from the base). The geodesic: tangent, arc of radius 20 over the top, tangent.
+    sc = make_scenario((35.0, 1.0), (-35.0, 1.0), shoulder=(-3.2, 6.4))
+    r0 = sc.arm.effective_inner_radius
+    d = math.hypot(35.0, 1.0)
+    wrap = math.pi - 2.0 * math.atan2(1.0, 35.0) - 2.0 * math.acos(r0 / d)
+    exact = 2.0 * math.sqrt(d * d - r0 * r0) + r0 * wrap
+    found = shortest_path(sc)
+    assert found.length_cm == pytest.approx(exact, abs=0.01)
+    assert found.length_cm > exact - 1e-6  # never shorter than the true minimum
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_paper_cases_are_free_when_densely_rechecked_and_beat_every_other_path(
+    request, case: str
+) -> None:
+    sc = request.getfixturevalue(case)
+    found = shortest_path(sc)
+    dense = _dense(found.xy)
+    c = classify_points(sc, dense)
+    assert np.all(c.classes == PointClass.ACCEPTABLE)
+    assert c.min_clearance.min() > 0.0
+    # Alternatives, each densely checked free: the paper's Bezier and the grid route.
+    bezier = build_planner(sc, "bezier").generate(sc).xy
+    assert np.all(classify_points(sc, _dense(bezier, 0.05)).classes == PointClass.ACCEPTABLE)
+    assert found.length_cm < _length(bezier)
+    assert found.length_cm < found.grid_length_cm
+    assert found.length_cm <= found.pulled_length_cm
+    assert found.length_cm > math.dist(sc.start, sc.goal)
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_the_length_does_not_depend_on_the_grid(request, case: str) -> None:
+    sc = request.getfixturevalue(case)
+    coarse, fine = shortest_path(sc, resolution_cm=1.0), shortest_path(sc, resolution_cm=0.5)
+    assert abs(coarse.length_cm - fine.length_cm) <= 0.01
+    assert abs(coarse.grid_length_cm - fine.grid_length_cm) > 0.05  # the grids did differ
+
+
+def test_a_clearance_margin_is_kept_and_costs_length(edited_case) -> None:
+    from harness.scenario import load_scenario
+
+    edit = ("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 0.5")
+    sc = load_scenario(edited_case(edit, name="margin.toml"))
+    loose = load_scenario(edited_case(name="loose.toml"))
+    found = shortest_path(sc)
+    c = classify_points(sc, _dense(found.xy, 0.01))
+    assert c.min_clearance.min() >= 0.5
+    assert found.length_cm > shortest_path(loose).length_cm
+
+
+def test_a_wall_between_start_and_goal_is_no_path_disconnected(make_scenario) -> None:
+    wall = (
+        '[[obstacles]]\nshape = "rectangle"\ncenter = [17.5, 30.31]\nsize = [40.0, 1.0]\n'
+        f"angle = {math.pi / 3}\n"
+    )
+    sc = make_scenario((49.0, 2.0), (1.0, 45.0), wall)
+    with pytest.raises(NoPath) as err:
+        build_planner(sc, "shortest").solve(sc, budget_s=5.0, seed=0)
+    assert err.value.reason == "disconnected"
+    assert "no path: disconnected" in str(err.value)
+
+
+def test_the_planner_returns_a_resampled_path_and_its_statistics(case1) -> None:
+    sc = case1
+    planner = build_planner(sc, "shortest") if "shortest" in sc.planners else None
+    if planner is None:
+        from planners.grid.shortest import ShortestPlanner
+
+        planner = ShortestPlanner("shortest")
+    sol = planner.solve(sc, budget_s=5.0, seed=0)
+    xy = sol.path.xy
+    np.testing.assert_allclose(xy[[0, -1]], [sc.start, sc.goal], atol=1e-9)
+    assert np.diff(sol.path.u).max() <= 0.1 + 1e-9
+    assert _length(xy) == pytest.approx(sol.stats.extra["taut_length_cm"], abs=1e-9)
+    assert sol.stats.deterministic and sol.stats.collision_checks > 0
