@@ -75,8 +75,8 @@ def _row(
         "polyline_length_cm": run.polyline_length_cm,
         "paper_length_cm": paper.length_cm if paper else math.nan,
         "arc_minus_paper_cm": run.arc_length_cm - paper.length_cm if paper else math.nan,
-        "min_clearance_cm": plan.check.min_clearance_cm,
-        "collision_free": bool(plan.check.min_clearance_cm > 0.0),
+        "min_clearance_cm": run.min_clearance_cm,
+        "collision_free": bool(run.motion.ok),
         "motion_time_s": run.trajectory.duration_s,
         "trajectory_samples": len(run.trajectory.time_s),
     }

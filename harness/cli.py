@@ -84,11 +84,11 @@ def _plan(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     run = plan_scenario(scenario, args.planner)
-    check = run.plan.check
     print(
         f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
         f"{run.polyline_length_cm:.4f} cm over {len(run.plan.path.xy)} samples, min clearance "
-        f"{check.min_clearance_cm:.3f} cm, motion time {run.trajectory.duration_s:.3f} s"
+        f"{run.min_clearance_cm:.3f} cm (the trajectory, between samples too), motion time "
+        f"{run.trajectory.duration_s:.3f} s"
     )
     stem = f"{scenario.name}_{args.planner}"
     npz = run.trajectory.save(out / f"{stem}.npz")

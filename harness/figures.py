@@ -212,7 +212,7 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
     ax.set_ylabel("y [cm]")
     ax.set_title(
         f"{scenario.name} / {plan.planner}: length {run.arc_length_cm:.4f} cm, "
-        f"min clearance {plan.check.min_clearance_cm:.3f} cm"
+        f"min clearance {run.min_clearance_cm:.3f} cm"
     )
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()

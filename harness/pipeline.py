@@ -9,12 +9,22 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from harness.continuous import MotionCertificate, certify_joint_path
+from harness.errors import HarnessError
 from harness.scenario import Scenario
 from harness.trajectory import Trajectory, trajectory_from_path
 from harness.workspace import WorkspaceMap, analyse_workspace
 from planners import PlanResult, check_path
 
-__all__ = ["RunResult", "StageTime", "plan_scenario", "polyline_length", "time_stage"]
+__all__ = [
+    "RunResult",
+    "StageTime",
+    "TrajectoryCollides",
+    "certify_trajectory",
+    "plan_scenario",
+    "polyline_length",
+    "time_stage",
+]
 
 T = TypeVar("T")
 
@@ -69,6 +79,8 @@ class RunResult:
         arc_length_cm: true arc length of the planned curve [cm], or NaN for a polyline planner.
         polyline_length_cm: length of the polyline through the path samples [cm].
         times: stage name ("workspace", "planning", "validation", "trajectory") to timing.
+        motion: the continuous certificate of the re-timed trajectory, samples and between;
+            its ``min_clearance_cm`` is the clearance that is reported.
     """
 
     scenario: Scenario
@@ -77,6 +89,37 @@ class RunResult:
     arc_length_cm: float
     polyline_length_cm: float
     times: dict[str, StageTime]
+    motion: MotionCertificate
+
+    @property
+    def min_clearance_cm(self) -> float:
+        """Certified smallest clearance of the written trajectory, between samples too [cm]."""
+        return self.motion.min_clearance_cm
+
+
+class TrajectoryCollides(HarnessError):
+    """The re-timed trajectory leaves the acceptable area although the planned samples do not."""
+
+
+def certify_trajectory(
+    scenario: Scenario, planner: str, trajectory: Trajectory
+) -> MotionCertificate:
+    """Certify the trajectory as written: every sample and the joint motion between them.
+
+    Raises:
+        TrajectoryCollides: a pose of the motion is outside the joint limits or within the
+            scenario's clearance margin of an obstacle, or a step cannot be certified.
+    """
+    cert = certify_joint_path(scenario.arm, scenario.obstacles, trajectory.q_rad)
+    if not cert.ok:
+        t = trajectory.time_s
+        i = cert.first_bad_segment
+        raise TrajectoryCollides(
+            f"planner {planner!r}: the re-timed trajectory is not collision-free between "
+            f"t = {t[i]:.3f} s and {t[min(i + 1, t.size - 1)]:.3f} s although every planned "
+            f"sample is: {cert.reason}; plan with more samples"
+        )
+    return cert
 
 
 def trajectory_meta(scenario: Scenario, plan: PlanResult) -> dict[str, Any]:
@@ -117,6 +160,7 @@ def plan_scenario(
         ScenarioError: no such planner in the scenario.
         PathRejected: the path leaves the acceptable area.
         PlanningError: the path misses the start or the goal.
+        TrajectoryCollides: the re-timed trajectory collides between or at its samples.
     """
     planner = scenario.planner(planner_name)
     times: dict[str, StageTime] = {}
@@ -134,6 +178,7 @@ def plan_scenario(
         ),
         repeats,
     )
+    motion = certify_trajectory(scenario, planner_name, trajectory)
     curve = getattr(planner, "curve", None)
     arc = curve.arc_length() if curve is not None else float("nan")
     return RunResult(
@@ -143,4 +188,5 @@ def plan_scenario(
         arc_length_cm=arc,
         polyline_length_cm=polyline_length(path.xy),
         times=times,
+        motion=motion,
     )

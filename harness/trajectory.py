@@ -104,6 +104,27 @@ def _corners(xy: FloatArray) -> NDArray[np.intp]:
     return np.asarray(keep, dtype=np.intp) + 1
 
 
+def _split_rest_to_rest(
+    q: FloatArray, xy: FloatArray, corners: NDArray[np.intp]
+) -> tuple[FloatArray, FloatArray]:
+    """Insert the midpoint of every segment that starts and ends at rest.
+
+    The arm is at rest at the start, the end and every corner; a segment between two of them
+    (a coarsely sampled path, a polyline with short legs) needs a sample inside it where it
+    can move, or it could not be timed at all. The midpoint is joint-linear and on the chord,
+    so the path itself does not change.
+    """
+    rest = np.zeros(q.shape[0], dtype=bool)
+    rest[[0, -1]] = True
+    rest[corners] = True
+    both = np.flatnonzero(rest[:-1] & rest[1:])
+    if both.size == 0:
+        return q, xy
+    q_mid = 0.5 * (q[both] + q[both + 1])
+    xy_mid = 0.5 * (xy[both] + xy[both + 1])
+    return np.insert(q, both + 1, q_mid, axis=0), np.insert(xy, both + 1, xy_mid, axis=0)
+
+
 class _PiecewiseSpline:
     """q(s) as C2 cubic splines between corners, C0 across them.
 
@@ -210,6 +231,8 @@ def time_parameterise(
     ds = np.hypot(*np.diff(xy, axis=0).T)
     if np.any(ds <= 0.0):
         raise ValueError(f"the path repeats a point at sample {int(np.argmax(ds <= 0.0)) + 1}")
+    q, xy = _split_rest_to_rest(q, xy, _corners(xy))
+    ds = np.hypot(*np.diff(xy, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(ds)])
     corners = _corners(xy)
     q_of_s = _PiecewiseSpline(s, q, corners)
