@@ -138,10 +138,10 @@ def certify_joint_path(
     bounds: list[FloatArray] = []
     # Step index -> the smallest clearance found on it, for steps with a pose below the margin.
     bad_steps: dict[int, float] = {}
-    for i in bad_sample:
-        for step in (int(i) - 1, int(i)):
-            if 0 <= step < q.shape[0] - 1:
-                bad_steps[step] = min(bad_steps.get(step, np.inf), float(c[i].min()))
+    for pose in bad_sample.tolist():
+        for k in (pose - 1, pose):
+            if 0 <= k < q.shape[0] - 1:
+                bad_steps[k] = min(bad_steps.get(k, np.inf), float(c[pose].min()))
     uncertified: list[int] = []
     for depth in range(MAX_DEPTH + 1):
         if seg.size == 0:
@@ -172,8 +172,10 @@ def certify_joint_path(
         evaluations += mid.shape[0]
         sample_min = min(sample_min, float(cm.min()))
         low = cm.min(axis=1)
-        for step, value in zip(seg[low < margin_cm], low[low < margin_cm], strict=True):
-            bad_steps[int(step)] = min(bad_steps.get(int(step), np.inf), float(value))
+        for k, value in zip(
+            seg[low < margin_cm].tolist(), low[low < margin_cm].tolist(), strict=True
+        ):
+            bad_steps[k] = min(bad_steps.get(k, np.inf), value)
         qa = np.concatenate([qa, mid])
         dq = np.concatenate([half, half])
         ca, cb = np.concatenate([ca, cm]), np.concatenate([cm, cb])
