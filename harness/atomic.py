@@ -7,7 +7,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["write_atomic"]
+__all__ = ["output_path", "write_atomic"]
 
 
 def write_atomic(path: Path, write: Callable[[str], object]) -> Path:
@@ -27,4 +27,22 @@ def write_atomic(path: Path, write: Callable[[str], object]) -> Path:
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
+    return path
+
+
+def output_path(out_dir: Path, filename: str) -> Path:
+    """``out_dir / filename``, refused unless it is a plain file directly inside ``out_dir``.
+
+    Output file names are built from scenario and planner names; this is the last guard that
+    none of them leads out of the folder the user gave (``--out``).
+
+    Raises:
+        ValueError: ``filename`` holds a path separator, is ``.`` or ``..``, or resolves
+            outside ``out_dir``.
+    """
+    if not filename or filename in (".", "..") or "/" in filename or os.sep in filename:
+        raise ValueError(f"output file name {filename!r} is not a plain file name")
+    path = out_dir / filename
+    if path.resolve().parent != out_dir.resolve():
+        raise ValueError(f"output file {path} would lie outside {out_dir}")
     return path

@@ -16,7 +16,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from harness import figures
-from harness.atomic import write_atomic
+from harness.atomic import output_path, write_atomic
 from harness.kinematics import inverse_kinematics
 from harness.mujoco_model import build_model
 from harness.pipeline import RunResult, StageTime, plan_scenario, time_stage
@@ -352,17 +352,17 @@ def write_results(
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    csv_path = out_dir / "table3.csv"
+    csv_path = output_path(out_dir, "table3.csv")
     _write_text_atomic(csv_path, result.table.to_csv(index=False, float_format="%.6g"))
-    md_path = out_dir / "table3.md"
+    md_path = output_path(out_dir, "table3.md")
     _write_text_atomic(md_path, render_markdown(result))
     written += [csv_path, md_path]
     for name, wsmap in result.maps.items():
-        written.append(wsmap.save(out_dir / f"{name}_workspace.npz"))
+        written.append(wsmap.save(output_path(out_dir, f"{name}_workspace.npz")))
     trajectories = []
     for run in result.runs:
         stem = f"{run.scenario.name}_{run.plan.planner}"
-        trajectories.append(run.trajectory.save(out_dir / f"{stem}.npz"))
+        trajectories.append(run.trajectory.save(output_path(out_dir, f"{stem}.npz")))
     written += trajectories
     jobs: list[tuple[str, Callable[[], Figure]]] = [
         ("fig3_bezier_weights.png", figures.bezier_weight_figure),
@@ -380,7 +380,7 @@ def write_results(
     for filename, make in jobs:
         if progress:
             progress(f"figure {filename}")
-        written.append(figures.save_figure(make(), out_dir / filename))
+        written.append(figures.save_figure(make(), output_path(out_dir, filename)))
     if videos:
         if progress:
             progress("videos")

@@ -8,6 +8,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from harness.atomic import output_path
 from harness.errors import HarnessError
 
 __all__ = ["main"]
@@ -60,9 +61,10 @@ def _analyse(args: argparse.Namespace) -> int:
     for i, n in enumerate(wsmap.collisions_by_obstacle(len(scenario.obstacles))):
         print(f"  obstacle {i + 1}: {n:,} points forbidden")
     out = Path(args.out)
-    npz = wsmap.save(out / f"{scenario.name}_workspace.npz")
+    npz = wsmap.save(output_path(out, f"{scenario.name}_workspace.npz"))
     png = figures.save_figure(
-        figures.workspace_figure(scenario, wsmap), out / f"{scenario.name}_workspace.png"
+        figures.workspace_figure(scenario, wsmap),
+        output_path(out, f"{scenario.name}_workspace.png"),
     )
     print(f"wrote {npz} and {png}")
     return 0
@@ -91,9 +93,9 @@ def _plan(args: argparse.Namespace) -> int:
         f"{run.trajectory.duration_s:.3f} s"
     )
     stem = f"{scenario.name}_{args.planner}"
-    npz = run.trajectory.save(out / f"{stem}.npz")
-    figures.save_figure(figures.path_figure(run), out / f"{stem}_path.png")
-    figures.save_figure(figures.joints_figure(run), out / f"{stem}_joints.png")
+    npz = run.trajectory.save(output_path(out, f"{stem}.npz"))
+    figures.save_figure(figures.path_figure(run), output_path(out, f"{stem}_path.png"))
+    figures.save_figure(figures.joints_figure(run), output_path(out, f"{stem}_joints.png"))
     print(f"wrote {npz} and its figures")
     return 0
 
@@ -245,4 +247,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except (ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:
+        print(f"error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 1
+    except (MemoryError, RecursionError) as e:
+        # A last guard: bounds on every input should make this unreachable.
+        print(
+            f"error: out of {'memory' if isinstance(e, MemoryError) else 'stack'}", file=sys.stderr
+        )
         return 1

@@ -11,6 +11,7 @@ __all__ = [
     "ReachError",
     "ScenarioError",
     "TrajectoryFileError",
+    "WorkspaceFileError",
 ]
 
 
@@ -18,8 +19,18 @@ class HarnessError(Exception):
     """Base class of every error the harness raises on purpose."""
 
 
+def _plain(value: Any) -> Any:
+    """NumPy scalars and arrays as the Python values a user wrote (49.0, not np.float64(49.0))."""
+    tolist = getattr(value, "tolist", None)
+    if callable(tolist) and type(value).__module__ == "numpy":
+        return tolist()
+    if isinstance(value, list | tuple):
+        return type(value)(_plain(v) for v in value)
+    return value
+
+
 def _show(value: Any) -> str:
-    text = repr(value)
+    text = repr(_plain(value))
     return text if len(text) <= 80 else text[:77] + "..."
 
 
@@ -60,3 +71,7 @@ class TrajectoryFileError(HarnessError):
         self.file = str(file)
         self.field = field
         super().__init__(f"{self.file}: {field}: {message}" if field else f"{self.file}: {message}")
+
+
+class WorkspaceFileError(TrajectoryFileError):
+    """A workspace map ``.npz`` file is not ours, of another format version, or inconsistent."""

@@ -10,9 +10,27 @@ from typing import Any, NoReturn
 from harness.errors import InputFileError, ScenarioError
 from harness.geometry import FieldError
 
-__all__ = ["Fields"]
+__all__ = ["MAX_LIST", "MAX_SAMPLES", "MAX_TABLES", "MIN_SAMPLES", "Fields", "is_plain_name"]
 
 _MISSING: Any = object()
+#: Longest list of numbers or points any field may hold.
+MAX_LIST = 1024
+#: Most tables an array of tables ([[...]]) or a table of tables may hold.
+MAX_TABLES = 1000
+#: Bounds on the number of samples of a planned path: 3 are needed to time it, and 100,000
+#: (0.01 mm apart on a 1 m path) is far finer than any stepper moves.
+MIN_SAMPLES = 3
+MAX_SAMPLES = 100_000
+
+
+def is_plain_name(name: object) -> bool:
+    """Whether ``name`` can become part of a file name: letters, digits, '-' and '_' only."""
+    return (
+        isinstance(name, str)
+        and 0 < len(name) <= 64
+        and name.isascii()
+        and all(c.isalnum() or c in "-_" for c in name)
+    )
 
 
 class Fields:
@@ -39,7 +57,9 @@ class Fields:
         self._read: set[str] = set()
 
     def where(self, key: str) -> str:
-        """The dotted path of ``key`` inside the file."""
+        """The dotted path of ``key`` inside the file (the table itself for "")."""
+        if not key:
+            return self.path
         return f"{self.path}.{key}" if self.path else key
 
     def fail(self, key: str, message: str, value: Any = ...) -> NoReturn:
@@ -91,14 +111,27 @@ class Fields:
             self.fail(key, "must be positive", value)
         return float(value)
 
-    def integer(self, key: str, default: Any = _MISSING, *, minimum: int | None = None) -> int:
-        """A whole number, optionally at least ``minimum``."""
+    def integer(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        minimum: int | None = None,
+        maximum: int | None = None,
+    ) -> int:
+        """A whole number, optionally at least ``minimum`` and at most ``maximum``."""
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(key, "must be a whole number", value)
         if minimum is not None and value < minimum:
             self.fail(key, f"must be at least {minimum}", value)
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be at most {maximum:,}", value)
         return int(value)
+
+    def samples(self, key: str, default: Any = _MISSING) -> int:
+        """A number of path samples, between :data:`MIN_SAMPLES` and :data:`MAX_SAMPLES`."""
+        return self.integer(key, default, minimum=MIN_SAMPLES, maximum=MAX_SAMPLES)
 
     def numbers(
         self, key: str, default: Any = _MISSING, *, length: int | None = None
@@ -107,6 +140,8 @@ class Fields:
         value = self.raw(key, default)
         if not isinstance(value, list | tuple):
             self.fail(key, "must be a list of numbers", value)
+        if len(value) > MAX_LIST:
+            self.fail(key, f"holds {len(value):,} numbers; at most {MAX_LIST} are accepted")
         if length is not None and len(value) != length:
             self.fail(key, f"must hold exactly {length} numbers", value)
         return tuple(self._check_number(f"{key}[{i}]", v) for i, v in enumerate(value))
@@ -123,6 +158,8 @@ class Fields:
         value = self.raw(key, default)
         if not isinstance(value, list) or len(value) < min_count:
             self.fail(key, f"must be a list of at least {min_count} [x, y] points", value)
+        if len(value) > MAX_LIST:
+            self.fail(key, f"holds {len(value):,} points; at most {MAX_LIST} are accepted")
         out = []
         for i, p in enumerate(value):
             sub = f"{key}[{i}]"
@@ -143,6 +180,8 @@ class Fields:
         value = self.raw(key, [])
         if not isinstance(value, list):
             self.fail(key, "must be an array of tables ([[...]])", value)
+        if len(value) > MAX_TABLES:
+            self.fail(key, f"holds {len(value):,} tables; at most {MAX_TABLES} are accepted")
         return [
             Fields(v, file=self.file, path=f"{self.where(key)}[{i}]", error=self.error)
             for i, v in enumerate(value)

@@ -153,12 +153,23 @@ class ConvexPolygon:
         verts = [_finite_pair(f"vertices[{i}]", v) for i, v in enumerate(self.vertices)]
         v = np.asarray(verts)
         edges = np.roll(v, -1, axis=0) - v
-        turns = _cross(edges, np.roll(edges, -1, axis=0))
+        following = np.roll(edges, -1, axis=0)
+        turns = _cross(edges, following)
         if np.all(turns < 0.0):
             verts = verts[::-1]
         elif not np.all(turns > 0.0):
             raise FieldError(
                 "vertices", "must be a strictly convex polygon (no reflex or collinear vertex)"
+            )
+        # Turns of one sign are not enough: a star turns the same way at every vertex but
+        # winds twice. A simple convex polygon turns through exactly one full circle.
+        turning = float(np.arctan2(turns, np.einsum("ij,ij->i", edges, following)).sum())
+        winds = abs(turning) / (2.0 * math.pi)
+        if abs(winds - 1.0) > 1e-6:
+            raise FieldError(
+                "vertices",
+                f"must be a simple convex polygon; these vertices wind {winds:.3g} times "
+                "around (the edges cross)",
             )
         object.__setattr__(self, "vertices", tuple(verts))
 

@@ -14,8 +14,8 @@ from numpy.typing import NDArray
 from harness.collision import link_clearance
 from harness.errors import TrajectoryFileError
 from harness.mujoco_model import CM_PER_M, ArmModel, build_model
-from harness.scenario import Scenario, load_scenario
-from harness.trajectory import Trajectory, load_trajectory
+from harness.scenario import Scenario
+from harness.trajectory import Trajectory, load_trajectory, trajectory_scenario
 
 __all__ = [
     "CONTACT_TOLERANCE_CM",
@@ -245,21 +245,7 @@ def load_replay_inputs(path: str | Path) -> tuple[Trajectory, Scenario, ArmModel
     """
     path = Path(path)
     trajectory = load_trajectory(path)
-    source = trajectory.scenario_file
-    if source is None:
-        raise TrajectoryFileError(path, "meta_json.scenario_file", "names no scenario file")
-    if not source.is_file():
-        raise TrajectoryFileError(
-            path, "meta_json.scenario_file", f"the scenario file {source} does not exist"
-        )
-    scenario = load_scenario(source)
-    recorded = trajectory.meta.get("scenario_sha256")
-    if recorded and recorded != scenario.digest:
-        raise TrajectoryFileError(
-            path,
-            "meta_json.scenario_sha256",
-            f"{source} has changed since this trajectory was planned; plan it again",
-        )
+    scenario = trajectory_scenario(path, trajectory)
     arm_model = build_model(scenario)
     lo = arm_model.model.jnt_range[:2, 0]
     hi = arm_model.model.jnt_range[:2, 1]

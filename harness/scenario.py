@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from harness.errors import ScenarioError
-from harness.fields import Fields
+from harness.fields import MAX_TABLES, Fields, is_plain_name
 from harness.geometry import Circle, ConvexPolygon, FieldError, Obstacle, Rectangle
 from harness.kinematics import Arm
 from harness.workspace import PointClass, classify_points
@@ -36,6 +36,12 @@ __all__ = [
 
 SCENARIO_FORMAT = 1
 OBSTACLE_SHAPES = ("circle", "rectangle", "polygon")
+#: Largest scenario file read [bytes]: the paper's cases are about 4 kB.
+MAX_FILE_BYTES = 1024 * 1024
+#: Deepest nesting of arrays and tables; the format needs 4 (a list of [x, y] points).
+MAX_NESTING = 16
+#: Most vertices of one polygon obstacle.
+MAX_POLYGON_VERTICES = 256
 
 
 @dataclass(frozen=True)
@@ -133,7 +139,13 @@ def _obstacle(f: Fields) -> Obstacle:
         if shape == "rectangle":
             return Rectangle(f.pair("center"), f.pair("size"), f.number("angle", 0.0))
         if shape == "polygon":
-            return ConvexPolygon(f.points("vertices", min_count=3))
+            vertices = f.points("vertices", min_count=3)
+            if len(vertices) > MAX_POLYGON_VERTICES:
+                f.fail(
+                    "vertices",
+                    f"holds {len(vertices)} vertices; at most {MAX_POLYGON_VERTICES} are accepted",
+                )
+            return ConvexPolygon(vertices)
     except FieldError as e:
         f.rethrow(e)
     f.fail("shape", f"unknown obstacle shape; known shapes: {', '.join(OBSTACLE_SHAPES)}", shape)
@@ -165,8 +177,8 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
     if version != SCENARIO_FORMAT:
         top.fail("format", f"this planar2r reads scenario format {SCENARIO_FORMAT}", version)
     name = top.string("name")
-    if not name or not all(c.isalnum() or c in "-_" for c in name):
-        top.fail("name", "must be a non-empty word of letters, digits, '-' or '_'", name)
+    if not is_plain_name(name):
+        top.fail("name", "must be a word of 1 to 64 ASCII letters, digits, '-' or '_'", name)
     description = top.string("description", "")
 
     arm_f = top.table("arm")
@@ -194,7 +206,16 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
 
     planners: dict[str, Planner] = {}
     plan_f = top.table("planners")
+    if len(plan_f.data) > MAX_TABLES:
+        plan_f.fail("", f"holds {len(plan_f.data):,} planners; at most {MAX_TABLES} are accepted")
     for pname in plan_f.data:
+        if not is_plain_name(pname):
+            # The name becomes part of output file names: nothing that could leave --out.
+            plan_f.fail(
+                pname,
+                "a planner name must be a word of 1 to 64 ASCII letters, digits, '-' or '_'",
+                pname,
+            )
         pf = plan_f.table(pname)
         kind = pf.string("kind", pname)
         try:
@@ -251,6 +272,39 @@ def _check_endpoints(scenario: Scenario, task: Fields) -> None:
             task.fail(key, f"is not an acceptable pose: {why}", list(pts[i]))
 
 
+def _bracket_depth(text: str) -> int:
+    """Deepest nesting of ``[`` and ``{`` in TOML text, outside comments and strings.
+
+    An upper bound is enough here: it refuses a file before the parser recurses into it.
+    """
+    depth = deepest = 0
+    quote = ""
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if quote:
+            if ch == "\\" and quote == '"':
+                i += 2
+                continue
+            if ch == quote:
+                quote = ""
+            elif ch == "\n":
+                quote = ""  # an unterminated string: the parser reports it
+        elif ch in "\"'":
+            quote = ch
+        elif ch == "#":
+            nl = text.find("\n", i)
+            i = n if nl < 0 else nl
+            continue
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+    return deepest
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario TOML file.
 
@@ -265,14 +319,28 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise ScenarioError(path, "", f"cannot read the file: {e.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(
+            path, "", f"is larger than {MAX_FILE_BYTES:,} bytes; a scenario is a few kB of TOML"
+        )
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ScenarioError(path, "", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
+    depth = _bracket_depth(text)
+    if depth > MAX_NESTING:
+        raise ScenarioError(
+            path, "", f"nests arrays or tables {depth} deep; at most {MAX_NESTING} are accepted"
+        )
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(path, "", f"not valid TOML: {e}") from None
+    except RecursionError:
+        raise ScenarioError(path, "", "nests arrays or tables too deeply") from None
     scenario = parse_scenario(data, file=path)
     return dataclasses.replace(scenario, digest=hashlib.sha256(raw).hexdigest())

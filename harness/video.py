@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.atomic import output_path
+
 __all__ = ["VideoOutcome", "render_frames", "render_videos"]
 
 WIDTH, HEIGHT, FPS = 640, 480, 30
@@ -104,8 +106,8 @@ def _render_one(npz: Path, out_dir: Path) -> list[Path]:
     frames = [
         Image.fromarray(f) for f in render_frames(arm_model, trajectory.time_s, trajectory.q_rad)
     ]
-    gif = out_dir / f"{npz.stem}.gif"
-    still = out_dir / f"{npz.stem}_frame.png"
+    gif = output_path(out_dir, f"{npz.stem}.gif")
+    still = output_path(out_dir, f"{npz.stem}_frame.png")
     write_atomic(
         gif,
         lambda p: frames[0].save(

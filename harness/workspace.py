@@ -13,14 +13,16 @@ import zipfile
 from dataclasses import dataclass
 from enum import IntEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
 
 from harness.atomic import write_atomic
 from harness.collision import clearance
+from harness.errors import WorkspaceFileError
 from harness.kinematics import inverse_kinematics
+from harness.npzfile import read_npz
 
 if TYPE_CHECKING:
     from harness.scenario import Scenario
@@ -31,10 +33,13 @@ __all__ = [
     "WorkspaceMap",
     "analyse_workspace",
     "classify_points",
+    "load_workspace_map",
 ]
 
 FloatArray = NDArray[np.float64]
 WORKSPACE_FORMAT = 1
+#: Most grid points one analysis covers (a 0.05 cm grid over the paper's 100 x 50 cm).
+MAX_GRID_POINTS = 2_100_000
 
 
 class PointClass(IntEnum):
@@ -191,6 +196,70 @@ def write_npz_atomic(path: Path, **arrays: NDArray[np.generic]) -> None:
     write_atomic(path, write)
 
 
+def load_workspace_map(path: str | Path) -> WorkspaceMap:
+    """Read a map written by :meth:`WorkspaceMap.save`, checking headers before data.
+
+    Raises:
+        WorkspaceFileError: naming the file and the field: not an npz, not a workspace map,
+            another format version, missing arrays, inconsistent shapes or values.
+    """
+    path = Path(path)
+
+    def fail(field: str, message: str) -> NoReturn:
+        raise WorkspaceFileError(path, field, message)
+
+    cells = MAX_GRID_POINTS
+    arrays = read_npz(
+        path,
+        fail,
+        max_bytes={"x_cm": 8 * cells, "y_cm": 8 * cells, "classes": cells, "obstacle": 2 * cells},
+    )
+    for name in ("meta_json", "x_cm", "y_cm", "classes", "obstacle"):
+        if name not in arrays:
+            fail(name, "missing array")
+    raw = arrays["meta_json"]
+    if raw.shape != () or raw.dtype.kind != "U" or len(str(raw.item())) > 65536:
+        fail("meta_json", "must be one short JSON string")
+    try:
+        meta = json.loads(str(raw.item()))
+    except (json.JSONDecodeError, RecursionError) as e:
+        fail("meta_json", f"not valid JSON ({e})")
+    if not isinstance(meta, dict) or meta.get("format") != "planar2r-workspace":
+        fail("meta_json.format", "not a planar2r workspace map")
+    version = meta.get("format_version")
+    if type(version) is not int or version != WORKSPACE_FORMAT:
+        fail("meta_json.format_version", f"must be {WORKSPACE_FORMAT}; is {version!r}")
+    resolution: Any = meta.get("resolution_cm")
+    if type(resolution) not in (int, float) or not 0.0 < resolution < math.inf:
+        fail("meta_json.resolution_cm", f"must be a positive length [cm]; is {resolution!r}")
+    scenario_name: Any = meta.get("scenario")
+    if not isinstance(scenario_name, str):
+        fail("meta_json.scenario", f"must be a string; is {scenario_name!r}")
+    x, y, classes, obstacle = (arrays[k] for k in ("x_cm", "y_cm", "classes", "obstacle"))
+    for key, arr in (("x_cm", x), ("y_cm", y)):
+        if arr.ndim != 1 or arr.dtype.kind != "f" or not np.all(np.isfinite(arr)):
+            fail(key, f"must be a finite float vector; is {arr.dtype} {arr.shape}")
+        if np.any(np.diff(arr) <= 0.0):
+            fail(key, "must increase strictly")
+    for key, arr, kind in (("classes", classes, np.uint8), ("obstacle", obstacle, np.int16)):
+        if arr.shape != (y.size, x.size) or arr.dtype != kind:
+            fail(
+                key,
+                f"must be {np.dtype(kind)} of shape ({y.size}, {x.size}); "
+                f"is {arr.dtype} {arr.shape}",
+            )
+    if classes.size and int(classes.max()) > max(PointClass):
+        fail("classes", f"holds {int(classes.max())}, which is no point class")
+    return WorkspaceMap(
+        scenario=scenario_name,
+        resolution_cm=float(resolution),
+        x=np.array(x, dtype=np.float64),
+        y=np.array(y, dtype=np.float64),
+        classes=np.array(classes, dtype=np.uint8),
+        obstacle=np.array(obstacle, dtype=np.int16),
+    )
+
+
 def analyse_workspace(scenario: Scenario, *, resolution: float = 0.5) -> WorkspaceMap:
     """Classify every point of a grid over the scenario's workspace.
 
@@ -208,6 +277,13 @@ def analyse_workspace(scenario: Scenario, *, resolution: float = 0.5) -> Workspa
     if not (math.isfinite(resolution) and resolution > 0.0):
         raise ValueError(f"resolution must be a positive length in cm (got {resolution!r})")
     (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    points = ((x1 - x0) / resolution + 1.0) * ((y1 - y0) / resolution + 1.0)
+    if points > MAX_GRID_POINTS:
+        finest = math.sqrt((x1 - x0) * (y1 - y0) / MAX_GRID_POINTS)
+        raise ValueError(
+            f"resolution {resolution:g} cm gives {points:,.0f} grid points over the workspace; "
+            f"at most {MAX_GRID_POINTS:,} are analysed (about {finest:.3g} cm or coarser)"
+        )
     nx = math.floor((x1 - x0) / resolution + 1e-9) + 1
     ny = math.floor((y1 - y0) / resolution + 1e-9) + 1
     x = np.asarray(x0 + resolution * np.arange(nx), dtype=np.float64)

@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
+from pathlib import Path
 
 import numpy as np
 
@@ -102,7 +103,7 @@ def approach_trajectory(
     Raises:
         HardwareError: the move would hit an obstacle or leave the joint limits.
     """
-    from harness.collision import clearance
+    from harness.continuous import certify_joint_path
     from harness.kinematics import forward_kinematics
     from harness.scenario import load_scenario
 
@@ -121,32 +122,33 @@ def approach_trajectory(
     if source is None or not source.is_file():
         raise HardwareError("cannot check the approach move: the trajectory's scenario is missing")
     scenario = load_scenario(source)
-    if not np.all(scenario.arm.within_limits(q)):
-        raise HardwareError("the approach move leaves the scenario's joint limits; refusing")
-    if scenario.obstacles:
-        worst = clearance(scenario.arm, scenario.obstacles, q).min(axis=1)
-        if np.any(worst <= 0.0):
-            i = int(np.argmax(worst <= 0.0))
-            raise HardwareError(
-                f"the approach move would touch an obstacle at {t[i]:.2f} s; move the arm near "
-                "the start by hand and use --set-start"
-            )
+    cert = certify_joint_path(scenario.arm, scenario.obstacles, q)
+    if not cert.ok:
+        i = cert.first_bad_segment
+        raise HardwareError(
+            f"the approach move is not clear at {t[i]:.2f} s ({cert.reason}); move the arm "
+            "near the start by hand and use --set-start"
+        )
     _, tip = forward_kinematics(scenario.arm, q)
     return Trajectory(t, q, tip, {"planner": "approach"}, source)
 
 
-def check_collision_free(trajectory: Trajectory, *, allow_unchecked: bool) -> str:
-    """Check every sample of the trajectory against its scenario's obstacles.
+def check_collision_free(
+    trajectory: Trajectory, *, allow_unchecked: bool, path: Path | None = None
+) -> str:
+    """Certify the motion of the trajectory against its scenario: samples and between them.
 
-    Returns a line saying what was checked. Planned trajectories were checked when planned;
-    this repeats it, so that a file from elsewhere cannot move the arm unchecked.
+    Returns a line saying what was checked. Planned trajectories were certified when
+    planned; this repeats it, so that a file from elsewhere (or a scenario edited since)
+    cannot move the arm unchecked.
 
     Raises:
-        HardwareError: a sample touches an obstacle or breaks the scenario's joint limits, or
-            the scenario file is missing and ``allow_unchecked`` is not set.
+        HardwareError: the motion touches an obstacle or breaks the scenario's joint limits,
+            or the scenario file is missing and ``allow_unchecked`` is not set.
+        TrajectoryFileError: the scenario named by the file is invalid or changed since.
     """
-    from harness.collision import clearance
-    from harness.scenario import load_scenario
+    from harness.continuous import certify_joint_path
+    from harness.trajectory import trajectory_scenario
 
     source = trajectory.scenario_file
     if source is None or not source.is_file():
@@ -156,24 +158,20 @@ def check_collision_free(trajectory: Trajectory, *, allow_unchecked: bool) -> st
                 "collision-checked; give --unchecked to run it anyway"
             )
         return "NOT collision-checked (scenario missing, --unchecked given)"
-    scenario = load_scenario(source)
-    q = trajectory.q_rad
-    inside = scenario.arm.within_limits(q)
-    if not np.all(inside):
-        i = int(np.argmax(~inside))
-        raise HardwareError(f"sample {i} breaks the joint limits of {source.name}; refusing")
-    if scenario.obstacles:
-        c = clearance(scenario.arm, scenario.obstacles, q)
-        worst = c.min(axis=1)
-        if np.any(worst <= 0.0):
-            i = int(np.argmax(worst <= 0.0))
-            j = int(np.argmin(c[i]))
-            raise HardwareError(
-                f"sample {i} (t = {trajectory.time_s[i]:.3f} s) touches obstacle {j + 1} of "
-                f"{source.name}; refusing"
-            )
-        return f"collision-checked against {source.name}: min clearance {worst.min():.3f} cm"
-    return f"collision-checked against {source.name} (no obstacles)"
+    scenario = trajectory_scenario(path if path is not None else Path("<trajectory>"), trajectory)
+    cert = certify_joint_path(scenario.arm, scenario.obstacles, trajectory.q_rad)
+    if not cert.ok:
+        i = cert.first_bad_segment
+        raise HardwareError(
+            f"the motion at t = {trajectory.time_s[i]:.3f} s is not clear of {source.name}: "
+            f"{cert.reason}; refusing"
+        )
+    if not scenario.obstacles:
+        return f"collision-checked against {source.name} (no obstacles)"
+    return (
+        f"collision-checked against {source.name}, between samples too: min clearance "
+        f"{cert.min_clearance_cm:.3f} cm"
+    )
 
 
 def _progress_bar(fraction: float) -> None:
@@ -260,7 +258,9 @@ def run(
     proxy's pty) and ``reset`` resets that board as opening a real UNO's port does."""
     trajectory = load_trajectory(args.trajectory)
     config = load_config(args.config)
-    checked = check_collision_free(trajectory, allow_unchecked=args.unchecked)
+    checked = check_collision_free(
+        trajectory, allow_unchecked=args.unchecked, path=Path(args.trajectory)
+    )
     plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
     print(
         f"{args.trajectory}: {trajectory.meta.get('scenario', '?')} / "

@@ -38,7 +38,7 @@ class RationalBezierPlanner(Planner):
         points = fields.points("control_points", min_count=2)
         weights = fields.numbers("weights")
         degree = fields.integer("degree", len(points) - 1, minimum=1)
-        samples = fields.integer("samples", DEFAULT_SAMPLES, minimum=2)
+        samples = fields.samples("samples", DEFAULT_SAMPLES)
         if degree != len(points) - 1:
             fields.fail(
                 "degree",

@@ -34,7 +34,7 @@ class StraightLinePlanner(Planner):
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> StraightLinePlanner:
         """Read ``samples``."""
-        return cls(name, fields.integer("samples", DEFAULT_SAMPLES, minimum=2))
+        return cls(name, fields.samples("samples", DEFAULT_SAMPLES))
 
     def generate(self, scenario: Scenario) -> SampledPath:
         """Sample the segment at ``samples`` evenly spaced points."""

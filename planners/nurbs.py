@@ -50,7 +50,7 @@ class NurbsPlanner(Planner):
                 f"there are {len(points)}",
                 order,
             )
-        samples = fields.integer("samples", DEFAULT_SAMPLES, minimum=2)
+        samples = fields.samples("samples", DEFAULT_SAMPLES)
         raw = fields.raw("knot_vector")
         if isinstance(raw, str):
             if raw not in KNOT_RULES:

@@ -164,7 +164,8 @@ def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path,
     t = np.linspace(0.0, 20.0, len(q))  # slow enough for every speed limit
     Trajectory(t, q, xy, dict(good.meta), good.scenario_file).save(tmp_path / "line.npz")
     assert replay.main([str(tmp_path / "line.npz"), "--dry-run"]) == 1
-    assert "touches obstacle" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "is not clear of case1.toml" in err and "has a clearance of -" in err
 
 
 def test_without_its_scenario_a_trajectory_runs_only_when_told(tmp_path, capsys) -> None:
