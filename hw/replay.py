@@ -330,6 +330,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HarnessError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except OSError as e:
+        print(f"error: {e.filename or args.trajectory}: {e.strerror or e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("interrupted before the run started: nothing moved", file=sys.stderr)
         return 130
