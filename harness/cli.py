@@ -7,8 +7,13 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from harness.atomic import output_path
 from harness.errors import HarnessError
+
+if TYPE_CHECKING:
+    from harness.scenario import Scenario
 
 __all__ = ["main"]
 
@@ -43,12 +48,22 @@ class Progress:
             sys.stderr.write("\n")
 
 
+def load_checked(path: str | Path) -> Scenario:
+    """Load a scenario and build each of its planners, so that a bad planner table is
+    refused (file, field, value) before any command runs or writes."""
+    from harness.scenario import load_scenario
+    from planners import build_planners
+
+    scenario = load_scenario(path)
+    build_planners(scenario)
+    return scenario
+
+
 def _analyse(args: argparse.Namespace) -> int:
     from harness import figures
-    from harness.scenario import load_scenario
     from harness.workspace import analyse_workspace
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_checked(args.scenario)
     t0 = time.perf_counter()
     wsmap = analyse_workspace(scenario, resolution=args.resolution)
     elapsed = (time.perf_counter() - t0) * 1e3
@@ -60,9 +75,10 @@ def _analyse(args: argparse.Namespace) -> int:
     for i, n in enumerate(wsmap.collisions_by_obstacle(len(scenario.obstacles))):
         print(f"  obstacle {i + 1}: {n:,} points forbidden")
     out = Path(args.out)
-    npz = wsmap.save(out / f"{scenario.name}_workspace.npz")
+    npz = wsmap.save(output_path(out, f"{scenario.name}_workspace.npz"))
     png = figures.save_figure(
-        figures.workspace_figure(scenario, wsmap), out / f"{scenario.name}_workspace.png"
+        figures.workspace_figure(scenario, wsmap),
+        output_path(out, f"{scenario.name}_workspace.png"),
     )
     print(f"wrote {npz} and {png}")
     return 0
@@ -71,10 +87,9 @@ def _analyse(args: argparse.Namespace) -> int:
 def _plan(args: argparse.Namespace) -> int:
     from harness import figures
     from harness.pipeline import plan_scenario
-    from harness.scenario import load_scenario
     from planners import NoPath, build_planner, known_kinds
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_checked(args.scenario)
     if args.planner not in scenario.planners:
         print(
             f"error: {args.scenario}: no planner {args.planner!r}; this scenario has: "
@@ -90,16 +105,16 @@ def _plan(args: argparse.Namespace) -> int:
         tail = f" ({e.detail})" if e.detail else ""
         print(f"{scenario.name}/{args.planner}: no path: {e.reason}{tail}", file=sys.stderr)
         return 3
-    check = run.plan.check
     print(
         f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
         f"{run.polyline_length_cm:.4f} cm over {len(run.plan.path.xy)} samples, min clearance "
-        f"{check.min_clearance_cm:.3f} cm, motion time {run.trajectory.duration_s:.3f} s"
+        f"{run.min_clearance_cm:.3f} cm (the trajectory, between samples too), motion time "
+        f"{run.trajectory.duration_s:.3f} s"
     )
     stem = f"{scenario.name}_{args.planner}"
-    npz = run.trajectory.save(out / f"{stem}.npz")
-    figures.save_figure(figures.path_figure(run), out / f"{stem}_path.png")
-    figures.save_figure(figures.joints_figure(run), out / f"{stem}_joints.png")
+    npz = run.trajectory.save(output_path(out, f"{stem}.npz"))
+    figures.save_figure(figures.path_figure(run), output_path(out, f"{stem}_path.png"))
+    figures.save_figure(figures.joints_figure(run), output_path(out, f"{stem}_joints.png"))
     print(f"wrote {npz} and its figures")
     return 0
 
@@ -111,17 +126,13 @@ def _benchmark(args: argparse.Namespace) -> int:
         table3_planners,
         write_results,
     )
-    from harness.scenario import load_scenario
-    from planners import build_planners
 
     paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
     if not paths:
         print("error: no scenario files given and none in scenarios/", file=sys.stderr)
         return 2
     out = Path(args.out)
-    scenarios = [load_scenario(p) for p in paths]
-    for sc in scenarios:
-        build_planners(sc)  # refuse a bad planner table before anything runs
+    scenarios = [load_checked(p) for p in paths]
     n_plans = sum(len(table3_planners(sc)) for sc in scenarios)
     # Steps: one per analysis and plan, one per figure (3 + a map each + 2 per plan), videos.
     steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans + 1
@@ -260,4 +271,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except (ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:
+        print(f"error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 1
+    except (MemoryError, RecursionError) as e:
+        # A last guard: bounds on every input should make this unreachable.
+        print(
+            f"error: out of {'memory' if isinstance(e, MemoryError) else 'stack'}", file=sys.stderr
+        )
         return 1

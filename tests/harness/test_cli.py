@@ -111,35 +111,48 @@ def test_a_path_that_collides_exits_non_zero(edited_case, tmp_path: Path, capsys
     assert not list(tmp_path.glob("*.npz"))
 
 
-def test_replay_reports_contacts_and_physics(tmp_path: Path, capsys) -> None:
-    code = main(["replay", str(ROOT / "results" / "case2_nurbs.npz"), "--no-video"])
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory) -> Path:
+    """A folder with case 2's NURBS and Bezier trajectories, planned in this session."""
+    out = tmp_path_factory.mktemp("planned")
+    for planner in ("nurbs", "bezier"):
+        args = ["plan", str(SCENARIOS / "case2.toml"), "--planner", planner, "--out", str(out)]
+        assert main(args) == 0
+    return out
+
+
+def test_replay_reports_contacts_and_physics(planned: Path, capsys) -> None:
+    code = main(["replay", str(planned / "case2_nurbs.npz"), "--no-video"])
     assert code == 0
     out = capsys.readouterr().out
     assert "0 disagreements" in out
     assert "followable" in out and "NOT followable" not in out
 
 
-def test_replay_of_a_trajectory_without_its_scenario_fails_cleanly(tmp_path: Path, capsys) -> None:
+def test_replay_of_a_trajectory_without_its_scenario_fails_cleanly(
+    planned: Path, tmp_path: Path, capsys
+) -> None:
     import shutil
 
-    moved = tmp_path / "t.npz"
-    shutil.copy(ROOT / "results" / "case2_nurbs.npz", moved)
+    (tmp_path / "elsewhere").mkdir()
+    moved = tmp_path / "elsewhere" / "t.npz"
+    shutil.copy(planned / "case2_nurbs.npz", moved)
     assert main(["replay", str(moved), "--no-video"]) == 1
     err = capsys.readouterr().err
     assert str(moved) in err and "does not exist" in err
 
 
-def test_view_without_a_display_says_so(monkeypatch, capsys) -> None:
+def test_view_without_a_display_says_so(planned: Path, monkeypatch, capsys) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert main(["view", str(ROOT / "results" / "case2_nurbs.npz")]) == 2
+    assert main(["view", str(planned / "case2_nurbs.npz")]) == 2
     assert "needs a display" in capsys.readouterr().err
 
 
-def test_view_plays_a_trajectory_in_the_viewer_on_a_virtual_display() -> None:
+def test_view_plays_a_trajectory_in_the_viewer_on_a_virtual_display(planned: Path) -> None:
     import time
 
-    traj = ROOT / "results" / "case2_bezier.npz"
+    traj = planned / "case2_bezier.npz"
     start = time.monotonic()
     done = subprocess.run(
         [

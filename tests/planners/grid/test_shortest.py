@@ -73,7 +73,7 @@ def test_the_length_does_not_depend_on_the_grid(request, case: str) -> None:
 def test_a_clearance_margin_is_kept_and_costs_length(edited_case) -> None:
     from harness.scenario import load_scenario
 
-    edit = ("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 0.5")
+    edit = ("min_clearance_cm = 0.0", "min_clearance_cm = 0.5")
     sc = load_scenario(edited_case(edit, name="margin.toml"))
     loose = load_scenario(edited_case(name="loose.toml"))
     found = shortest_path(sc)
