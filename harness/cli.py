@@ -1,4 +1,4 @@
-"""Command line: ``python -m harness {analyse,plan,benchmark}``."""
+"""Command line: ``python -m harness {analyse,plan,planners,benchmark,replay,view}``."""
 
 from __future__ import annotations
 
@@ -147,6 +147,32 @@ def _benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def _planners(args: argparse.Namespace) -> int:
+    from harness.benchmark import default_scenarios, table3_planners
+    from harness.planner_table import run_planner_table, write_planner_table
+
+    paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
+    if not paths:
+        print("error: no scenario files given and none in scenarios/", file=sys.stderr)
+        return 2
+    scenarios = [load_checked(p) for p in paths]
+    by_name = {sc.name: sc for sc in scenarios}
+    progress = Progress(sum(len(sc.planners) for sc in scenarios), enabled=not args.quiet)
+    try:
+        table = run_planner_table(scenarios, seeds=args.seeds, progress=progress)
+    finally:
+        progress.close()
+    out = Path(args.out)
+    written = write_planner_table(
+        table,
+        out,
+        trajectories_of=lambda case, name: name not in table3_planners(by_name[case]),
+    )
+    print((out / "planners.md").read_text(encoding="utf-8"))
+    print(f"wrote {len(written)} files to {out}/")
+    return 0
+
+
 def _replay(args: argparse.Namespace) -> int:
     from harness.replay import dynamic_replay, kinematic_replay, load_replay_inputs
     from harness.video import render_videos
@@ -237,6 +263,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder (results)")
     p.set_defaults(func=_plan)
 
+    p = sub.add_parser("planners", help="every planner of every scenario against the shortest path")
+    p.add_argument("scenarios", nargs="*", help="scenario files (default: scenarios/case*.toml)")
+    p.add_argument(
+        "--seeds", type=int, default=None, help="seeds per randomised planner (its own seeds)"
+    )
+    p.add_argument("--out", default="results", help="output folder (results)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_planners)
+
     p = sub.add_parser("replay", help="replay a trajectory in MuJoCo: contacts, physics, video")
     p.add_argument("trajectory", help="trajectory .npz written by plan or benchmark")
     p.add_argument("--out", default="results", help="folder for the video (results)")
@@ -263,6 +298,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "repeats", 1) < 1:
         print("error: --repeats must be at least 1", file=sys.stderr)
+        return 2
+    seeds = getattr(args, "seeds", None)
+    if seeds is not None and seeds < 1:
+        print("error: --seeds must be at least 1", file=sys.stderr)
         return 2
     try:
         return int(args.func(args))

@@ -234,3 +234,89 @@ def joints_figure(run: RunResult) -> Figure:
     )
     fig.tight_layout()
     return fig
+
+
+def planners_figure(
+    scenario: Scenario,
+    wsmap: WorkspaceMap,
+    paths: dict[str, np.ndarray],
+    reference_cm: float,
+) -> Figure:
+    """Every planner's tip path on the workspace map, with its length and gap to the reference.
+
+    Args:
+        scenario: the scenario.
+        wsmap: its workspace map.
+        paths: tip paths by planner name, each shape (N, 2) [cm].
+        reference_cm: the reference (shortest) length [cm].
+    """
+    fig, ax = plt.subplots(figsize=(10, 5.5))
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
+    half = wsmap.resolution_cm / 2.0
+    extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
+    ax.imshow(
+        wsmap.classes,
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(PointClass) - 0.5,
+        interpolation="nearest",
+        alpha=0.6,
+    )
+    _draw_obstacles(ax, scenario.obstacles)
+    colours = plt.get_cmap("tab20")
+    for k, (name, xy) in enumerate(paths.items()):
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        gap = 100.0 * (length - reference_cm) / reference_cm
+        ax.plot(
+            *np.asarray(xy).T,
+            lw=1.6,
+            color=colours(k % 20),
+            label=f"{name}: {length:.3f} cm (+{gap:.2f}%)",
+        )
+    ax.plot(*scenario.start, "g^", ms=9, label="start")
+    ax.plot(*scenario.goal, "rs", ms=8, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    ax.set_title(f"{scenario.name}: every planner's tip path on the workspace map")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    return fig
+
+
+def convergence_figure(
+    scenario: Scenario,
+    histories: dict[str, list[tuple[tuple[float, float], ...]]],
+    reference_cm: float,
+) -> Figure:
+    """Best length found against time for the anytime planners, one line per seed.
+
+    Args:
+        scenario: the scenario.
+        histories: per planner, each run's (time [s], best length [cm]) pairs.
+        reference_cm: the reference length [cm], drawn as a line.
+    """
+    fig, ax = plt.subplots(figsize=(8, 5))
+    colours = plt.get_cmap("tab10")
+    for k, (name, runs) in enumerate(histories.items()):
+        for j, run in enumerate(runs):
+            t, length = np.asarray(run, dtype=float).T
+            ax.step(
+                t,
+                length,
+                where="post",
+                color=colours(k % 10),
+                lw=1,
+                alpha=0.5,
+                label=f"{name} ({len(runs)} seeds)" if j == 0 else None,
+            )
+    ax.axhline(reference_cm, color="black", ls="--", lw=1, label=f"shortest {reference_cm:.3f} cm")
+    ax.set_xscale("log")
+    ax.set_xlabel("planning time [s]")
+    ax.set_ylabel("best tip length [cm]")
+    ax.set_title(f"{scenario.name}: anytime planners converging on the reference")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

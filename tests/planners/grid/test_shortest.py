@@ -107,3 +107,19 @@ def test_the_planner_returns_a_resampled_path_and_its_statistics(case1) -> None:
     assert np.diff(sol.path.u).max() <= 0.1 + 1e-9
     assert _length(xy) == pytest.approx(sol.stats.extra["taut_length_cm"], abs=1e-9)
     assert sol.stats.deterministic and sol.stats.collision_checks > 0
+
+
+def test_the_command_line_says_no_path_and_writes_nothing(make_scenario, tmp_path, capsys) -> None:
+    from harness.cli import main
+
+    wall = (
+        '[[obstacles]]\nshape = "rectangle"\ncenter = [17.5, 30.31]\nsize = [40.0, 1.0]\n'
+        f"angle = {math.pi / 3}\n"
+    )
+    sc = make_scenario((49.0, 2.0), (1.0, 45.0), wall, name="walled")
+    out = tmp_path / "out"
+    code = main(["plan", str(sc.source), "--planner", "shortest", "--out", str(out)])
+    assert code != 0
+    err = capsys.readouterr().err
+    assert "walled/shortest: no path: disconnected" in err
+    assert not out.exists()
