@@ -17,6 +17,7 @@ TARGETS_MS = {
     "test_build_mujoco_model": 5.0,
     "test_kinematic_replay_10k_samples": 200.0,  # 50,000 samples/s
     "test_render_30_frames": 1033.0,  # 30 frames/s at 640 x 480 (31 frames)
+    "test_shortest": 20.0,  # issue 8: the reference path on a paper case
 }
 
 

@@ -93,32 +93,32 @@ def grid_graph(
     if connectivity not in (8, 16):
         raise ValueError(f"connectivity must be 8 or 16 (got {connectivity})")
     ny, nx = free.shape
-    iy, ix = np.mgrid[0:ny, 0:nx]
     stencil = _STENCIL_8 if connectivity == 8 else _STENCIL_16
     parts_i, parts_j, parts_w = [], [], []
 
-    def shifted(ddx: int, ddy: int) -> tuple[IntArray, IntArray, NDArray[np.bool_]]:
-        jx, jy = ix + ddx, iy + ddy
-        valid = np.ones_like(free)
-        if wrap[0]:
-            jx = jx % nx
-        else:
-            valid &= (jx >= 0) & (jx < nx)
-        if wrap[1]:
-            jy = jy % ny
-        else:
-            valid &= (jy >= 0) & (jy < ny)
-        return np.clip(jx, 0, nx - 1), np.clip(jy, 0, ny - 1), valid
+    def shifted(ddx: int, ddy: int) -> NDArray[np.bool_]:
+        """out[y, x] = free[y + ddy, x + ddx], False beyond an edge that does not wrap."""
+        out = np.roll(free, (-ddy, -ddx), axis=(0, 1))
+        if not wrap[0]:
+            if ddx > 0:
+                out[:, nx - ddx :] = False
+            elif ddx < 0:
+                out[:, :-ddx] = False
+        if not wrap[1]:
+            if ddy > 0:
+                out[ny - ddy :, :] = False
+            elif ddy < 0:
+                out[:-ddy, :] = False
+        return out
 
     for (dx, dy), between in stencil:
-        jx, jy, ok = shifted(dx, dy)
-        ok &= free & free[jy, jx]
+        ok = free & shifted(dx, dy)
         for bx, by in between:
-            kx, ky, kok = shifted(bx, by)
-            ok &= kok & free[ky, kx]
-        src = (iy * nx + ix)[ok]
+            ok &= shifted(bx, by)
+        src = np.flatnonzero(ok)
+        sy, sx = np.divmod(src, nx)
         parts_i.append(src)
-        parts_j.append((jy * nx + jx)[ok])
+        parts_j.append(((sy + dy) % ny) * nx + (sx + dx) % nx)
         parts_w.append(np.full(src.size, math.hypot(dx * spacing[0], dy * spacing[1])))
     return GridGraph(
         ny * nx,

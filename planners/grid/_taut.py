@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -46,18 +47,24 @@ class TautSettings:
     levels: int = 4
     bisections: int = 10
     lift_cm: float = 1e-3
-    tolerance_cm: float = 1e-5
+    tolerance_cm: float = 1e-4
     max_sweeps: int = 40
 
 
-def string_pull(space: FreeSpace, xy: FloatArray, step_cm: float, batch: int = 16) -> FloatArray:
+def string_pull(
+    space: FreeSpace, xy: FloatArray, step_cm: float, batch: int = 16, coarse: float = 4.0
+) -> FloatArray:
     """Drop every vertex that a free straight segment can skip (greedy, from the start).
+
+    Candidate segments are screened at ``coarse`` times the step; the one kept is then
+    tested at ``step_cm`` (and, should it fail there, the next shorter one is tried).
 
     Args:
         space: the free region.
         xy: a free polyline, shape (N, 2) [cm].
-        step_cm: sample spacing of the segment tests [cm].
-        batch: candidate segments tested per call.
+        step_cm: sample spacing of the segment test that decides [cm].
+        batch: candidate segments screened per call.
+        coarse: how much coarser the screening is.
 
     Returns:
         The kept vertices, shape (M, 2), M <= N, first and last included.
@@ -66,37 +73,51 @@ def string_pull(space: FreeSpace, xy: FloatArray, step_cm: float, batch: int = 1
     kept = [0]
     anchor = 0
     while anchor < n - 1:
-        nxt = anchor + 1
+        reach = anchor + 1
         k = anchor + 2
         while k < n:
             cand = np.arange(k, min(k + batch, n))
-            ok = space.segments_free(np.repeat(xy[anchor][None], cand.size, 0), xy[cand], step_cm)
-            if ok.all():
-                nxt = int(cand[-1])
-                k = int(cand[-1]) + 1
-                continue
-            first_bad = int(np.argmin(ok))
-            nxt = int(cand[first_bad - 1]) if first_bad > 0 else nxt
-            break
-        kept.append(nxt)
-        anchor = nxt
+            ends = np.repeat(xy[anchor][None], cand.size, 0)
+            ok = space.segments_free(ends, xy[cand], coarse * step_cm)
+            stop = cand.size if ok.all() else int(np.argmin(ok))
+            if stop:
+                reach = int(cand[stop - 1])
+            if stop < cand.size:
+                break
+            k = int(cand[-1]) + 1
+        while (
+            reach > anchor + 1
+            and not space.segments_free(xy[anchor][None], xy[reach][None], step_cm)[0]
+        ):
+            reach -= 1
+        kept.append(reach)
+        anchor = reach
     return np.asarray(xy[kept], dtype=float)
 
 
-def _upper_hull(t: FloatArray, h: FloatArray) -> list[int]:
-    """Indices of the upper convex hull of points (t, h) sorted by t, ends included."""
-    hull: list[int] = []
-    tl, hl = t.tolist(), h.tolist()
-    for k in range(len(tl)):
-        while len(hull) >= 2:
-            a, b = hull[-2], hull[-1]
-            cross = (tl[b] - tl[a]) * (hl[k] - hl[a]) - (hl[b] - hl[a]) * (tl[k] - tl[a])
+@numba.njit(cache=True)
+def _upper_hull_kernel(t: FloatArray, h: FloatArray) -> NDArray[np.int64]:
+    hull = np.empty(t.size, dtype=np.int64)
+    m = 0
+    for k in range(t.size):
+        while m >= 2:
+            a, b = hull[m - 2], hull[m - 1]
+            cross = (t[b] - t[a]) * (h[k] - h[a]) - (h[b] - h[a]) * (t[k] - t[a])
             if cross >= 0.0:
-                hull.pop()
+                m -= 1
             else:
                 break
-        hull.append(k)
-    return hull
+        hull[m] = k
+        m += 1
+    return hull[:m]
+
+
+def _upper_hull(t: FloatArray, h: FloatArray) -> NDArray[np.int64]:
+    """Indices of the upper convex hull of points (t, h) sorted by t, ends included
+    (Andrew's monotone chain; collinear points dropped)."""
+    return _upper_hull_kernel(
+        np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(h, dtype=float)
+    )
 
 
 @dataclass

@@ -90,3 +90,42 @@ def test_joint_astar_returns_its_joint_path_and_both_lengths(request, case: str)
     )
     # The joint-space route is no shorter in tip space than the tip-space reference.
     assert float(np.hypot(*np.diff(sol.path.xy, axis=0).T).sum()) > shortest_path(sc).length_cm
+
+
+@pytest.mark.parametrize("wrap", [(False, False), (True, False), (False, True), (True, True)])
+@pytest.mark.parametrize("connectivity", [8, 16])
+def test_grid_graph_edges_equal_a_plain_loop(wrap, connectivity: int) -> None:
+    rng = np.random.default_rng(7)
+    free = rng.random((9, 11)) > 0.25
+    ny, nx = free.shape
+    graph = grid_graph(free, (1.0, 2.0), connectivity=connectivity, wrap=wrap)
+    moves = [((1, 0), []), ((0, 1), []), ((1, 1), [(1, 0), (0, 1)]), ((1, -1), [(1, 0), (0, -1)])]
+    if connectivity == 16:
+        moves += [
+            ((2, 1), [(1, 0), (1, 1)]),
+            ((1, 2), [(0, 1), (1, 1)]),
+            ((2, -1), [(1, 0), (1, -1)]),
+            ((1, -2), [(0, -1), (1, -1)]),
+        ]
+
+    def at(x: int, y: int) -> int | None:
+        if wrap[0]:
+            x %= nx
+        if wrap[1]:
+            y %= ny
+        return y * nx + x if 0 <= x < nx and 0 <= y < ny and free[y, x] else None
+
+    want = set()
+    for y in range(ny):
+        for x in range(nx):
+            if not free[y, x]:
+                continue
+            for (dx, dy), between in moves:
+                j = at(x + dx, y + dy)
+                if j is not None and all(at(x + bx, y + by) is not None for bx, by in between):
+                    want.add((y * nx + x, j, round(math.hypot(dx * 1.0, dy * 2.0), 12)))
+    got = {
+        (int(a), int(b), round(float(w), 12))
+        for a, b, w in zip(graph.i, graph.j, graph.w, strict=True)
+    }
+    assert got == want
