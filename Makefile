@@ -33,8 +33,9 @@ system-packages:  ## install the Debian packages the renderer needs, when missin
 firmware: $(STAMP) system-packages  ## build the firmware and the simulator; print flash and RAM use
 	$(BIN)/python -m hw.build
 
-benchmark: firmware  ## plan and replay every case: Table 3, trajectories, figures, videos
+benchmark: firmware  ## plan and replay every case: Table 3, the planner table, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
+	MPLBACKEND=Agg $(BIN)/python -m harness planners --out results --quiet
 	$(BIN)/python -m hw.stress --out results/hw_stress.md
 	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \
