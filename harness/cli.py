@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Sequence
@@ -105,8 +106,9 @@ def _plan(args: argparse.Namespace) -> int:
         tail = f" ({e.detail})" if e.detail else ""
         print(f"{scenario.name}/{args.planner}: no path: {e.reason}{tail}", file=sys.stderr)
         return 3
+    arc = "" if math.isnan(run.arc_length_cm) else f"arc length {run.arc_length_cm:.4f} cm, "
     print(
-        f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
+        f"{scenario.name}/{args.planner}: {arc}polyline "
         f"{run.polyline_length_cm:.4f} cm over {len(run.plan.path.xy)} samples, min clearance "
         f"{run.min_clearance_cm:.3f} cm (the trajectory, between samples too), motion time "
         f"{run.trajectory.duration_s:.3f} s"

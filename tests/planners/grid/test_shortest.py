@@ -9,7 +9,7 @@ import pytest
 
 from harness.workspace import PointClass, classify_points
 from planners import NoPath, build_planner
-from planners.grid.shortest import shortest_path
+from planners.grid.shortest import resample, shortest_path
 
 
 def _dense(xy: np.ndarray, step: float = 0.005) -> np.ndarray:
@@ -151,3 +151,27 @@ def test_a_budget_too_small_is_no_path_budget(case1) -> None:
     with pytest.raises(NoPath) as err:
         build_planner(case1, "shortest").solve(case1, budget_s=1e-9, seed=0)
     assert err.value.reason == "budget"
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_every_free_perturbation_of_the_path_is_longer(request, case: str) -> None:
+    from planners.grid._freespace import FreeSpace
+
+    sc = request.getfixturevalue(case)
+    found = shortest_path(sc)
+    u, xy = resample(found.xy, 0.25)
+    s = u / u[-1]
+    oracle = FreeSpace(sc, found.margin_cm, compiled=False)  # the numpy classifier
+    rng = np.random.default_rng(0)
+    tried = free = 0
+    for _ in range(60):
+        # A smooth bump, zero at both ends, of random place, width, height and direction.
+        centre, width = rng.uniform(0.1, 0.9), rng.uniform(0.02, 0.3)
+        bump = np.exp(-(((s - centre) / width) ** 2)) * np.sin(np.pi * s)
+        direction = rng.normal(size=2)
+        alt = xy + rng.uniform(0.02, 1.0) * bump[:, None] * direction / np.hypot(*direction)
+        tried += 1
+        if oracle.free(_dense(alt, 0.02)).all():
+            free += 1
+            assert _length(alt) > found.length_cm
+    assert free >= 5, f"only {free} of {tried} perturbations were free"
