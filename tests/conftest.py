@@ -1,16 +1,24 @@
-"""Shared fixtures: the shipped scenarios and a way to write edited copies of them."""
+"""Shared fixtures: the shipped scenarios, edited copies of them, and trajectories planned now."""
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 
+from harness.pipeline import plan_scenario
 from harness.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
+DATA = Path(__file__).resolve().parent / "data"
+
+#: The trajectories :func:`planned` makes: every shipped case with every planner.
+PLANNED_CASES = ("case1", "case2")
+PLANNED_PLANNERS = ("bezier", "nurbs", "nurbs_uniform")
+PLANNED = tuple(f"{case}_{planner}" for case in PLANNED_CASES for planner in PLANNED_PLANNERS)
 
 
 @pytest.fixture(scope="session")
@@ -21,6 +29,32 @@ def case1() -> Scenario:
 @pytest.fixture(scope="session")
 def case2() -> Scenario:
     return load_scenario(SCENARIOS / "case2.toml")
+
+
+@pytest.fixture(scope="session")
+def planned(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Trajectory files planned by this checkout, once per session, in a temporary folder.
+
+    Integration tests read these instead of the committed ``results/``, so a regression in a
+    planner or the time law shows in ``make test``. The scenarios are copied beside the
+    trajectories (``scenarios/`` and ``results/`` in one temporary root), so each file's
+    relative ``scenario_file`` resolves only there: a copy of a trajectory elsewhere in a
+    test's ``tmp_path`` has no scenario, as a file moved away from its scenario would not.
+
+    Returns:
+        ``CASE_PLANNER`` (the names of :data:`PLANNED`) to the ``.npz`` path.
+    """
+    root = tmp_path_factory.mktemp("planned")
+    (root / "scenarios").mkdir()
+    files = {}
+    for case in PLANNED_CASES:
+        source = shutil.copy(SCENARIOS / f"{case}.toml", root / "scenarios" / f"{case}.toml")
+        scenario = load_scenario(source)
+        for planner in PLANNED_PLANNERS:
+            run = plan_scenario(scenario, planner)
+            name = f"{case}_{planner}"
+            files[name] = run.trajectory.save(root / "results" / f"{name}.npz")
+    return files
 
 
 @pytest.fixture

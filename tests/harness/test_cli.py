@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import pytest
 from harness.cli import main
 from harness.trajectory import load_trajectory
 from tests.conftest import ROOT, SCENARIOS
+from tests.oracles import scenario_arc_length
 
 
 def test_help_lists_the_commands() -> None:
@@ -33,7 +35,10 @@ def test_plan_writes_a_loadable_trajectory(tmp_path: Path, capsys) -> None:
     )
     traj = load_trajectory(tmp_path / "case2_bezier.npz")
     assert traj.meta["planner"] == "bezier"
-    assert "arc length 66.7024 cm" in capsys.readouterr().out
+    printed = re.search(r"arc length (\d+\.\d{4}) cm", capsys.readouterr().out)
+    assert printed is not None
+    want = scenario_arc_length(SCENARIOS / "case2.toml", "bezier")
+    assert float(printed.group(1)) == pytest.approx(want, abs=5.1e-5)  # printed to 4 decimals
 
 
 def test_unknown_planner_lists_the_known_ones(tmp_path: Path, capsys) -> None:
@@ -108,35 +113,46 @@ def test_a_path_that_collides_exits_non_zero(edited_case, tmp_path: Path, capsys
     assert not list(tmp_path.glob("*.npz"))
 
 
-def test_replay_reports_contacts_and_physics(tmp_path: Path, capsys) -> None:
-    code = main(["replay", str(ROOT / "results" / "case2_nurbs.npz"), "--no-video"])
+def test_replay_reports_contacts_and_physics(planned, capsys) -> None:
+    code = main(["replay", str(planned["case2_nurbs"]), "--no-video"])
     assert code == 0
     out = capsys.readouterr().out
     assert "0 disagreements" in out
     assert "followable" in out and "NOT followable" not in out
 
 
-def test_replay_of_a_trajectory_without_its_scenario_fails_cleanly(tmp_path: Path, capsys) -> None:
+def test_replay_of_a_trajectory_without_its_scenario_fails_cleanly(
+    tmp_path: Path, planned, capsys
+) -> None:
     import shutil
 
     moved = tmp_path / "t.npz"
-    shutil.copy(ROOT / "results" / "case2_nurbs.npz", moved)
+    shutil.copy(planned["case2_nurbs"], moved)
     assert main(["replay", str(moved), "--no-video"]) == 1
     err = capsys.readouterr().err
     assert str(moved) in err and "does not exist" in err
 
 
-def test_view_without_a_display_says_so(monkeypatch, capsys) -> None:
+def test_view_without_a_display_says_so(planned, monkeypatch, capsys) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert main(["view", str(ROOT / "results" / "case2_nurbs.npz")]) == 2
+    assert main(["view", str(planned["case2_nurbs"])]) == 2
     assert "needs a display" in capsys.readouterr().err
 
 
-def test_view_plays_a_trajectory_in_the_viewer_on_a_virtual_display() -> None:
+def test_view_plays_a_trajectory_in_the_viewer_on_a_virtual_display(planned) -> None:
+    import os
+    import shutil
     import time
 
-    traj = ROOT / "results" / "case2_bezier.npz"
+    if shutil.which("xvfb-run") is None:
+        pytest.skip(
+            "xvfb-run is missing, so the viewer has no virtual display: install the Debian "
+            "package xvfb (`make system-packages` does, or `sudo apt-get install xvfb xauth`)"
+        )
+    traj = planned["case2_bezier"]
+    # The viewer opens a window through GLFW: a caller's offscreen MUJOCO_GL must not reach it.
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     start = time.monotonic()
     done = subprocess.run(
         [
@@ -153,6 +169,7 @@ def test_view_plays_a_trajectory_in_the_viewer_on_a_virtual_display() -> None:
             "1",
         ],
         cwd=ROOT,
+        env=env,
         capture_output=True,
         text=True,
         timeout=120,

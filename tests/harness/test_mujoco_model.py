@@ -69,8 +69,8 @@ def test_the_tool_site_is_where_forward_kinematics_puts_the_tip(case2) -> None:
 
 
 @pytest.mark.parametrize("name", ["case1_bezier", "case2_nurbs"])
-def test_shipped_trajectories_agree_on_contact_at_every_sample(name: str) -> None:
-    traj = load_trajectory(ROOT / "results" / f"{name}.npz")
+def test_planned_trajectories_agree_on_contact_at_every_sample(name: str, planned) -> None:
+    traj = load_trajectory(planned[name])
     sc = load_scenario(traj.scenario_file)
     got = mujoco_link_distance(build_model(sc), traj.q_rad)
     link1, link2 = link_clearance(sc.arm, sc.obstacles, traj.q_rad)

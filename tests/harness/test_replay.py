@@ -18,20 +18,12 @@ from harness.replay import dynamic_replay, kinematic_replay, load_replay_inputs
 from harness.scenario import load_scenario
 from harness.trajectory import Trajectory, load_trajectory
 from planners.line import StraightLinePlanner
-from tests.conftest import ROOT, SCENARIOS
-
-SHIPPED = sorted((ROOT / "results").glob("case*_*.npz"))
-SHIPPED = [p for p in SHIPPED if not p.stem.endswith("_workspace")]
+from tests.conftest import PLANNED, SCENARIOS
 
 
-def test_the_paper_trajectories_are_shipped() -> None:
-    names = {p.stem for p in SHIPPED}
-    assert {"case1_bezier", "case1_nurbs", "case2_bezier", "case2_nurbs"} <= names
-
-
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
-def test_every_shipped_trajectory_agrees_with_mujoco_at_every_sample(path: Path) -> None:
-    trajectory, scenario, arm_model = load_replay_inputs(path)
+@pytest.mark.parametrize("name", PLANNED)
+def test_every_planned_trajectory_agrees_with_mujoco_at_every_sample(name: str, planned) -> None:
+    trajectory, scenario, arm_model = load_replay_inputs(planned[name])
     report = kinematic_replay(arm_model, scenario, trajectory.q_rad)
     assert report.mujoco_contact.shape == (len(trajectory.time_s), 2, 4)
     assert report.disagreements.size == 0
@@ -69,8 +61,8 @@ def test_distance_sensors_equal_mujocos_pairwise_distance(case2) -> None:
                 assert got[i, k, j] == pytest.approx(want + arm_model.radius_offset_cm, abs=1e-9)
 
 
-def test_shipped_trajectories_are_followable_by_the_motors() -> None:
-    trajectory, _, arm_model = load_replay_inputs(ROOT / "results" / "case2_bezier.npz")
+def test_planned_trajectories_are_followable_by_the_motors(planned) -> None:
+    trajectory, _, arm_model = load_replay_inputs(planned["case2_bezier"])
     report = dynamic_replay(arm_model, trajectory)
     assert report.followable
     assert np.all(report.max_tracking_error_mrad < 5.0)
@@ -79,16 +71,15 @@ def test_shipped_trajectories_are_followable_by_the_motors() -> None:
     np.testing.assert_allclose(report.q_rad[-1], trajectory.q_rad[-1], atol=2e-3)
 
 
-def test_a_trajectory_too_fast_for_the_motors_is_flagged() -> None:
-    trajectory, _, arm_model = load_replay_inputs(ROOT / "results" / "case2_bezier.npz")
+def test_a_trajectory_too_fast_for_the_motors_is_flagged(planned) -> None:
+    trajectory, _, arm_model = load_replay_inputs(planned["case2_bezier"])
     fast = dataclasses.replace(trajectory, time_s=trajectory.time_s / 6.0)
     report = dynamic_replay(arm_model, fast)
     assert not report.followable
     assert report.saturated.any() or np.any(report.max_tracking_error_mrad > 31.4)
 
 
-def _copy_with(tmp_path: Path, name: str, **changes) -> Path:
-    src = ROOT / "results" / "case2_bezier.npz"
+def _copy_with(src: Path, tmp_path: Path, name: str, **changes) -> Path:
     with np.load(src) as npz:
         arrays = {k: npz[k] for k in npz.files}
     meta = json.loads(str(arrays["meta_json"]))
@@ -100,16 +91,17 @@ def _copy_with(tmp_path: Path, name: str, **changes) -> Path:
     return out
 
 
-def test_a_missing_scenario_file_is_an_error(tmp_path: Path) -> None:
+def test_a_missing_scenario_file_is_an_error(tmp_path: Path, planned) -> None:
     moved = tmp_path / "elsewhere" / "t.npz"
     moved.parent.mkdir()
-    shutil.copy(ROOT / "results" / "case2_bezier.npz", moved)
+    shutil.copy(planned["case2_bezier"], moved)
     with pytest.raises(TrajectoryFileError, match="does not exist"):
         load_replay_inputs(moved)
 
 
-def test_a_changed_scenario_is_an_error(tmp_path: Path) -> None:
+def test_a_changed_scenario_is_an_error(tmp_path: Path, planned) -> None:
     path = _copy_with(
+        planned["case2_bezier"],
         tmp_path,
         "t.npz",
         meta={"scenario_file": str(SCENARIOS / "case2.toml"), "scenario_sha256": "0" * 64},
@@ -118,8 +110,8 @@ def test_a_changed_scenario_is_an_error(tmp_path: Path) -> None:
         load_replay_inputs(path)
 
 
-def test_joint_angles_outside_the_model_limits_are_an_error(tmp_path: Path) -> None:
-    traj = load_trajectory(ROOT / "results" / "case2_bezier.npz")
+def test_joint_angles_outside_the_model_limits_are_an_error(tmp_path: Path, planned) -> None:
+    traj = load_trajectory(planned["case2_bezier"])
     q = traj.q_rad.copy()
     q[7, 1] = -3.0  # beyond the elbow's -2.4189 rad
     Trajectory(traj.time_s, q, traj.xy_cm, traj.meta, traj.scenario_file).save(tmp_path / "t.npz")

@@ -12,6 +12,7 @@ from harness.geometry import point_segment_distance
 from harness.kinematics import forward_kinematics
 from harness.pipeline import plan_scenario
 from harness.trajectory import load_trajectory, time_parameterise
+from tests.oracles import fk_loop
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +46,9 @@ def test_trajectory_starts_and_ends_at_rest_on_the_path(case2, runs) -> None:
     h = traj.time_s[1] - traj.time_s[0]
     assert np.all(np.abs(traj.q_rad[1] - traj.q_rad[0]) / h < 0.05)
     assert np.all(np.abs(traj.q_rad[-1] - traj.q_rad[-2]) / h < 0.05)
-    _, tip = forward_kinematics(case2.arm, traj.q_rad)
-    np.testing.assert_allclose(tip, traj.xy_cm)
+    # xy_cm is the tip of q_rad: the paper's Eq. (1)-(2) pose by pose, not the harness's FK.
+    tip = fk_loop(case2.arm.link_lengths, traj.q_rad)
+    np.testing.assert_allclose(traj.xy_cm, tip, atol=1e-9)
     # Every tip position lies on the planned polyline, to well under a millimetre.
     path = runs["bezier"].plan.path.xy
     d = point_segment_distance(tip[:, None, :], path[None, :-1], path[None, 1:]).min(axis=1)

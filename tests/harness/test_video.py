@@ -1,19 +1,22 @@
-"""Offscreen video: a frame shows the arm where FK puts it; no GL: only the video is skipped."""
+"""Offscreen video: a frame shows the arm where FK puts it; no GL: only the video is skipped.
+
+Each test sets MUJOCO_GL itself: :func:`render_videos` tries the caller's MUJOCO_GL first, so
+a test that inherited one would depend on the shell it was started from.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from harness.kinematics import forward_kinematics
 from harness.scenario import load_scenario
 from harness.trajectory import load_trajectory
 from harness.video import render_videos
-from tests.conftest import ROOT
 
-TRAJECTORY = ROOT / "results" / "case2_bezier.npz"
 # The top camera is orthographic, 0.8 m tall over 480 pixels, centred on (0, 0.25) m.
 PX_PER_M = 480 / 0.8
 
@@ -22,8 +25,13 @@ def _pixel(x_cm: float, y_cm: float) -> tuple[int, int]:
     return round(320 + x_cm / 100 * PX_PER_M), round(240 - (y_cm / 100 - 0.25) * PX_PER_M)
 
 
-def test_render_writes_a_video_and_a_frame_with_the_tip_where_fk_puts_it(tmp_path: Path) -> None:
-    outcome = render_videos([TRAJECTORY], tmp_path)
+def test_render_writes_a_video_and_a_frame_with_the_tip_where_fk_puts_it(
+    tmp_path: Path, planned, monkeypatch
+) -> None:
+    monkeypatch.setenv("MUJOCO_GL", "egl")  # Mesa renders EGL on the CPU; OSMesa comes next
+    monkeypatch.delenv("PYOPENGL_PLATFORM", raising=False)
+    trajectory = planned["case2_bezier"]
+    outcome = render_videos([trajectory], tmp_path)
     assert outcome.backend is not None, outcome.messages
     with Image.open(tmp_path / "case2_bezier.gif") as gif:
         assert gif.n_frames > 60
@@ -33,7 +41,7 @@ def test_render_writes_a_video_and_a_frame_with_the_tip_where_fk_puts_it(tmp_pat
     assert frame.std() > 10, "the frame is blank"
     # The last frame shows the last pose: the (orange) arm at the elbow and along link 2 where
     # our forward kinematics puts them, the (blue) trace ending at the tip.
-    traj = load_trajectory(TRAJECTORY)
+    traj = load_trajectory(trajectory)
     arm = load_scenario(traj.scenario_file).arm
     elbow, tip = forward_kinematics(arm, traj.q_rad[-1])
     for point in (elbow, (elbow + tip) / 2):
@@ -47,8 +55,17 @@ def test_render_writes_a_video_and_a_frame_with_the_tip_where_fk_puts_it(tmp_pat
     assert np.abs(far[..., 0] - far[..., 2]).max() < 10
 
 
-def test_without_a_gl_backend_only_the_video_is_skipped(tmp_path: Path) -> None:
-    outcome = render_videos([TRAJECTORY], tmp_path, backends=("nonexistent",))
+@pytest.mark.parametrize("caller_gl", [None, "nonexistent"])
+def test_without_a_gl_backend_only_the_video_is_skipped(
+    tmp_path: Path, planned, monkeypatch, caller_gl: str | None
+) -> None:
+    # The caller's MUJOCO_GL is tried first (a shell with MUJOCO_GL=egl would render here), so
+    # the test sets it: unset, or the same unusable backend.
+    if caller_gl is None:
+        monkeypatch.delenv("MUJOCO_GL", raising=False)
+    else:
+        monkeypatch.setenv("MUJOCO_GL", caller_gl)
+    outcome = render_videos([planned["case2_bezier"]], tmp_path, backends=("nonexistent",))
     assert outcome.backend is None
     assert outcome.written == ()
     assert outcome.messages[-1].startswith("video skipped")

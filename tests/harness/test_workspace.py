@@ -3,44 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest
 
 from harness.scenario import Scenario
 from harness.workspace import PointClass, analyse_workspace, classify_points
-
-
-def _classify_loop(scenario: Scenario, x: float, y: float) -> tuple[int, int]:
-    arm = scenario.arm
-    l1, l2 = arm.link_lengths
-    r = math.hypot(x, y)
-    if r > l1 + l2 + 1e-9:
-        return PointClass.OUT_OF_REACH, -1
-    if r < abs(l1 - l2) - 1e-9:
-        return PointClass.INNER_ZONE, -1
-    cos_a = min(max((l1 * l1 + l2 * l2 - r * r) / (2 * l1 * l2), -1.0), 1.0)
-    t2 = math.acos(cos_a) - math.pi
-    t1 = math.atan2(y, x) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
-    lo1, hi1 = arm.shoulder_limits
-    lo2, hi2 = arm.elbow_limits
-    if not (lo1 <= t1 <= hi1 and lo2 <= t2 <= hi2):
-        return PointClass.JOINT_LIMITS, -1
-    elbow = (l1 * math.cos(t1), l1 * math.sin(t1))
-    best, best_j = math.inf, -1
-    for j, ob in enumerate(scenario.obstacles):
-        for a, b in (((0.0, 0.0), elbow), (elbow, (x, y))):
-            dx, dy = b[0] - a[0], b[1] - a[1]
-            px, py = ob.center
-            t = ((px - a[0]) * dx + (py - a[1]) * dy) / (dx * dx + dy * dy)
-            t = min(max(t, 0.0), 1.0)
-            d = math.hypot(px - a[0] - t * dx, py - a[1] - t * dy) - ob.radius - arm.link_radius
-            if d < best:
-                best, best_j = d, j
-    if best <= 0.0:
-        return PointClass.COLLISION, best_j
-    return PointClass.ACCEPTABLE, best_j
+from tests.oracles import classify_loop
 
 
 @pytest.mark.parametrize("radius", [0.0, 1.0])
@@ -50,7 +19,7 @@ def test_classification_equals_a_plain_loop(case1: Scenario, radius: float) -> N
     wsmap = analyse_workspace(scenario, resolution=2.5)
     for iy, y in enumerate(wsmap.y):
         for ix, x in enumerate(wsmap.x):
-            cls, ob = _classify_loop(scenario, float(x), float(y))
+            cls, ob = classify_loop(scenario, float(x), float(y))
             assert wsmap.classes[iy, ix] == cls, (x, y)
             if cls in (PointClass.COLLISION, PointClass.ACCEPTABLE):
                 assert wsmap.obstacle[iy, ix] == ob, (x, y)

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from harness.scenario import load_scenario
-from harness.workspace import PointClass, classify_points
+from harness.workspace import PointClass
 from planners import PathRejected, PlanningError, known_kinds, planner_class
+from tests.oracles import classify_loop
 
 
 def test_registry_finds_each_planner_module_by_kind() -> None:
@@ -22,7 +23,7 @@ def test_paper_paths_join_start_and_goal_and_stay_acceptable(case2, name: str) -
     result = case2.planners[name].plan(case2)
     xy = result.path.xy
     np.testing.assert_allclose(xy[[0, -1]], [case2.start, case2.goal], atol=1e-9)
-    assert np.all(classify_points(case2, xy).classes == PointClass.ACCEPTABLE)
+    assert all(classify_loop(case2, x, y)[0] == PointClass.ACCEPTABLE for x, y in xy)
     assert result.check.min_clearance_cm > 0.0
     assert result.check.q.shape == (len(xy), 2)
 
@@ -39,13 +40,15 @@ def test_a_path_through_an_obstacle_shuts_the_planner_down(edited_case) -> None:
     scenario = load_scenario(path)
     planner = scenario.planners["bezier"]
     xy = planner.generate(scenario).xy
-    found = classify_points(scenario, xy)
-    first = next(i for i, c in enumerate(found.classes) if c != PointClass.ACCEPTABLE)
+    # The oracle is a plain loop over samples and obstacles, not the classify_points that
+    # check_path calls.
+    found = [classify_loop(scenario, x, y) for x, y in xy]
+    first = next(i for i, (c, _) in enumerate(found) if c != PointClass.ACCEPTABLE)
     with pytest.raises(PathRejected) as err:
         planner.plan(scenario)
     assert err.value.sample == first
-    assert err.value.reason == PointClass(int(found.classes[first]))
-    assert err.value.obstacle == int(found.obstacle[first])
+    assert err.value.reason == PointClass.COLLISION == found[first][0]
+    assert err.value.obstacle == found[first][1] == 1  # obstacle 2 of Table 1, 0-based
     assert f"sample {first}" in str(err.value)
 
 

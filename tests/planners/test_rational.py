@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from geomdl import NURBS
 
 from harness.geometry import FieldError
 from planners._rational import (
@@ -15,6 +14,7 @@ from planners._rational import (
     open_uniform_knots,
     periodic_uniform_knots,
 )
+from tests.oracles import geomdl_arc_length, geomdl_curve
 
 POINTS = np.array([[49.0, 2.0], [29.0, 6.0], [23.0, 23.0], [3.0, 31.0], [1.0, 45.0]])
 WEIGHTS = np.array([1.0, 1.5, 1.0, 1.0, 1.0])
@@ -58,21 +58,11 @@ def _cox_de_boor(i: int, k: int, t: float, knots) -> float:
     return out
 
 
-def _geomdl_curve(points, weights, degree, knots) -> tuple[NURBS.Curve, float, float]:
-    lo, hi = knots[0], knots[-1]
-    c = NURBS.Curve()
-    c.degree = degree
-    c.ctrlpts = [list(p) for p in points]
-    c.weights = list(weights)
-    c.knotvector = [(k - lo) / (hi - lo) for k in knots]
-    return c, lo, hi
-
-
 @pytest.mark.parametrize("name", sorted(KNOT_VECTORS))
 def test_nurbs_matches_geomdl(name: str) -> None:
     knots = np.asarray(KNOT_VECTORS[name], dtype=float)
     curve = RationalCurve(POINTS, WEIGHTS, 2, knots)
-    ref, lo, hi = _geomdl_curve(POINTS, WEIGHTS, 2, knots)
+    ref, lo, hi = geomdl_curve(POINTS, WEIGHTS, 2, knots)
     a, b = curve.domain
     u = np.linspace(a, b, 97)
     want = np.array([ref.evaluate_single((x - lo) / (hi - lo)) for x in u])
@@ -91,7 +81,7 @@ def test_rational_bezier_matches_the_bernstein_formula_and_geomdl(degree: int) -
     t = np.linspace(0.0, 1.0, 51)
     loop = np.array([_bernstein_loop(x, points, weights) for x in t])
     np.testing.assert_allclose(curve.evaluate(t), loop, atol=1e-10)
-    ref, _, _ = _geomdl_curve(points, weights, degree, bezier_knots(degree))
+    ref, _, _ = geomdl_curve(points, weights, degree, bezier_knots(degree))
     np.testing.assert_allclose(curve.evaluate(t), ref.evaluate_list(list(t)), atol=1e-9)
 
 
@@ -125,11 +115,15 @@ def test_derivative_equals_central_finite_difference() -> None:
     np.testing.assert_allclose(curve.derivative(u), fd, rtol=1e-6, atol=1e-6)
 
 
-def test_arc_length_equals_a_fine_polyline() -> None:
-    curve = RationalCurve(POINTS, WEIGHTS, 4, np.array(bezier_knots(4)))
-    xy = curve.evaluate(np.linspace(0.0, 1.0, 400_001))
-    polyline = float(np.hypot(*np.diff(xy, axis=0).T).sum())
-    assert curve.arc_length() == pytest.approx(polyline, abs=1e-6)
+@pytest.mark.parametrize("name", ["bezier", *sorted(KNOT_VECTORS)])
+def test_arc_length_equals_geomdl_and_scipy_quadrature(name: str) -> None:
+    degree, knots = (4, bezier_knots(4)) if name == "bezier" else (2, KNOT_VECTORS[name])
+    curve = RationalCurve(POINTS, WEIGHTS, degree, np.asarray(knots, dtype=float))
+    ref, lo, hi = geomdl_curve(POINTS, WEIGHTS, degree, knots)
+    a, b = curve.domain  # inside the knot range for an unclamped knot vector
+    want = geomdl_arc_length(ref, (a - lo) / (hi - lo), (b - lo) / (hi - lo))
+    assert want > 40.0
+    assert curve.arc_length() == pytest.approx(want, abs=1e-8)
 
 
 def test_weight_pulls_the_curve_towards_its_point() -> None:
