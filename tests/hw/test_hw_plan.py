@@ -21,15 +21,14 @@ from hw.plan import (
     expand_moves,
     plan_steps,
 )
-from tests.conftest import ROOT
+from tests.conftest import PLANNED
 
 CONFIG = load_config()
-SHIPPED = sorted(p for p in (ROOT / "results").glob("case*_*.npz") if "workspace" not in p.name)
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
-def test_step_counts_are_exact_and_moves_reproduce_the_planned_times(path) -> None:
-    traj = load_trajectory(path)
+@pytest.mark.parametrize("name", PLANNED)
+def test_step_counts_are_exact_and_moves_reproduce_the_planned_times(name, planned) -> None:
+    traj = load_trajectory(planned[name])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     for j, ax in enumerate(plan.axes):
         s = radians_to_steps(ax.config, traj.q_rad[:, j])
@@ -42,8 +41,8 @@ def test_step_counts_are_exact_and_moves_reproduce_the_planned_times(path) -> No
         assert ax.moves[:, 0].min() >= MIN_INTERVAL and ax.moves[:, 0].max() <= MAX_INTERVAL
 
 
-def test_step_times_follow_a_brute_force_search_of_the_half_step_crossings() -> None:
-    traj = load_trajectory(ROOT / "results" / "case2_bezier.npz")
+def test_step_times_follow_a_brute_force_search_of_the_half_step_crossings(planned) -> None:
+    traj = load_trajectory(planned["case2_bezier"])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     ax = plan.axes[1]
     # Brute force: sample the linearly interpolated position densely and find where
@@ -78,8 +77,8 @@ def test_a_slow_arm_with_one_joint_still_plans_the_other() -> None:
         (lambda q, t: None, "elbow speed"),
     ],
 )
-def test_limits_are_checked_before_anything_and_named(change, fragment) -> None:
-    traj = load_trajectory(ROOT / "results" / "case2_bezier.npz")
+def test_limits_are_checked_before_anything_and_named(change, fragment, planned) -> None:
+    traj = load_trajectory(planned["case2_bezier"])
     q = traj.q_rad.copy()
     change(q, traj.time_s)
     config = CONFIG
@@ -91,8 +90,8 @@ def test_limits_are_checked_before_anything_and_named(change, fragment) -> None:
     assert "sample" in str(err.value) and "breaks the limit" in str(err.value)
 
 
-def test_step_rate_and_acceleration_limits_are_named() -> None:
-    traj = load_trajectory(ROOT / "results" / "case2_bezier.npz")
+def test_step_rate_and_acceleration_limits_are_named(planned) -> None:
+    traj = load_trajectory(planned["case2_bezier"])
     fast = traj.time_s / 4.0
     for field, fragment in (
         ("max_step_rate_hz", "step rate"),

@@ -14,11 +14,15 @@ from hw import protocol as p
 from hw import replay
 from tests.conftest import ROOT
 
-TRAJ = ROOT / "results" / "case1_bezier.npz"
+
+@pytest.fixture
+def traj(planned):
+    """A trajectory planned by this checkout, with its scenario beside it."""
+    return planned["case1_bezier"]
 
 
-def test_dry_run_prints_the_plan_without_a_port(capsys) -> None:
-    assert replay.main([str(TRAJ), "--dry-run"]) == 0
+def test_dry_run_prints_the_plan_without_a_port(traj, capsys) -> None:
+    assert replay.main([str(traj), "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert "shoulder:" in out and "elbow:" in out and "peak" in out and "moves" in out
 
@@ -45,7 +49,7 @@ def test_a_bad_file_fails_before_any_port_is_opened(
 
 
 def test_a_trajectory_beyond_a_limit_is_refused_before_any_port(
-    tmp_path, capsys, monkeypatch
+    traj, tmp_path, capsys, monkeypatch
 ) -> None:
     config = (
         (ROOT / "hw" / "steppers.toml")
@@ -56,26 +60,26 @@ def test_a_trajectory_beyond_a_limit_is_refused_before_any_port(
     opened = []
     monkeypatch.setattr(replay, "open_board", lambda *a: opened.append(a))
     assert (
-        replay.main([str(TRAJ), "--config", str(tmp_path / "c.toml"), "--port", "/dev/null"]) == 1
+        replay.main([str(traj), "--config", str(tmp_path / "c.toml"), "--port", "/dev/null"]) == 1
     )
     err = capsys.readouterr().err
     assert "elbow speed" in err and "breaks the limit 0.3 rad/s" in err
     assert opened == []
 
 
-def test_a_port_that_does_not_exist_is_named(capsys) -> None:
-    assert replay.main([str(TRAJ), "--port", "/dev/planar2r-nope"]) == 1
+def test_a_port_that_does_not_exist_is_named(traj, capsys) -> None:
+    assert replay.main([str(traj), "--port", "/dev/planar2r-nope"]) == 1
     assert "/dev/planar2r-nope cannot be opened" in capsys.readouterr().err
 
 
-def test_a_busy_port_is_refused(capsys) -> None:
+def test_a_busy_port_is_refused(traj, capsys) -> None:
     import serial
 
     master, slave = os.openpty()
     name = os.ttyname(slave)
     holder = serial.Serial(name, exclusive=True)
     try:
-        assert replay.main([str(TRAJ), "--port", name]) == 1
+        assert replay.main([str(traj), "--port", name]) == 1
         assert f"{name} is busy" in capsys.readouterr().err
     finally:
         holder.close()
@@ -83,14 +87,14 @@ def test_a_busy_port_is_refused(capsys) -> None:
         os.close(slave)
 
 
-def test_no_board_found_lists_the_ports_and_the_options(monkeypatch, capsys) -> None:
+def test_no_board_found_lists_the_ports_and_the_options(traj, monkeypatch, capsys) -> None:
     class Port:
         device, description, vid = "/dev/ttyS0", "a serial port", None
 
     import serial.tools.list_ports as lp
 
     monkeypatch.setattr(lp, "comports", lambda: [Port()])
-    assert replay.main([str(TRAJ)]) == 1
+    assert replay.main([str(traj)]) == 1
     err = capsys.readouterr().err
     assert "no Arduino board found" in err and "/dev/ttyS0 (a serial port)" in err
     assert "--port" in err and "--sim" in err and "--dry-run" in err
@@ -121,43 +125,45 @@ def _fake_board(reply_version: int | None):
 @pytest.mark.parametrize(
     ("version", "fragment"), [(2, "speaks protocol version 2"), (None, "no answer")]
 )
-def test_a_board_of_another_protocol_or_none_is_refused(version, fragment, capsys) -> None:
+def test_a_board_of_another_protocol_or_none_is_refused(traj, version, fragment, capsys) -> None:
     port, close = _fake_board(version)
     try:
-        args = replay.build_parser().parse_args([str(TRAJ), "--set-start"])
+        args = replay.build_parser().parse_args([str(traj), "--set-start"])
         with pytest.raises(Exception, match=fragment):
             replay.run(args, port=port)
     finally:
         close()
 
 
-def test_the_run_refuses_when_the_board_is_not_at_the_start(capsys) -> None:
+def test_the_run_refuses_when_the_board_is_not_at_the_start(traj, capsys) -> None:
     from hw.sim import SimulatedUno
 
     with SimulatedUno() as sim:
-        args = replay.build_parser().parse_args([str(TRAJ)])
+        args = replay.build_parser().parse_args([str(traj)])
         with pytest.raises(Exception, match="use --approach"):
             replay.run(args, port=sim.port)
 
 
-def test_approach_moves_to_the_start_along_a_checked_path_then_runs(capsys) -> None:
+def test_approach_moves_to_the_start_along_a_checked_path_then_runs(traj, capsys) -> None:
     from hw.sim import SimulatedUno
 
     with SimulatedUno() as sim:
-        args = replay.build_parser().parse_args([str(TRAJ), "--approach", "--quiet"])
+        args = replay.build_parser().parse_args([str(traj), "--approach", "--quiet"])
         # The simulated board starts at (0, 0) steps: the arm stretched along +x.
         assert replay.run(args, port=sim.port) == 0
     out = capsys.readouterr().out
     assert "approach:" in out and "collision-checked" in out and "step counts exact" in out
 
 
-def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path, capsys) -> None:
+def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(
+    traj, tmp_path, capsys
+) -> None:
     from harness.kinematics import inverse_kinematics
     from harness.scenario import load_scenario
     from harness.trajectory import Trajectory, load_trajectory
     from planners.line import StraightLinePlanner
 
-    good = load_trajectory(TRAJ)
+    good = load_trajectory(traj)
     scenario = load_scenario(good.scenario_file)
     xy = StraightLinePlanner("line", 400).generate(scenario).xy
     q = inverse_kinematics(scenario.arm, xy, check=False)
@@ -167,10 +173,10 @@ def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path,
     assert "touches obstacle" in capsys.readouterr().err
 
 
-def test_without_its_scenario_a_trajectory_runs_only_when_told(tmp_path, capsys) -> None:
+def test_without_its_scenario_a_trajectory_runs_only_when_told(traj, tmp_path, capsys) -> None:
     import shutil
 
-    shutil.copy(TRAJ, tmp_path / "t.npz")
+    shutil.copy(traj, tmp_path / "t.npz")
     assert replay.main([str(tmp_path / "t.npz"), "--dry-run"]) == 1
     assert "give --unchecked" in capsys.readouterr().err
     assert replay.main([str(tmp_path / "t.npz"), "--dry-run", "--unchecked"]) == 0

@@ -20,9 +20,8 @@ from hw.replay import run
 from hw.runner import run_plan
 from hw.sim import SimulatedUno
 from hw.stress import ramp_plan, run_stress, timing_errors_us
-from tests.conftest import ROOT
+from tests.conftest import PLANNED, ROOT
 
-SHIPPED = sorted(p for p in (ROOT / "results").glob("case*_*.npz") if "workspace" not in p.name)
 CONFIG = load_config()
 # Each pulse within this of its planned time: the plan's 4 us compression tolerance, plus
 # the step interrupt's latency (about 8 us measured) and margin.
@@ -57,8 +56,9 @@ def _check_pulses(plan, pins) -> None:
             assert np.abs(errors[a]).max() < TIMING_TOLERANCE_US, np.abs(errors[a]).max()
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
-def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> None:
+@pytest.mark.parametrize("name", PLANNED)
+def test_every_shipped_trajectory_steps_exactly_and_on_time(name, planned, capsys) -> None:
+    path = planned[name]
     traj = load_trajectory(path)
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
@@ -69,8 +69,10 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> Non
     _check_pulses(plan, pins)
 
 
-def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(capsys) -> None:
-    path = ROOT / "results" / "case2_bezier.npz"
+def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
+    capsys, planned
+) -> None:
+    path = planned["case2_bezier"]
     traj = load_trajectory(path)
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
@@ -110,8 +112,8 @@ def _start_run(sim: SimulatedUno, plan):
     return stream, stop, thread, box
 
 
-def test_an_emergency_stop_halts_both_axes_at_once() -> None:
-    traj = load_trajectory(ROOT / "results" / "case1_bezier.npz")
+def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
+    traj = load_trajectory(planned["case1_bezier"])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
         stream, stop, thread, box = _start_run(sim, plan)
@@ -135,8 +137,8 @@ def test_an_emergency_stop_halts_both_axes_at_once() -> None:
     assert time.monotonic() - stopped_at > 0.3 and last < pins.step_us[0][0] + 1.3e6
 
 
-def test_a_firmware_reset_mid_run_ends_the_run_with_a_clear_error() -> None:
-    traj = load_trajectory(ROOT / "results" / "case2_nurbs.npz")
+def test_a_firmware_reset_mid_run_ends_the_run_with_a_clear_error(planned) -> None:
+    traj = load_trajectory(planned["case2_nurbs"])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
         stream, _, thread, box = _start_run(sim, plan)
@@ -185,7 +187,7 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
     assert abs(pins.step_us[0][-1] - pins.step_us[1][-1]) < 20
 
 
-def test_ctrl_c_sends_a_stop_and_reads_the_counters_back() -> None:
+def test_ctrl_c_sends_a_stop_and_reads_the_counters_back(planned) -> None:
     import os
     import signal
     import subprocess
@@ -196,7 +198,7 @@ def test_ctrl_c_sends_a_stop_and_reads_the_counters_back() -> None:
             sys.executable,
             "-m",
             "hw.replay",
-            str(ROOT / "results" / "case2_bezier.npz"),
+            str(planned["case2_bezier"]),
             "--sim",
             "--quiet",
         ],

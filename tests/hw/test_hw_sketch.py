@@ -15,7 +15,6 @@ from hw.link import Link
 from hw.plan import plan_steps
 from hw.runner import run_plan
 from hw.sim import SimulatedUno
-from tests.conftest import ROOT
 
 
 def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Path) -> None:
@@ -32,9 +31,9 @@ def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Pa
     assert sections.get(".data", 0) + sections.get(".bss", 0) < 2048 - 512  # RAM, stack left
 
 
-def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path) -> None:
+def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path, planned) -> None:
     elf = build_sketch(tmp_path)
-    traj = load_trajectory(ROOT / "results" / "case2_nurbs_uniform.npz")
+    traj = load_trajectory(planned["case2_nurbs_uniform"])
     plan = plan_steps(load_config(), traj.time_s, traj.q_rad)
     with SimulatedUno(firmware=elf) as sim:
         stream = serial.Serial(sim.port, 250000, timeout=0)
