@@ -124,6 +124,49 @@ def test_bad_trajectory_files_are_refused(runs, tmp_path, change, field, text) -
     assert str(path) in str(err.value)
 
 
+def _refused_version(runs, tmp_path, version) -> TrajectoryFileError:
+    arrays = _good(runs)
+    arrays["format_version"] = version
+    path = tmp_path / "bad.npz"
+    _write(path, **arrays)
+    with pytest.raises(TrajectoryFileError) as err:
+        load_trajectory(path)
+    assert str(path) in str(err.value)
+    return err.value
+
+
+@pytest.mark.parametrize(
+    "version", [np.array([1]), np.array([[1]]), np.array([1, 1]), np.zeros((0,), dtype=int)]
+)
+def test_a_format_version_that_is_not_a_scalar_is_refused(runs, tmp_path, version) -> None:
+    err = _refused_version(runs, tmp_path, version)
+    assert err.field == "format_version"
+
+
+# The lead fixes the reader on main (issue 7, defect 5): today it takes int() of any scalar,
+# so 1.5, True and "1" read as version 1, and "one" or a complex number crash with a traceback.
+_TAKES_INT = pytest.mark.xfail(
+    strict=True, reason="issue 7 defect 5: load_trajectory takes int() of format_version"
+)
+
+
+@pytest.mark.parametrize(
+    "version",
+    [
+        pytest.param(np.array(1.5), marks=_TAKES_INT, id="1.5"),
+        pytest.param(np.array(1.0), marks=_TAKES_INT, id="1.0"),
+        pytest.param(np.array(True), marks=_TAKES_INT, id="True"),
+        pytest.param(np.array("1"), marks=_TAKES_INT, id="'1'"),
+        pytest.param(np.array("one"), marks=_TAKES_INT, id="'one'"),
+        pytest.param(np.array(1 + 0j), marks=_TAKES_INT, id="complex"),
+        pytest.param(np.array(2), id="2"),
+    ],
+)
+def test_a_format_version_that_is_not_the_integer_1_is_refused(runs, tmp_path, version) -> None:
+    err = _refused_version(runs, tmp_path, version)
+    assert err.field == "format_version"
+
+
 def test_a_file_that_is_not_an_npz_is_refused(tmp_path) -> None:
     path = tmp_path / "x.npz"
     path.write_bytes(b"hello, not a zip")

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
+from harness import workspace
+from harness.errors import HarnessError
 from harness.scenario import Scenario
 from harness.workspace import PointClass, analyse_workspace, classify_points
 from tests.oracles import classify_loop
@@ -46,10 +49,61 @@ def test_points_inside_an_obstacle_are_collisions(case2: Scenario) -> None:
 def test_map_saves_to_npz_with_metadata(case2: Scenario, tmp_path) -> None:
     wsmap = analyse_workspace(case2, resolution=5.0)
     path = wsmap.save(tmp_path / "ws.npz")
-    with np.load(path) as npz:
+    with np.load(path, allow_pickle=False) as npz:
+        assert sorted(npz.files) == ["classes", "meta_json", "obstacle", "x_cm", "y_cm"]
         np.testing.assert_array_equal(npz["classes"], wsmap.classes)
-        assert "planar2r-workspace" in str(npz["meta_json"])
+        np.testing.assert_array_equal(npz["obstacle"], wsmap.obstacle)
+        np.testing.assert_array_equal(npz["x_cm"], wsmap.x)
+        np.testing.assert_array_equal(npz["y_cm"], wsmap.y)
+        assert npz["classes"].dtype == np.uint8 and npz["obstacle"].dtype == np.int16
+        meta = json.loads(str(npz["meta_json"]))
+    assert meta["format"] == "planar2r-workspace" and meta["format_version"] == 1
+    assert meta["scenario"] == "case2" and meta["resolution_cm"] == 5.0
+    assert meta["classes"] == {c.name.lower(): int(c) for c in PointClass}
     assert [p.name for p in tmp_path.iterdir()] == ["ws.npz"]
+    # The same map gives the same bytes: a re-run leaves a committed map unchanged.
+    assert wsmap.save(tmp_path / "again.npz").read_bytes() == path.read_bytes()
+
+
+# harness/workspace.py writes maps but has no reader yet; these run once it has one.
+_load_workspace = getattr(workspace, "load_workspace", None)
+_NO_READER = pytest.mark.xfail(
+    _load_workspace is None,
+    strict=True,
+    reason="harness.workspace has no load_workspace: workspace .npz files are written, never read",
+)
+
+
+@_NO_READER
+def test_a_saved_map_reads_back_equal(case2: Scenario, tmp_path) -> None:
+    wsmap = analyse_workspace(case2, resolution=5.0)
+    back = workspace.load_workspace(wsmap.save(tmp_path / "ws.npz"))
+    assert back.scenario == wsmap.scenario and back.resolution_cm == wsmap.resolution_cm
+    for name in ("x", "y", "classes", "obstacle"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(wsmap, name))
+
+
+@_NO_READER
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"meta_json": np.array("{not json")}, "meta_json"),
+        ({"classes": np.full((2, 2), 9, dtype=np.uint8)}, "classes"),
+        ({"x_cm": np.array([np.nan, 1.0])}, "x_cm"),
+    ],
+)
+def test_a_bad_map_file_is_refused_naming_the_file_and_field(
+    case2: Scenario, tmp_path, change, field
+) -> None:
+    path = analyse_workspace(case2, resolution=5.0).save(tmp_path / "ws.npz")
+    with np.load(path) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays.update(change)
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(HarnessError) as err:
+        workspace.load_workspace(bad)
+    assert str(bad) in str(err.value) and field in str(err.value)
 
 
 def test_bad_resolution_is_refused(case2: Scenario) -> None:
