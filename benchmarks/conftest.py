@@ -1,11 +1,15 @@
-"""Writes results/speed.md from the pytest-benchmark figures of `make benchmark`."""
+"""Writes results/speed.md from the pytest-benchmark figures of `make benchmark`, and says
+in the session's last lines which speed targets were missed."""
 
 from __future__ import annotations
 
 import os
 import platform
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import pytest
 
 # The render benchmark draws in this process: MuJoCo reads MUJOCO_GL when first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -20,17 +24,57 @@ TARGETS_MS = {
 }
 
 
+@dataclass(frozen=True)
+class Verdict:
+    """One benchmark against its target.
+
+    Attributes:
+        name: the benchmark, with its parameters (``test_plan_and_validate[case1-bezier]``).
+        median_ms: its median [ms].
+        target_ms: the median it must stay under [ms], or None when it has no target.
+    """
+
+    name: str
+    median_ms: float
+    target_ms: float | None
+
+    @property
+    def missed(self) -> bool:
+        """True when the median is not under the target."""
+        return self.target_ms is not None and not self.median_ms < self.target_ms
+
+
+_VERDICTS = pytest.StashKey[list[Verdict]]()
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption(
+        "--speed-md",
+        type=Path,
+        default=RESULTS / "speed.md",
+        help="where to write the speed-target table (default: results/speed.md)",
+    )
+
+
 def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict) -> None:
+    verdicts = [
+        Verdict(
+            bench["name"],
+            bench["stats"]["median"] * 1e3,
+            TARGETS_MS.get(bench["name"].split("[")[0]),
+        )
+        for bench in sorted(output_json["benchmarks"], key=lambda b: b["name"])
+    ]
+    config.stash[_VERDICTS] = verdicts
+    stats = {bench["name"]: bench["stats"] for bench in output_json["benchmarks"]}
     rows = []
-    for bench in sorted(output_json["benchmarks"], key=lambda b: b["name"]):
-        stats = bench["stats"]
-        target = TARGETS_MS.get(bench["name"].split("[")[0])
-        median_ms = stats["median"] * 1e3
-        verdict = "-" if target is None else ("met" if median_ms < target else "MISSED")
+    for v in verdicts:
+        s = stats[v.name]
+        mark = "-" if v.target_ms is None else ("MISSED" if v.missed else "met")
         rows.append(
-            f"| {bench['name']} | {median_ms:.3f} | {stats['iqr'] * 1e3:.3f} | "
-            f"{stats['min'] * 1e3:.3f} | {stats['rounds']} | "
-            f"{'-' if target is None else f'< {target:g}'} | {verdict} |"
+            f"| {v.name} | {v.median_ms:.3f} | {s['iqr'] * 1e3:.3f} | "
+            f"{s['min'] * 1e3:.3f} | {s['rounds']} | "
+            f"{'-' if v.target_ms is None else f'< {v.target_ms:g}'} | {mark} |"
         )
     text = "\n".join(
         [
@@ -50,7 +94,50 @@ def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict
             "",
         ]
     )
-    RESULTS.mkdir(exist_ok=True)
-    tmp = RESULTS / ".speed.md.tmp"
+    out = Path(config.getoption("speed_md"))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(text, encoding="utf-8")
-    tmp.replace(RESULTS / "speed.md")
+    tmp.replace(out)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
+    """After pytest-benchmark's table: each missed target, or that all were met."""
+    verdicts = config.stash.get(_VERDICTS, None)
+    if verdicts is None:
+        if not config.getoption("benchmark_disable", False):
+            terminalreporter.write_line(
+                "speed targets not checked: they are checked when the figures are saved "
+                "(--benchmark-json, as `make benchmark` does)"
+            )
+        return
+    speed_md = config.getoption("speed_md")
+    measured = {v.name.split("[")[0] for v in verdicts}
+    unmeasured = sorted(set(TARGETS_MS) - measured)
+    missed = [v for v in verdicts if v.missed]
+    terminalreporter.section("speed targets")
+    for v in missed:
+        terminalreporter.write_line(
+            f"speed target MISSED: {v.name}: median {v.median_ms:.3f} ms, "
+            f"target < {v.target_ms:g} ms",
+            red=True,
+        )
+    for name in unmeasured:
+        terminalreporter.write_line(f"speed target not measured (skipped?): {name}", yellow=True)
+    checked = sum(v.target_ms is not None for v in verdicts)
+    if missed:
+        terminalreporter.write_line(
+            f"{len(missed)} of {checked} speed targets MISSED (table: {speed_md})", red=True
+        )
+    elif unmeasured:
+        terminalreporter.write_line(
+            f"the {checked} speed targets measured are met, {len(unmeasured)} not measured "
+            f"(table: {speed_md})",
+            yellow=True,
+        )
+    else:
+        terminalreporter.write_line(
+            f"all speed targets met ({checked} benchmarks with a target; table: {speed_md})",
+            green=True,
+        )

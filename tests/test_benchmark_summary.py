@@ -1,0 +1,102 @@
+"""`make benchmark` ends by naming each missed speed target, or by saying that all were met.
+
+A small pytest-benchmark session runs in a child process with benchmarks/conftest.py as a
+plugin: benchmarks named like the real ones, one made slower than its target on purpose.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.conftest import ROOT
+
+TARGETS = (
+    "test_workspace_analysis_1mm",
+    "test_plan_and_validate",
+    "test_build_mujoco_model",
+    "test_kinematic_replay_10k_samples",
+    "test_render_30_frames",
+)
+# One benchmark per target, as the real ones are named; the one named TOO_SLOW sleeps
+# 3 ms a round (never less, on any machine), the others do nothing.
+SESSION = """
+import time
+
+import pytest
+
+TOO_SLOW = {slow!r}
+CASES = pytest.mark.parametrize("case", ["case1"])
+
+
+def _measure(benchmark, seconds):
+    benchmark.pedantic(time.sleep, args=(seconds,), rounds=3, iterations=1)
+"""
+BENCHMARK = """
+
+@CASES
+def {name}(benchmark, case):
+    _measure(benchmark, 0.003 if {name!r} == TOO_SLOW else 0.0)
+"""
+
+
+def _run(tmp_path: Path, slow: str, targets=TARGETS) -> tuple[list[str], Path]:
+    (tmp_path / "pytest.ini").write_text("[pytest]\n", encoding="utf-8")
+    text = SESSION.format(slow=slow) + "".join(BENCHMARK.format(name=n) for n in targets)
+    (tmp_path / "test_fake_speed.py").write_text(text, encoding="utf-8")
+    speed_md = tmp_path / "out" / "speed.md"
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-c",
+            str(tmp_path / "pytest.ini"),
+            "-p",
+            "benchmarks.conftest",
+            "-p",
+            "no:cacheprovider",
+            "--benchmark-enable",
+            "--benchmark-only",
+            f"--benchmark-json={tmp_path / 'speed.json'}",
+            f"--speed-md={speed_md}",
+            "-q",
+            str(tmp_path / "test_fake_speed.py"),
+        ],
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    return done.stdout.splitlines(), speed_md
+
+
+def test_a_missed_target_is_named_in_the_last_lines(tmp_path: Path) -> None:
+    lines, speed_md = _run(tmp_path, slow="test_plan_and_validate")
+    tail = "\n".join(lines[-4:])
+    assert "speed target MISSED: test_plan_and_validate[case1]: median" in tail
+    assert "target < 2 ms" in tail
+    assert "1 of 5 speed targets MISSED" in tail
+    assert "all speed targets met" not in "\n".join(lines)
+    table = speed_md.read_text(encoding="utf-8")
+    assert "| test_plan_and_validate[case1] |" in table and "| MISSED |" in table
+    assert table.count("| met |") == 4
+
+
+def test_all_targets_met_is_said_in_the_last_lines(tmp_path: Path) -> None:
+    lines, speed_md = _run(tmp_path, slow="")
+    assert "all speed targets met (5 benchmarks with a target" in "\n".join(lines[-3:])
+    assert "MISSED" not in "\n".join(lines)
+    assert speed_md.read_text(encoding="utf-8").count("| met |") == 5
+
+
+def test_a_target_that_was_not_measured_is_named(tmp_path: Path) -> None:
+    lines, _ = _run(tmp_path, slow="", targets=TARGETS[:-1])
+    tail = "\n".join(lines[-4:])
+    assert "speed target not measured (skipped?): test_render_30_frames" in tail
+    assert "all speed targets met" not in tail
