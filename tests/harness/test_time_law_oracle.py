@@ -12,8 +12,6 @@ spline through the samples would not.
 
 from __future__ import annotations
 
-import logging
-
 import numpy as np
 import pytest
 import toppra
@@ -31,7 +29,6 @@ GRID_POINTS = 5001
 
 @pytest.mark.parametrize("planner", ["bezier", "nurbs_uniform"])
 def test_motion_time_is_within_2_percent_of_topp_ra(case2, planner: str) -> None:
-    logging.getLogger("toppra").setLevel(logging.WARNING)
     run = plan_scenario(case2, planner)
     q = run.plan.check.q
     s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(run.plan.path.xy, axis=0).T))])
