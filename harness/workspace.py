@@ -33,7 +33,7 @@ __all__ = [
     "WorkspaceMap",
     "analyse_workspace",
     "classify_points",
-    "load_workspace_map",
+    "load_workspace",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -196,7 +196,7 @@ def write_npz_atomic(path: Path, **arrays: NDArray[np.generic]) -> None:
     write_atomic(path, write)
 
 
-def load_workspace_map(path: str | Path) -> WorkspaceMap:
+def load_workspace(path: str | Path) -> WorkspaceMap:
     """Read a map written by :meth:`WorkspaceMap.save`, checking headers before data.
 
     Raises:

@@ -143,22 +143,15 @@ def test_a_format_version_that_is_not_a_scalar_is_refused(runs, tmp_path, versio
     assert err.field == "format_version"
 
 
-# The lead fixes the reader on main (issue 7, defect 5): today it takes int() of any scalar,
-# so 1.5, True and "1" read as version 1, and "one" or a complex number crash with a traceback.
-_TAKES_INT = pytest.mark.xfail(
-    strict=True, reason="issue 7 defect 5: load_trajectory takes int() of format_version"
-)
-
-
 @pytest.mark.parametrize(
     "version",
     [
-        pytest.param(np.array(1.5), marks=_TAKES_INT, id="1.5"),
-        pytest.param(np.array(1.0), marks=_TAKES_INT, id="1.0"),
-        pytest.param(np.array(True), marks=_TAKES_INT, id="True"),
-        pytest.param(np.array("1"), marks=_TAKES_INT, id="'1'"),
-        pytest.param(np.array("one"), marks=_TAKES_INT, id="'one'"),
-        pytest.param(np.array(1 + 0j), marks=_TAKES_INT, id="complex"),
+        pytest.param(np.array(1.5), id="1.5"),
+        pytest.param(np.array(1.0), id="1.0"),
+        pytest.param(np.array(True), id="True"),
+        pytest.param(np.array("1"), id="'1'"),
+        pytest.param(np.array("one"), id="'one'"),
+        pytest.param(np.array(1 + 0j), id="complex"),
         pytest.param(np.array(2), id="2"),
     ],
 )

@@ -65,16 +65,6 @@ def test_map_saves_to_npz_with_metadata(case2: Scenario, tmp_path) -> None:
     assert wsmap.save(tmp_path / "again.npz").read_bytes() == path.read_bytes()
 
 
-# harness/workspace.py writes maps but has no reader yet; these run once it has one.
-_load_workspace = getattr(workspace, "load_workspace", None)
-_NO_READER = pytest.mark.xfail(
-    _load_workspace is None,
-    strict=True,
-    reason="harness.workspace has no load_workspace: workspace .npz files are written, never read",
-)
-
-
-@_NO_READER
 def test_a_saved_map_reads_back_equal(case2: Scenario, tmp_path) -> None:
     wsmap = analyse_workspace(case2, resolution=5.0)
     back = workspace.load_workspace(wsmap.save(tmp_path / "ws.npz"))
@@ -83,7 +73,6 @@ def test_a_saved_map_reads_back_equal(case2: Scenario, tmp_path) -> None:
         np.testing.assert_array_equal(getattr(back, name), getattr(wsmap, name))
 
 
-@_NO_READER
 @pytest.mark.parametrize(
     ("change", "field"),
     [
