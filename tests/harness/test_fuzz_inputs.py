@@ -60,11 +60,11 @@ def mutated_scenarios(draw: st.DrawFn) -> bytes:
     for _ in range(draw(st.integers(1, 3))):
         kind = draw(st.sampled_from(["value", "value", "value", "drop", "dup", "nest", "cut"]))
         lines = text.split("\n")
-        if kind == "value":
-            spots = [m for m in VALUE_LINE.finditer(text)]
+        spots = list(VALUE_LINE.finditer(text))
+        if kind == "value" and spots:
             m = draw(st.sampled_from(spots))
             text = text[: m.start(2)] + draw(toml_values) + text[m.end(2) :]
-        elif kind == "drop":
+        elif kind == "drop" and lines:
             del lines[draw(st.integers(0, len(lines) - 1))]
             text = "\n".join(lines)
         elif kind == "dup":
