@@ -3,17 +3,29 @@ and the native protocol library (for the host's fuzz tests). ``python -m hw.buil
 
 from __future__ import annotations
 
+import hashlib
 import subprocess
 import sys
 from pathlib import Path
 
-__all__ = ["ARDUINO_AVR", "BUILD", "ELF", "NATIVE_LIB", "SIMULATOR", "build_all", "build_sketch"]
+__all__ = [
+    "ARDUINO_AVR",
+    "BUILD",
+    "ELF",
+    "HEX",
+    "NATIVE_LIB",
+    "SIMULATOR",
+    "build_all",
+    "build_sketch",
+    "firmware_build_id",
+]
 
 HW = Path(__file__).resolve().parent
 FIRMWARE = HW / "firmware"
 SKETCH = FIRMWARE / "planar2r"
 BUILD = HW / "build"
 ELF = BUILD / "planar2r.elf"
+HEX = BUILD / "planar2r.hex"
 SIMULATOR = BUILD / "uno_sim"
 NATIVE_LIB = BUILD / "libp2r_native.so"
 AVR_FLAGS = [
@@ -57,15 +69,30 @@ def _run(cmd: list[str]) -> str:
     return done.stdout
 
 
+def firmware_sources() -> list[Path]:
+    """The files the firmware is built from, in a fixed order."""
+    return [*sorted(SKETCH.glob("*.[ch]")), SKETCH / "planar2r.ino", FIRMWARE / "avr_main.c"]
+
+
+def firmware_build_id() -> int:
+    """The build id of the sources here: the first 4 bytes of a SHA-256 over every firmware
+    source's name and contents, as a little-endian u32. IDENTIFY reports the built one."""
+    digest = hashlib.sha256()
+    for path in firmware_sources():
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return int.from_bytes(digest.digest()[:4], "little")
+
+
 def build_all(*, quiet: bool = False) -> dict[str, Path]:
     """Build what is stale; print the firmware's flash and RAM use when it is rebuilt."""
     BUILD.mkdir(exist_ok=True)
-    sources = [*sorted(SKETCH.glob("*.[ch]")), FIRMWARE / "avr_main.c"]
+    sources = firmware_sources()
     if _stale(ELF, sources):
         _run(
             [
                 "avr-gcc",
                 *AVR_FLAGS,
+                f"-DP2R_BUILD_ID=0x{firmware_build_id():08x}UL",
                 f"-I{SKETCH}",
                 "-o",
                 str(ELF),
@@ -75,8 +102,11 @@ def build_all(*, quiet: bool = False) -> dict[str, Path]:
         )
         if not quiet:
             print_size(ELF)
+    if _stale(HEX, [ELF]):  # what avrdude uploads
+        _run(["avr-objcopy", "-O", "ihex", "-R", ".eeprom", str(ELF), str(HEX)])
     sim_src = HW / "sim" / "uno_sim.c"
-    if _stale(SIMULATOR, [sim_src]):
+    sim_extra = [HW / "sim" / "optiboot.c"]  # the UNO's boot section (--bootloader)
+    if _stale(SIMULATOR, [sim_src, *sim_extra, HW / "sim" / "optiboot.h"]):
         flags = _run(["pkg-config", "--cflags", "--libs", "simavr"]).split()
         _run(
             [
@@ -87,6 +117,7 @@ def build_all(*, quiet: bool = False) -> dict[str, Path]:
                 "-o",
                 str(SIMULATOR),
                 str(sim_src),
+                *map(str, sim_extra),
                 *flags,
                 "-lelf",
                 "-lutil",
@@ -110,7 +141,7 @@ def build_all(*, quiet: bool = False) -> dict[str, Path]:
                 *map(str, native),
             ]
         )
-    return {"firmware": ELF, "simulator": SIMULATOR, "native": NATIVE_LIB}
+    return {"firmware": ELF, "hex": HEX, "simulator": SIMULATOR, "native": NATIVE_LIB}
 
 
 def build_sketch(out_dir: Path, core: Path = ARDUINO_AVR) -> Path:

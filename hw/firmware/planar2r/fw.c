@@ -66,11 +66,18 @@ static void send_status(void)
     send(p, sizeof p);
 }
 
+/* A hash of the sources, set by hw/build.py so the host can refuse a stale firmware; 0 when
+ * built without it (the Arduino IDE). */
+#ifndef P2R_BUILD_ID
+#define P2R_BUILD_ID 0UL
+#endif
+
 static void send_identify(void)
 {
-    uint8_t p[9] = {P2R_RSP_IDENTIFY, session, P2R_PROTOCOL_VERSION, P2R_FIRMWARE_VERSION,
-                    P2R_QUEUE_LEN - 1};
+    uint8_t p[13] = {P2R_RSP_IDENTIFY, session, P2R_PROTOCOL_VERSION, P2R_FIRMWARE_VERSION,
+                     P2R_QUEUE_LEN - 1};
     put32(p + 5, P2R_TICK_HZ);
+    put32(p + sizeof p - 4, P2R_BUILD_ID); /* always the last field of the reply */
     send(p, sizeof p);
 }
 
