@@ -33,6 +33,9 @@ system-packages:  ## install the Debian packages the renderer needs, when missin
 firmware: $(STAMP) system-packages  ## build the firmware and the simulator; print flash and RAM use
 	$(BIN)/python -m hw.build
 
+flash: firmware  ## upload the firmware to an UNO through its bootloader, check it (PORT=...)
+	$(BIN)/python -m hw.flash $(if $(PORT),--port $(PORT))
+
 benchmark: firmware  ## plan and replay every case: Table 3, trajectories, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
 	$(BIN)/python -m hw.stress --out results/hw_stress.md

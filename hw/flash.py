@@ -146,10 +146,13 @@ def read_identity(stream: Stream, timeout_s: float = IDENTIFY_TIMEOUT_S) -> Firm
     next_send = 0.0
     while time.monotonic() < deadline:
         now = time.monotonic()
-        if now >= next_send:
-            stream.write(p.encode_frame(0, p.cmd_identify(session)))
-            next_send = now + 0.25
-        data = stream.read(stream.in_waiting or 1)
+        try:
+            if now >= next_send:
+                stream.write(p.encode_frame(0, p.cmd_identify(session)))
+                next_send = now + 0.25
+            data = stream.read(stream.in_waiting or 1)
+        except OSError as e:  # pyserial's SerialException is one
+            raise NoAnswerError(f"the port failed while waiting for IDENTIFY: {e}") from None
         seen += data
         for frame in parser.feed(data):
             reply = frame.payload

@@ -1,0 +1,185 @@
+"""Flashing through the UNO's own bootloader, in the simulator: avrdude, Optiboot, our firmware."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.trajectory import load_trajectory
+from hw.build import HEX, firmware_build_id
+from hw.config import load_config
+from hw.errors import NoAnswerError
+from hw.flash import FlashError, main, upload, verify_port
+from hw.optiboot import BOOT_END, BOOT_START, OPTIBOOT_SHIPPED, BootloaderUno, read_hex
+from hw.plan import plan_steps
+from hw.replay import run
+from tests.conftest import ROOT
+
+CONFIG = load_config()
+
+
+def _missing() -> str | None:
+    if shutil.which("avrdude") is None:
+        return "avrdude is not installed (Debian package avrdude; `make test` installs it)"
+    if not OPTIBOOT_SHIPPED.is_file():
+        return f"{OPTIBOOT_SHIPPED} is missing (Debian package arduino-core-avr)"
+    return None
+
+
+needs_flash_tools = pytest.mark.skipif(_missing() is not None, reason=str(_missing()))
+
+
+def _hex_bytes(path: Path) -> dict[int, int]:
+    """The Intel-hex file's bytes as avr-objcopy reads them: the independent oracle."""
+    out = Path(str(path) + ".bin")
+    subprocess.run(
+        ["avr-objcopy", "-I", "ihex", "-O", "binary", str(path), str(out)],
+        check=True,
+        capture_output=True,
+    )
+    data = out.read_bytes()
+    out.unlink()
+    first = min(a for a, _ in read_hex(path).chunks)
+    return {first + k: b for k, b in enumerate(data)}
+
+
+@needs_flash_tools
+def test_the_booted_optiboot_fills_only_the_boot_section_and_reads_as_objcopy_reads_it() -> None:
+    from hw.optiboot import optiboot_image
+
+    image_path = optiboot_image()
+    image = read_hex(image_path)
+    first, end = image.span
+    assert BOOT_START <= first and end <= BOOT_END
+    assert not image.overlaps()
+    ours = {a + k: b for a, data in image.chunks for k, b in enumerate(data)}
+    objcopy = _hex_bytes(image_path)
+    assert {a: b for a, b in objcopy.items() if a in ours} == ours
+    # Debian's own hex runs past the end of the flash: why the image above may be rebuilt.
+    shipped = read_hex(OPTIBOOT_SHIPPED)
+    if image_path != OPTIBOOT_SHIPPED:
+        assert shipped.span[1] > BOOT_END or shipped.overlaps()
+
+
+def _trajectory(tmp_path: Path) -> Path:
+    subprocess.run(
+        [sys.executable, "-m", "harness", "plan", str(ROOT / "scenarios" / "case1.toml")]
+        + ["--planner", "bezier", "--out", str(tmp_path)],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+        env={**os.environ, "MPLBACKEND": "Agg"},
+    )
+    return tmp_path / "case1_bezier.npz"
+
+
+def _args(path: Path) -> argparse.Namespace:
+    return argparse.Namespace(
+        trajectory=str(path),
+        config=str(ROOT / "hw" / "steppers.toml"),
+        port=None,
+        dry_run=False,
+        sim=False,
+        set_start=True,
+        approach=False,
+        unchecked=False,
+        quiet=True,
+    )
+
+
+@needs_flash_tools
+def test_a_bare_board_is_flashed_through_optiboot_and_then_runs_a_trajectory_exactly(
+    tmp_path, capsys
+) -> None:
+    traj_path = _trajectory(tmp_path)
+    traj = load_trajectory(traj_path)
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    image_bytes = sum(len(d) for _, d in read_hex(HEX).chunks)
+    with BootloaderUno() as sim:
+        report = upload(sim.port, HEX)
+        # The signature came from Optiboot's STK_READ_SIGN, without -F.
+        assert report.signature == "0x1e950f"
+        assert report.bytes_written == image_bytes
+        identity = verify_port(sim.port, CONFIG.baud, firmware_build_id())
+        assert identity.build_id == firmware_build_id() != 0
+        # Opening the port resets the board (DTR) into Optiboot, then into our firmware.
+        assert run(_args(traj_path), port=sim.port) == 0
+        sim.close()
+        pins = sim.pins()
+    assert "step counts exact" in capsys.readouterr().out
+    for a in (0, 1):
+        ax = plan.axes[a]
+        np.testing.assert_array_equal(pins.step_dirs[a], ax.step_dirs)
+        assert pins.net_steps(a) == ax.end_steps - ax.start_steps
+    # Three DTR resets: avrdude's open, the check's open, the run's open.
+    assert pins.resets.size == 3
+
+
+def _sketch(tmp_path: Path, body: str) -> Path:
+    """A sketch that is not ours, built with avr-gcc."""
+    src = tmp_path / "other.c"
+    src.write_text(
+        "#include <avr/io.h>\n"
+        "int main(void) {\n"
+        "    UCSR0A = 1 << U2X0; UBRR0 = 7; UCSR0B = 1 << TXEN0;\n"
+        f"    {body}\n"
+        "}\n"
+    )
+    elf = tmp_path / "other.elf"
+    subprocess.run(
+        ["avr-gcc", "-mmcu=atmega328p", "-Os", "-o", str(elf), str(src)],
+        check=True,
+        capture_output=True,
+    )
+    return elf
+
+
+PRINTS_HELLO = (
+    'for (;;) for (const char *s = "hello from another sketch\\n"; *s; s++) {'
+    " while (!(UCSR0A & (1 << UDRE0))) {} UDR0 = *s; }"
+)
+
+
+@needs_flash_tools
+def test_a_board_with_another_sketch_is_refused_saying_what_it_sent(tmp_path) -> None:
+    with BootloaderUno(firmware=_sketch(tmp_path, PRINTS_HELLO)) as sim:
+        with pytest.raises(NoAnswerError) as e:
+            verify_port(sim.port, CONFIG.baud, firmware_build_id())
+    assert "no planar2r firmware answered" in str(e.value)
+    assert "hello from another sketch" in str(e.value)
+
+
+@needs_flash_tools
+def test_a_stale_build_is_refused_with_both_build_ids() -> None:
+    from hw.build import ELF
+
+    with BootloaderUno(firmware=ELF) as sim:
+        with pytest.raises(FlashError) as e:
+            verify_port(sim.port, CONFIG.baud, firmware_build_id() ^ 1)
+    message = str(e.value)
+    assert f"build 0x{firmware_build_id():08x}" in message
+    assert f"build 0x{firmware_build_id() ^ 1:08x}" in message
+
+
+@needs_flash_tools
+def test_a_board_whose_sketch_is_silent_is_refused_saying_nothing_came(tmp_path) -> None:
+    # (A board with no sketch at all cannot stand in: simavr stops at erased flash, 0xFFFF,
+    # which a chip runs through.)
+    with BootloaderUno(firmware=_sketch(tmp_path, "for (;;) {}")) as sim:
+        with pytest.raises(NoAnswerError) as e:
+            verify_port(sim.port, CONFIG.baud, firmware_build_id())
+    assert "nothing at all came back" in str(e.value)
+
+
+def test_a_missing_avrdude_is_a_clear_error_and_nothing_is_opened(capsys) -> None:
+    assert main(["--port", "/dev/null", "--avrdude", "no-such-avrdude-here"]) == 1
+    err = capsys.readouterr().err
+    assert "no-such-avrdude-here not found" in err
+    assert "Traceback" not in err
