@@ -57,7 +57,8 @@ def test_the_booted_optiboot_fills_only_the_boot_section_and_reads_as_objcopy_re
     image_path = optiboot_image()
     image = read_hex(image_path)
     first, end = image.span
-    assert BOOT_START <= first and end <= BOOT_END
+    assert first >= BOOT_START
+    assert end <= BOOT_END
     assert not image.overlaps()
     ours = {a + k: b for a, data in image.chunks for k, b in enumerate(data)}
     objcopy = _hex_bytes(image_path)
@@ -70,8 +71,10 @@ def test_the_booted_optiboot_fills_only_the_boot_section_and_reads_as_objcopy_re
 
 def _trajectory(tmp_path: Path) -> Path:
     subprocess.run(
-        [sys.executable, "-m", "harness", "plan", str(ROOT / "scenarios" / "case1.toml")]
-        + ["--planner", "bezier", "--out", str(tmp_path)],
+        [
+            *(sys.executable, "-m", "harness", "plan", str(ROOT / "scenarios" / "case1.toml")),
+            *("--planner", "bezier", "--out", str(tmp_path)),
+        ],
         check=True,
         capture_output=True,
         cwd=ROOT,
@@ -149,9 +152,9 @@ PRINTS_HELLO = (
 
 @needs_flash_tools
 def test_a_board_with_another_sketch_is_refused_saying_what_it_sent(tmp_path) -> None:
-    with BootloaderUno(firmware=_sketch(tmp_path, PRINTS_HELLO)) as sim:
-        with pytest.raises(NoAnswerError) as e:
-            verify_port(sim.port, CONFIG.baud, firmware_build_id())
+    sketch = _sketch(tmp_path, PRINTS_HELLO)
+    with BootloaderUno(firmware=sketch) as sim, pytest.raises(NoAnswerError) as e:
+        verify_port(sim.port, CONFIG.baud, firmware_build_id())
     assert "no planar2r firmware answered" in str(e.value)
     assert "hello from another sketch" in str(e.value)
 
@@ -160,9 +163,8 @@ def test_a_board_with_another_sketch_is_refused_saying_what_it_sent(tmp_path) ->
 def test_a_stale_build_is_refused_with_both_build_ids() -> None:
     from hw.build import ELF
 
-    with BootloaderUno(firmware=ELF) as sim:
-        with pytest.raises(FlashError) as e:
-            verify_port(sim.port, CONFIG.baud, firmware_build_id() ^ 1)
+    with BootloaderUno(firmware=ELF) as sim, pytest.raises(FlashError) as e:
+        verify_port(sim.port, CONFIG.baud, firmware_build_id() ^ 1)
     message = str(e.value)
     assert f"build 0x{firmware_build_id():08x}" in message
     assert f"build 0x{firmware_build_id() ^ 1:08x}" in message
@@ -172,9 +174,9 @@ def test_a_stale_build_is_refused_with_both_build_ids() -> None:
 def test_a_board_whose_sketch_is_silent_is_refused_saying_nothing_came(tmp_path) -> None:
     # (A board with no sketch at all cannot stand in: simavr stops at erased flash, 0xFFFF,
     # which a chip runs through.)
-    with BootloaderUno(firmware=_sketch(tmp_path, "for (;;) {}")) as sim:
-        with pytest.raises(NoAnswerError) as e:
-            verify_port(sim.port, CONFIG.baud, firmware_build_id())
+    sketch = _sketch(tmp_path, "for (;;) {}")
+    with BootloaderUno(firmware=sketch) as sim, pytest.raises(NoAnswerError) as e:
+        verify_port(sim.port, CONFIG.baud, firmware_build_id())
     assert "nothing at all came back" in str(e.value)
 
 
