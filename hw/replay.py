@@ -247,6 +247,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="run even when the trajectory's scenario is missing and it cannot be checked",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser.add_argument(
+        "--twin",
+        action="store_true",
+        help="with --sim: replay the simulator's STEP pulses in MuJoCo and compare with the plan",
+    )
+    parser.add_argument(
+        "--twin-out", help="folder for the twin's picture and video (default: the trajectory's)"
+    )
     return parser
 
 
@@ -269,6 +277,10 @@ def run(
     print(plan.summary())
     if args.dry_run:
         return 0
+    twin = getattr(args, "twin", False)
+    if twin and not (args.sim and port is None):
+        raise HardwareError("--twin needs --sim: it replays the simulated board's pin log")
+    twin_sim = None
     show = not args.quiet and sys.stderr.isatty()
     with ExitStack() as stack:
         if args.sim and port is None:
@@ -276,6 +288,7 @@ def run(
 
             sim = stack.enter_context(SimulatedUno())
             port, reset = sim.port, sim.reset
+            twin_sim = sim if twin else None
             print(f"simulated UNO on {port}")
         elif port is None:
             port = args.port or find_board()
@@ -304,9 +317,15 @@ def run(
             report = _execute(link, approach, "approach", show)
             if not report.exact or report.stopped:
                 raise HardwareError(f"the approach move ended at {report.final.position_steps}")
-        report = _execute(link, plan, "trajectory", show)
+        try:
+            report = _execute(link, plan, "trajectory", show)
+        except HardwareError:
+            if twin_sim is not None:  # show where the arm stopped, then say why
+                _twin(twin_sim, trajectory, config, args)
+            raise
         link.send(p.cmd_enable(False) if report.stopped else p.cmd_status())
         link.flush(1.0)
+        twin_ok = _twin(twin_sim, trajectory, config, args) if twin_sim is not None else True
     counted = report.final.position_steps
     print(
         f"commanded end {report.expected_steps} steps, board counted {counted} "
@@ -319,7 +338,17 @@ def run(
         print("MISMATCH between commanded and counted steps", file=sys.stderr)
         return 1
     print("step counts exact")
-    return 0
+    return 0 if twin_ok else 1
+
+
+def _twin(sim: object, trajectory: Trajectory, config: StepperConfig, args) -> bool:  # type: ignore[no-untyped-def]
+    from pathlib import Path
+
+    from hw.twin import twin_of_simulated_run
+
+    path = Path(args.trajectory)
+    out = Path(args.twin_out) if args.twin_out else path.parent
+    return twin_of_simulated_run(sim, trajectory, path, config, out).consistent
 
 
 def main(argv: Sequence[str] | None = None) -> int:

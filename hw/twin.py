@@ -403,7 +403,7 @@ def write_picture(report: TwinReport, planned: Trajectory, scenario: Scenario, p
     from harness.figures import _draw_obstacles
 
     _, tip_exec = forward_kinematics(scenario.arm, report.motion.q_rad)
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, (ax, dev) = plt.subplots(1, 2, figsize=(11, 5), width_ratios=(1.2, 1))
     _draw_obstacles(ax, scenario.obstacles)
     ax.plot(
         planned.xy_cm[:, 0], planned.xy_cm[:, 1], color="tab:blue", lw=3, alpha=0.5, label="planned"
@@ -428,6 +428,17 @@ def write_picture(report: TwinReport, planned: Trajectory, scenario: Scenario, p
         f"{report.label}: {state}, max tip difference {report.max_tip_difference_cm * 10:.2f} mm"
     )
     ax.legend(loc="best", fontsize=8)
+    # The difference is below a millimetre: its own panel, over time.
+    t = report.motion.time_s
+    _, tip_plan = forward_kinematics(
+        scenario.arm,
+        np.column_stack([np.interp(t, planned.time_s, planned.q_rad[:, j]) for j in (0, 1)]),
+    )
+    dev.step(t, 10 * np.linalg.norm(tip_plan - tip_exec, axis=1), where="post", lw=0.8)
+    dev.set_xlabel("t [s]")
+    dev.set_ylabel("planned - executed tip distance [mm]")
+    dev.set_title("at each executed pose")
+    fig.tight_layout()
     write_atomic(path, lambda p: fig.savefig(p, format="png", dpi=110))
     plt.close(fig)
     return path
@@ -440,7 +451,7 @@ def write_video(
     each rendered by ``harness.video`` offscreen (EGL, then OSMesa). Returns lines to print."""
     import tempfile
 
-    from PIL import Image
+    from PIL import Image, ImageDraw
 
     from harness.atomic import write_atomic
     from harness.video import FPS, render_videos
@@ -453,16 +464,19 @@ def write_video(
         if outcome.backend is None:
             return list(outcome.messages)
         gifs = {p.stem: p for p in outcome.written if p.suffix == ".gif"}
-        left, right = Image.open(gifs[planned_path.stem]), Image.open(gifs["executed"])
         frames = []
-        n_left, n_right = getattr(left, "n_frames", 1), getattr(right, "n_frames", 1)
-        for k in range(max(n_left, n_right)):
-            left.seek(min(k, n_left - 1))
-            right.seek(min(k, n_right - 1))
-            pair = Image.new("RGB", (left.width + right.width, max(left.height, right.height)))
-            pair.paste(left.convert("RGB"), (0, 0))
-            pair.paste(right.convert("RGB"), (left.width, 0))
-            frames.append(pair)
+        with Image.open(gifs[planned_path.stem]) as left, Image.open(gifs["executed"]) as right:
+            n_left, n_right = getattr(left, "n_frames", 1), getattr(right, "n_frames", 1)
+            for k in range(max(n_left, n_right)):
+                left.seek(min(k, n_left - 1))
+                right.seek(min(k, n_right - 1))
+                pair = Image.new("RGB", (left.width + right.width, max(left.height, right.height)))
+                pair.paste(left.convert("RGB"), (0, 0))
+                pair.paste(right.convert("RGB"), (left.width, 0))
+                draw = ImageDraw.Draw(pair)
+                draw.text((10, 26), "planned", fill=(0, 0, 0))
+                draw.text((left.width + 10, 26), "executed (firmware pulses)", fill=(0, 0, 0))
+                frames.append(pair)
         target = out_dir / f"{planned_path.stem}_twin.gif"
         write_atomic(
             target,
@@ -476,3 +490,44 @@ def write_video(
             ),
         )
     return [*outcome.messages, f"wrote {target} (left planned, right executed; {outcome.backend})"]
+
+
+def twin_of_simulated_run(
+    sim: object,
+    trajectory: Trajectory,
+    trajectory_path: Path,
+    config: StepperConfig,
+    out_dir: Path,
+    *,
+    video: bool = True,
+) -> TwinReport:
+    """After a run on a :class:`hw.sim.SimulatedUno` (``python -m hw.replay --sim --twin``):
+    stop the simulator, replay its pin log in MuJoCo, print the report, and write the
+    picture of both tip traces and the side-by-side video into ``out_dir``.
+
+    Raises:
+        HardwareError: the trajectory's scenario is missing (the twin needs its obstacles).
+    """
+    from harness.mujoco_model import build_model
+    from harness.scenario import load_scenario
+    from hw.errors import HardwareError
+    from hw.plan import plan_steps
+
+    source = trajectory.scenario_file
+    if source is None or not source.is_file():
+        raise HardwareError(f"--twin needs the trajectory's scenario file ({source})")
+    scenario = load_scenario(source)
+    sim.close()  # type: ignore[attr-defined]
+    pins = sim.pins()  # type: ignore[attr-defined]
+    plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    report = compare(trajectory, plan, pins, config, scenario, build_model(scenario))
+    print(report.summary())
+    out_dir.mkdir(parents=True, exist_ok=True)
+    picture = write_picture(
+        report, trajectory, scenario, out_dir / f"{trajectory_path.stem}_twin.png"
+    )
+    print(f"wrote {picture} (planned and executed tip traces)")
+    if video:
+        for line in write_video(report, trajectory, trajectory_path, out_dir):
+            print(line)
+    return report

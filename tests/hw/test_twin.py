@@ -177,9 +177,36 @@ def test_decoding_orders_both_axes_edges_in_time() -> None:
     )
 
 
-@pytest.mark.parametrize(("scenario", "planner"), [("case2", "nurbs"), ("shapes", "nurbs_uniform")])
+@pytest.mark.parametrize(("scenario", "planner"), [("shapes", "nurbs_uniform")])
 def test_other_cases_and_planners_run_through_the_twin(tmp_path, scenario, planner) -> None:
     trajectory, scen, model = load_replay_inputs(_plan_file(tmp_path, scenario, planner))
     report = simulate(trajectory, CONFIG, scen, model).report
     assert report.complete and report.within_bound
     assert report.executed_collision_free == report.plan_collision_free
+
+
+def test_the_command_line_twin_reports_and_draws_both_traces(tmp_path, capsys) -> None:
+    from hw.replay import main
+
+    path = _plan_file(tmp_path, "case2", "nurbs")
+    out = tmp_path / "twin"
+    assert main([str(path), "--sim", "--twin", "--twin-out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "twin case2 / nurbs" in printed and "consistent with the plan" in printed
+    assert "step counts exact" in printed
+    assert (out / "case2_nurbs_twin.png").stat().st_size > 10_000
+    if "left planned, right executed" in printed:  # a GL backend started
+        from PIL import Image
+
+        with Image.open(out / "case2_nurbs_twin.gif") as video:
+            assert video.size == (1280, 480)
+            assert getattr(video, "n_frames", 1) > 30
+    assert not list(out.glob("planar2r-twin-*"))  # its temporary folder is gone
+
+
+def test_twin_without_the_simulator_is_refused_before_any_port(tmp_path, capsys) -> None:
+    from hw.replay import main
+
+    path = _plan_file(tmp_path, "case1", "bezier")
+    assert main([str(path), "--twin", "--port", "/dev/null"]) == 1
+    assert "--twin needs --sim" in capsys.readouterr().err
