@@ -95,8 +95,13 @@ def upload(
     *,
     avrdude: str = "avrdude",
     timeout_s: float = UPLOAD_TIMEOUT_S,
+    attempts: int = 2,
 ) -> UploadReport:
     """Write ``image`` (Intel hex) to the board's flash through its bootloader and verify it.
+
+    Optiboot listens for about a second after the reset; an avrdude that starts late misses
+    it, so a failure to get in sync is tried again (each try resets the board anew), up to
+    ``attempts`` times.
 
     Raises:
         FlashError: avrdude is missing, or failed; the message gives avrdude's own words.
@@ -110,15 +115,21 @@ def upload(
         raise FlashError(f"firmware image {image} is missing: run `make firmware`")
     cmd = [exe, "-c", "arduino", "-p", "atmega328p", "-P", port, "-b", str(BOOTLOADER_BAUD)]
     cmd += ["-D", "-U", f"flash:w:{image}:i"]
-    try:
-        done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, check=False)
-    except subprocess.TimeoutExpired:
-        raise FlashError(f"avrdude did not finish in {timeout_s:g} s on {port}") from None
-    log = _avrdude_text(done.stdout + done.stderr)
+    for attempt in range(1, attempts + 1):
+        try:
+            done = subprocess.run(
+                cmd, capture_output=True, text=True, timeout=timeout_s, check=False
+            )
+        except subprocess.TimeoutExpired:
+            raise FlashError(f"avrdude did not finish in {timeout_s:g} s on {port}") from None
+        log = _avrdude_text(done.stdout + done.stderr)
+        unsynced = "not in sync" in log or "not responding" in log
+        if not (done.returncode and unsynced and attempt < attempts):
+            break
     signature = re.search(r"device signature = (0x[0-9a-fA-F]+)", log)
     written = re.search(r"(\d+) bytes of flash verified", log)
     if done.returncode or written is None:
-        if "not in sync" in log or "not responding" in log:
+        if unsynced:
             why = (
                 "no bootloader answered: is it an UNO (or a board with Optiboot), is the port "
                 "right, does another program hold it?"
@@ -218,6 +229,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--check-only", action="store_true", help="upload nothing; check what the board runs"
     )
+    parser.add_argument(
+        "--sim",
+        action="store_true",
+        help="flash a simulated bare UNO with Optiboot instead of a board (the whole chain)",
+    )
     return parser
 
 
@@ -226,8 +242,17 @@ def run(args: argparse.Namespace) -> int:
     from hw.replay import find_board
 
     config = load_config(args.config)
-    port = args.port or find_board()
     build_all(quiet=True)
+    if args.sim:
+        from hw.optiboot import BootloaderUno
+
+        with BootloaderUno() as sim:
+            print(f"simulated UNO with Optiboot on {sim.port}")
+            return _flash_and_check(sim.port, args, config.baud)
+    return _flash_and_check(args.port or find_board(), args, config.baud)
+
+
+def _flash_and_check(port: str, args: argparse.Namespace, baud: int) -> int:
     expected = firmware_build_id()
     if not args.check_only:
         report = upload(port, HEX, avrdude=args.avrdude)
@@ -235,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
             f"{port}: signature {report.signature}, {report.bytes_written} bytes written and "
             "verified"
         )
-    identity = verify_port(port, config.baud, expected)
+    identity = verify_port(port, baud, expected)
     print(
         f"{port}: planar2r firmware {identity.firmware_version}, protocol "
         f"{identity.protocol_version}, build 0x{identity.build_id:08x} (the sources here)"

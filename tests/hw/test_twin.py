@@ -140,6 +140,45 @@ def test_a_run_cut_short_by_an_emergency_stop_shows_where_the_arm_stopped(case1)
     assert report.within_bound  # up to where it stopped, it followed the plan
 
 
+def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clear(case1) -> None:
+    import time
+
+    from hw import protocol as p
+    from hw.link import Link
+    from hw.plan import FLAG_LAST
+    from hw.replay import open_board
+    from hw.sim import SimulatedUno
+
+    _, trajectory, scenario, model, _, _ = case1
+    plan = plan_steps(CONFIG, trajectory.time_s, trajectory.q_rad)
+    with SimulatedUno() as sim:
+        stream = open_board(sim.port, CONFIG.baud, sim.reset)
+        link = Link(stream)
+        link.identify(timeout_s=2.0)
+        link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+        link.send(p.cmd_clear())
+        link.send(p.cmd_enable(True))
+        for a in (0, 1):  # only the first moves: the queue runs dry before the last one
+            for interval, count, add, flags in plan.axes[a].moves[:12].tolist():
+                link.send(p.cmd_queue_move(a, interval, count, add, flags & ~FLAG_LAST))
+        link.send(p.cmd_start(4000))
+        link.flush(2.0)
+        deadline = time.monotonic() + 20.0
+        while (status := link.status()).state != "error":  # the board's state, not a sleep
+            assert time.monotonic() < deadline, status
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    assert status.underrun
+    report = compare(trajectory, plan, pins, CONFIG, scenario, model)
+    assert not report.complete
+    assert tuple(report.motion.steps[-1]) == status.position_steps
+    expected = clearance(scenario.arm, scenario.obstacles, report.stopped_q_rad[None, :]).min()
+    assert report.stopped_clearance_cm == pytest.approx(expected)
+    assert report.stopped_clearance_cm > 0
+    assert report.within_bound
+
+
 def _perfect_pins(plan, *, drop_last: int = 0) -> PinLog:
     """A pin log as a perfect board would write it: every step at its planned time."""
     times = tuple(ax.step_ticks / (TICK_HZ / 1e6) + 1000.0 for ax in plan.axes)
