@@ -249,3 +249,28 @@ def test_twin_without_the_simulator_is_refused_before_any_port(tmp_path, capsys)
     path = _plan_file(tmp_path, "case1", "bezier")
     assert main([str(path), "--twin", "--port", "/dev/null"]) == 1
     assert "--twin needs --sim" in capsys.readouterr().err
+
+
+def test_the_table_command_refuses_a_bad_file_before_running_anything(tmp_path, capsys) -> None:
+    from hw.twin import main
+
+    good = _plan_file(tmp_path, "case1", "bezier")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    out = tmp_path / "twin.md"
+    assert main([str(good), str(bad), "--out", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert "bad.npz" in captured.err and "Traceback" not in captured.err
+    assert "twin case1" not in captured.out  # nothing ran
+    assert not out.exists()
+
+
+def test_the_table_command_writes_one_row_per_trajectory(case1, tmp_path) -> None:
+    from hw.twin import main
+
+    path = case1[0]
+    out = tmp_path / "twin.md"
+    assert main([str(path), "--out", str(out)]) == 0
+    rows = [line for line in out.read_text().splitlines() if line.startswith("| case1_bezier")]
+    assert len(rows) == 1
+    assert rows[0].endswith("| yes | yes |")
