@@ -11,7 +11,7 @@ DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
 	libelf-dev xvfb xauth avrdude
 
 .DEFAULT_GOAL := help
-.PHONY: help setup system-packages firmware benchmark test check format clean
+.PHONY: help setup system-packages firmware benchmark test check format clean flash
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
