@@ -11,7 +11,7 @@ DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
 	libelf-dev xvfb xauth avrdude
 
 .DEFAULT_GOAL := help
-.PHONY: help setup system-packages firmware benchmark test check format clean
+.PHONY: help setup system-packages firmware benchmark test check format clean flash
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -32,6 +32,9 @@ system-packages:  ## install the Debian packages the renderer needs, when missin
 
 firmware: $(STAMP) system-packages  ## build the firmware and the simulator; print flash and RAM use
 	$(BIN)/python -m hw.build
+
+flash: firmware  ## upload the firmware to an UNO through its bootloader, check it (PORT=...)
+	$(BIN)/python -m hw.flash $(if $(PORT),--port $(PORT))
 
 benchmark: firmware  ## plan and replay every case: Table 3, the planner table, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
