@@ -175,3 +175,15 @@ def test_every_free_perturbation_of_the_path_is_longer(request, case: str) -> No
             free += 1
             assert _length(alt) > found.length_cm
     assert free >= 5, f"only {free} of {tried} perturbations were free"
+
+
+def test_a_margin_that_closes_every_route_is_no_path_clearance(edited_case) -> None:
+    from harness.scenario import load_scenario
+
+    # Case 2's goal pose is 0.918 cm from obstacle 3: a 0.9 cm margin still admits the goal
+    # itself, but no route to it.
+    sc = load_scenario(edited_case(("min_clearance_cm = 0.0", "min_clearance_cm = 0.9")))
+    with pytest.raises(NoPath) as err:
+        build_planner(sc, "shortest").solve(sc, budget_s=10.0, seed=0)
+    assert err.value.reason == "clearance"
+    assert "min_clearance_cm = 0.9" in str(err.value)
