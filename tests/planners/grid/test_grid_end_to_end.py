@@ -24,7 +24,7 @@ from tests.conftest import SCENARIOS
 from tests.oracles import classify_loop, fk_loop
 
 
-@pytest.mark.parametrize("planner", ["shortest", "astar", "astar_joint"])
+@pytest.mark.parametrize("planner", ["shortest", "astar", "astar_joint", "theta_star"])
 @pytest.mark.parametrize("case", ["case1", "case2"])
 def test_written_trajectory_is_free_between_samples_replays_and_fits_the_motors(
     request, case: str, planner: str, tmp_path: Path

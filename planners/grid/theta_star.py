@@ -1,0 +1,173 @@
+"""Theta*: A* on the tip-space grid whose paths may leave the grid lines (any-angle).
+
+When a node is expanded, each neighbour is first offered to the node's own parent: if the
+straight segment from that parent to the neighbour is free (an exact test, sampled along the
+segment), the neighbour hangs from the parent at the Euclidean distance, otherwise from the
+node as in A*. The path is a chain of free segments between grid nodes, usually within a
+fraction of a percent of the shortest; ``shortest`` goes on to pull it exactly taut.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from harness.fields import Fields
+from harness.scenario import Scenario
+from planners import NoPath, Planner, PlanStats, SampledPath, Solution
+from planners.grid._freespace import FreeSpace, Grid
+from planners.grid._graph import grid_graph
+from planners.grid.shortest import DEFAULT_SAFETY_CM, DEFAULT_SAMPLE_STEP_CM, resample
+
+__all__ = ["PLANNER", "ThetaStarPlanner", "theta_star"]
+
+FloatArray = NDArray[np.float64]
+DEFAULT_RESOLUTION_CM = 0.5
+LINE_OF_SIGHT_STEP_CM = 0.05
+
+
+def theta_star(
+    space: FreeSpace,
+    grid: Grid,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    *,
+    planner: str,
+    step_cm: float = LINE_OF_SIGHT_STEP_CM,
+) -> tuple[FloatArray, int]:
+    """Theta* from ``start`` to ``goal`` over the free nodes of ``grid`` (8-connected).
+
+    Returns:
+        (the path's vertices, shape (K, 2) [cm]; nodes expanded).
+
+    Raises:
+        NoPath: the start or goal sees no free node, or no route joins them.
+    """
+    graph = grid_graph(grid.free, (grid.resolution_cm,) * 2, connectivity=8)
+    m = graph.matrix()
+    n = graph.n_nodes
+    pts = np.concatenate([grid.point(np.arange(n)), [start, goal]])
+    s_node, g_node = n, n + 1
+    radius = 2.5 * grid.resolution_cm
+    adjacency: dict[int, NDArray[np.intp]] = {}
+    for node, p, label in ((s_node, start, "start"), (g_node, goal, "goal")):
+        near = grid.nearest_nodes(p, radius)
+        ok = space.segments_free(np.repeat(np.asarray(p)[None], near.size, 0), pts[near], step_cm)
+        if not ok.any():
+            reason = "start_enclosed" if label == "start" else "goal_enclosed"
+            raise NoPath(planner, reason, f"no free grid node within {radius:g} cm")
+        adjacency[node] = near[ok]
+    goal_near = set(adjacency[g_node].tolist())
+    indptr, indices = m.indptr, m.indices
+    gx, gy = goal
+    px, py = pts[:, 0].tolist(), pts[:, 1].tolist()
+
+    def neighbours(k: int) -> NDArray[np.intp]:
+        if k in adjacency:
+            return adjacency[k]
+        nb = indices[indptr[k] : indptr[k + 1]]
+        return np.append(nb, g_node) if k in goal_near else nb
+
+    g = {s_node: 0.0}
+    parent = {s_node: s_node}
+    closed: set[int] = set()
+    heap = [(math.hypot(px[s_node] - gx, py[s_node] - gy), s_node)]
+    expanded = 0
+    while heap:
+        _, k = heapq.heappop(heap)
+        if k in closed:
+            continue
+        closed.add(k)
+        expanded += 1
+        if k == g_node:
+            chain = [k]
+            while chain[-1] != s_node:
+                chain.append(parent[chain[-1]])
+            return pts[chain[::-1]], expanded
+        nb = np.asarray([j for j in neighbours(k).tolist() if j not in closed], dtype=np.intp)
+        if not nb.size:
+            continue
+        par = parent[k]
+        sight = space.segments_free(np.repeat(pts[par][None], nb.size, 0), pts[nb], step_cm)
+        for j, seen in zip(nb.tolist(), sight.tolist(), strict=True):
+            src = par if seen else k
+            cost = g[src] + math.hypot(px[j] - px[src], py[j] - py[src])
+            if cost < g.get(j, math.inf):
+                g[j] = cost
+                parent[j] = src
+                heapq.heappush(heap, (cost + math.hypot(px[j] - gx, py[j] - gy), j))
+    raise NoPath(planner, "disconnected", "no route joins the start and the goal")
+
+
+class ThetaStarPlanner(Planner):
+    """Theta* (any-angle A*) on the tip-space grid.
+
+    Scenario inputs (``[planners.NAME]`` with ``kind = "theta_star"``), all optional:
+    ``resolution_cm`` (grid spacing, default 0.5), ``safety_cm`` (clearance kept on top of
+    ``[task] min_clearance_cm``, default 0.01), ``sample_step_cm`` (output spacing, 0.1).
+    """
+
+    kind = "theta_star"
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        resolution_cm: float = DEFAULT_RESOLUTION_CM,
+        safety_cm: float = DEFAULT_SAFETY_CM,
+        sample_step_cm: float = DEFAULT_SAMPLE_STEP_CM,
+    ) -> None:
+        super().__init__(name)
+        self.resolution_cm = resolution_cm
+        self.safety_cm = safety_cm
+        self.sample_step_cm = sample_step_cm
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> ThetaStarPlanner:
+        """Read ``resolution_cm``, ``safety_cm`` and ``sample_step_cm``."""
+        res = fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True)
+        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
+        if safety < 0.0:
+            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
+        step = fields.number("sample_step_cm", DEFAULT_SAMPLE_STEP_CM, positive=True)
+        return cls(name, resolution_cm=res, safety_cm=safety, sample_step_cm=step)
+
+    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+        """Search the grid; deterministic, so ``seed`` is unused.
+
+        Raises:
+            NoPath: no route, or ``budget`` when the search outlasts ``budget_s``.
+        """
+        t0 = time.perf_counter()
+        space = FreeSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
+        grid = Grid.build(space, self.resolution_cm)
+        xy, expanded = theta_star(space, grid, scenario.start, scenario.goal, planner=self.name)
+        elapsed = time.perf_counter() - t0
+        if elapsed > budget_s:
+            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        u, samples = resample(xy, self.sample_step_cm)
+        stats = PlanStats(
+            time_s=elapsed,
+            iterations=expanded,
+            states=int(grid.free.sum()),
+            collision_checks=space.checks,
+            deterministic=True,
+            extra={"vertices": float(len(xy))},
+        )
+        return Solution(SampledPath(u, samples), stats)
+
+    def inputs(self) -> dict[str, Any]:
+        """The grid resolution, safety gap and output spacing."""
+        return {
+            "resolution_cm": self.resolution_cm,
+            "safety_cm": self.safety_cm,
+            "sample_step_cm": self.sample_step_cm,
+        }
+
+
+PLANNER = ThetaStarPlanner
