@@ -188,6 +188,44 @@ def _profiles(space: FreeSpace, corners: list[_Corner], s: TautSettings) -> list
     return out
 
 
+REFINE = 8
+
+
+def _hulls(
+    space: FreeSpace,
+    path: FloatArray,
+    spans: list[tuple[int, int, int]],
+    step: float,
+    s: TautSettings,
+) -> dict[int, FloatArray | None]:
+    """The hull chain of each corner (group, first, last vertex), or None where the chain,
+    tested at ``s.check_step_cm / 2``, is not free."""
+    jobs = [(g, lo, hi, _corner(path, lo, hi, step)) for g, lo, hi in spans]
+    live = [(g, lo, hi, c) for g, lo, hi, c in jobs if c is not None]
+    if not live:
+        return {}
+    heights = _profiles(space, [c for *_, c in live], s)
+    chains: dict[int, FloatArray] = {}
+    ends: dict[int, tuple[FloatArray, FloatArray]] = {}
+    for (g, _, hi, c), h in zip(live, heights, strict=True):
+        tt = np.concatenate([[0.0], c.t, [c.length]])
+        hh = np.concatenate([[0.0], h, [0.0]])
+        hull = _upper_hull(tt, hh)[1:-1]
+        chains[g] = c.a + tt[hull, None] * c.e + hh[hull, None] * c.n
+        ends[g] = (c.a, path[hi + 1])
+    full = {g: np.concatenate([[ends[g][0]], chain, [ends[g][1]]]) for g, chain in chains.items()}
+    starts = np.concatenate([f[:-1] for f in full.values()])
+    stops = np.concatenate([f[1:] for f in full.values()])
+    ok = space.segments_free(starts, stops, 0.5 * s.check_step_cm)
+    out: dict[int, FloatArray | None] = {}
+    k = 0
+    for g, f in full.items():
+        n = len(f) - 1
+        out[g] = chains[g] if ok[k : k + n].all() else None
+        k += n
+    return out
+
+
 def tighten(
     space: FreeSpace, xy: FloatArray, settings: TautSettings | None = None
 ) -> tuple[FloatArray, int]:
@@ -215,17 +253,20 @@ def tighten(
             for g in ids:
                 where = np.flatnonzero(group == g)
                 spans.append((g, int(where[0]), int(where[-1])))
-            jobs = [(g, lo, hi, _corner(path, lo, hi, s.profile_step_cm)) for g, lo, hi in spans]
-            live = [(g, lo, hi, c) for g, lo, hi, c in jobs if c is not None]
-            if not live:
-                continue
-            heights = _profiles(space, [c for *_, c in live], s)
             pieces: dict[int, FloatArray] = {}
-            for (g, _, _, c), h in zip(live, heights, strict=True):
-                tt = np.concatenate([[0.0], c.t, [c.length]])
-                hh = np.concatenate([[0.0], h, [0.0]])
-                hull = _upper_hull(tt, hh)[1:-1]
-                pieces[g] = c.a + tt[hull, None] * c.e + hh[hull, None] * c.n
+            todo = spans
+            for step in (s.profile_step_cm, s.profile_step_cm / REFINE):
+                found = _hulls(space, path, todo, step, s)
+                bad = {g for g, chain in found.items() if chain is None}
+                pieces.update({g: c for g, c in found.items() if c is not None})
+                # A hull chord can cut a sharp forbidden corner between two profile samples:
+                # profile those corners again, finer; a corner that still fails keeps its
+                # old vertices, so the path stays free.
+                todo = [span for span in todo if span[0] in bad]
+                if not todo:
+                    break
+            if not pieces:
+                continue
             new_pts, new_group = [path[0]], [-1]
             k = 1
             while k < len(path) - 1:

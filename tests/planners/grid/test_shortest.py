@@ -187,3 +187,40 @@ def test_a_margin_that_closes_every_route_is_no_path_clearance(edited_case) -> N
         build_planner(sc, "shortest").solve(sc, budget_s=10.0, seed=0)
     assert err.value.reason == "clearance"
     assert "min_clearance_cm = 0.9" in str(err.value)
+
+
+def test_on_random_scenes_it_is_free_and_never_beaten_by_theta_star(case1) -> None:
+    import dataclasses
+
+    from harness.geometry import Circle, Rectangle
+    from planners.grid.theta_star import ThetaStarPlanner
+
+    rng = np.random.default_rng(1)
+    solved = 0
+    for _ in range(8):
+        obstacles = []
+        for _ in range(int(rng.integers(2, 6))):
+            c = tuple(rng.uniform([-45.0, 5.0], [45.0, 48.0]))
+            if rng.random() < 0.5:
+                obstacles.append(Circle(c, float(rng.uniform(1.0, 5.0))))
+            else:
+                size = (float(rng.uniform(1.0, 8.0)), float(rng.uniform(1.0, 8.0)))
+                obstacles.append(Rectangle(c, size, float(rng.uniform(0.0, 3.0))))
+        sc = dataclasses.replace(case1, obstacles=tuple(obstacles))
+        pts = rng.uniform([-50.0, 0.0], [50.0, 50.0], (400, 2))
+        found = classify_points(sc, pts)
+        ends = pts[(found.classes == PointClass.ACCEPTABLE) & (found.min_clearance > 0.05)]
+        sc = dataclasses.replace(sc, start=tuple(ends[0]), goal=tuple(ends[1]))
+        try:
+            path = shortest_path(sc)
+        except NoPath:
+            with pytest.raises(NoPath):
+                ThetaStarPlanner("theta").solve(sc, budget_s=30.0, seed=0)
+            continue
+        solved += 1
+        c = classify_points(sc, _dense(path.xy, 0.01))
+        assert np.all(c.classes == PointClass.ACCEPTABLE) and c.min_clearance.min() > 0.0
+        other = ThetaStarPlanner("theta").solve(sc, budget_s=30.0, seed=0).path.xy
+        assert np.all(classify_points(sc, _dense(other, 0.05)).classes == PointClass.ACCEPTABLE)
+        assert path.length_cm <= _length(other) + 1e-9
+    assert solved >= 4
