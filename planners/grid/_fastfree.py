@@ -48,6 +48,44 @@ class CompiledScene:
         xy = np.ascontiguousarray(xy, dtype=np.float64).reshape(-1, 2)
         return _free(xy, self.arm, self.box, self.circles, self.vertices, self.starts, margin_cm)
 
+    def segments_free(
+        self, a: FloatArray, b: FloatArray, step_cm: float, margin_cm: float
+    ) -> tuple[NDArray[np.bool_], int]:
+        """Whether each segment a[i]-b[i] (shape (K, 2) [cm]) is free at samples at most
+        ``step_cm`` apart, each segment stopping at its first blocked sample; and the number
+        of points tested."""
+        a = np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 2)
+        b = np.ascontiguousarray(b, dtype=np.float64).reshape(-1, 2)
+        ok, tested = _segments_free(
+            a, b, step_cm, self.arm, self.box, self.circles, self.vertices, self.starts, margin_cm
+        )
+        return ok, int(tested)
+
+    def bisect(
+        self,
+        base: FloatArray,
+        direction: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        iterations: int,
+        margin_cm: float,
+    ) -> FloatArray:
+        """Per ray base[i] + d * direction[i], bisect d in [lo[i], hi[i]] (lo blocked, hi free)
+        ``iterations`` times; returns the free end of each final bracket, shape (K,)."""
+        return _bisect(
+            np.ascontiguousarray(base, dtype=np.float64),
+            np.ascontiguousarray(direction, dtype=np.float64),
+            np.ascontiguousarray(lo, dtype=np.float64),
+            np.ascontiguousarray(hi, dtype=np.float64),
+            iterations,
+            self.arm,
+            self.box,
+            self.circles,
+            self.vertices,
+            self.starts,
+            margin_cm,
+        )
+
 
 def compile_scene(scenario: Scenario) -> CompiledScene | None:
     """Flatten the scenario for the kernel; None when an obstacle shape is not one it knows."""
@@ -131,6 +169,50 @@ def _segment_polygon_gap(
 
 
 @numba.njit(cache=True)
+def _point_free(
+    x: float,
+    y: float,
+    arm: FloatArray,
+    box: FloatArray,
+    circles: FloatArray,
+    vertices: FloatArray,
+    starts: NDArray[np.int64],
+    margin: float,
+) -> bool:
+    """The free rule at one tip point, in the order of ``classify_points``."""
+    l1, l2, sign, radius = arm[0], arm[1], arm[2], arm[3]
+    if x < box[0] or x > box[1] or y < box[2] or y > box[3]:
+        return False
+    r = math.sqrt(x * x + y * y)
+    if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
+        return False
+    cos_alpha = (l1 * l1 + l2 * l2 - (x * x + y * y)) / (2.0 * l1 * l2)
+    alpha = math.acos(min(max(cos_alpha, -1.0), 1.0))
+    t2 = sign * (alpha - math.pi)
+    t1 = math.atan2(y, x) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+    if t1 < arm[4] or t1 > arm[5] or t2 < arm[6] or t2 > arm[7]:
+        return False
+    ex, ey = l1 * math.cos(t1), l1 * math.sin(t1)
+    tx, ty = ex + l2 * math.cos(t1 + t2), ey + l2 * math.sin(t1 + t2)
+    strict = margin <= 0.0
+    for j in range(circles.shape[0]):
+        cx, cy, cr = circles[j, 0], circles[j, 1], circles[j, 2]
+        c = min(_point_segment(cx, cy, 0.0, 0.0, ex, ey), _point_segment(cx, cy, ex, ey, tx, ty))
+        c = c - cr - radius
+        if (strict and c <= 0.0) or (not strict and c < margin):
+            return False
+    for p in range(starts.shape[0] - 1):
+        g1 = _segment_polygon_gap(0.0, 0.0, ex, ey, vertices, starts[p], starts[p + 1])
+        g2 = _segment_polygon_gap(ex, ey, tx, ty, vertices, starts[p], starts[p + 1])
+        if g1 < 0.0 or g2 < 0.0:
+            return False
+        c = min(g1, g2) - radius
+        if (strict and c <= 0.0) or (not strict and c < margin):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
 def _free(
     xy: FloatArray,
     arm: FloatArray,
@@ -140,46 +222,66 @@ def _free(
     starts: NDArray[np.int64],
     margin: float,
 ) -> NDArray[np.bool_]:
-    l1, l2, sign, radius = arm[0], arm[1], arm[2], arm[3]
-    reach, inner = l1 + l2, abs(l1 - l2)
-    n = xy.shape[0]
-    out = np.zeros(n, dtype=np.bool_)
-    strict = margin <= 0.0
-    for i in range(n):
-        x, y = xy[i, 0], xy[i, 1]
-        if x < box[0] or x > box[1] or y < box[2] or y > box[3]:
-            continue
-        r = math.sqrt(x * x + y * y)
-        if r > reach + 1e-9 or r < inner - 1e-9:
-            continue
-        cos_alpha = (l1 * l1 + l2 * l2 - (x * x + y * y)) / (2.0 * l1 * l2)
-        alpha = math.acos(min(max(cos_alpha, -1.0), 1.0))
-        t2 = sign * (alpha - math.pi)
-        t1 = math.atan2(y, x) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
-        if t1 < arm[4] or t1 > arm[5] or t2 < arm[6] or t2 > arm[7]:
-            continue
-        ex, ey = l1 * math.cos(t1), l1 * math.sin(t1)
-        tx, ty = ex + l2 * math.cos(t1 + t2), ey + l2 * math.sin(t1 + t2)
+    out = np.zeros(xy.shape[0], dtype=np.bool_)
+    for i in range(xy.shape[0]):
+        out[i] = _point_free(xy[i, 0], xy[i, 1], arm, box, circles, vertices, starts, margin)
+    return out
+
+
+@numba.njit(cache=True)
+def _segments_free(
+    a: FloatArray,
+    b: FloatArray,
+    step: float,
+    arm: FloatArray,
+    box: FloatArray,
+    circles: FloatArray,
+    vertices: FloatArray,
+    starts: NDArray[np.int64],
+    margin: float,
+) -> tuple[NDArray[np.bool_], int]:
+    out = np.zeros(a.shape[0], dtype=np.bool_)
+    tested = 0
+    for i in range(a.shape[0]):
+        dx, dy = b[i, 0] - a[i, 0], b[i, 1] - a[i, 1]
+        n = max(math.ceil(math.sqrt(dx * dx + dy * dy) / step), 1)
         ok = True
-        for j in range(circles.shape[0]):
-            cx, cy, cr = circles[j, 0], circles[j, 1], circles[j, 2]
-            c = min(
-                _point_segment(cx, cy, 0.0, 0.0, ex, ey), _point_segment(cx, cy, ex, ey, tx, ty)
-            )
-            c = c - cr - radius
-            if (strict and c <= 0.0) or (not strict and c < margin):
+        for k in range(n + 1):
+            f = k / n
+            tested += 1
+            if not _point_free(
+                a[i, 0] + f * dx, a[i, 1] + f * dy, arm, box, circles, vertices, starts, margin
+            ):
                 ok = False
                 break
-        if ok:
-            for p in range(starts.shape[0] - 1):
-                g1 = _segment_polygon_gap(0.0, 0.0, ex, ey, vertices, starts[p], starts[p + 1])
-                g2 = _segment_polygon_gap(ex, ey, tx, ty, vertices, starts[p], starts[p + 1])
-                if g1 < 0.0 or g2 < 0.0:
-                    ok = False
-                    break
-                c = min(g1, g2) - radius
-                if (strict and c <= 0.0) or (not strict and c < margin):
-                    ok = False
-                    break
         out[i] = ok
+    return out, tested
+
+
+@numba.njit(cache=True)
+def _bisect(
+    base: FloatArray,
+    direction: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    iterations: int,
+    arm: FloatArray,
+    box: FloatArray,
+    circles: FloatArray,
+    vertices: FloatArray,
+    starts: NDArray[np.int64],
+    margin: float,
+) -> FloatArray:
+    out = hi.copy()
+    for i in range(base.shape[0]):
+        a, b = lo[i], hi[i]
+        for _ in range(iterations):
+            mid = 0.5 * (a + b)
+            x = base[i, 0] + mid * direction[i, 0]
+            y = base[i, 1] + mid * direction[i, 1]
+            if _point_free(x, y, arm, box, circles, vertices, starts, margin):
+                b = mid
+            else:
+                a = mid
+        out[i] = b
     return out

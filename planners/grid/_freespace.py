@@ -69,6 +69,32 @@ class FreeSpace:
             ok &= (c >= self.margin_cm) if self.margin_cm > 0.0 else (c > 0.0)
         return np.asarray(ok)
 
+    def bisect(
+        self,
+        base: FloatArray,
+        direction: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        iterations: int,
+    ) -> FloatArray:
+        """Along rays base[i] + d direction[i] (shape (K, 2) each), halve each bracket
+        [lo[i], hi[i]] (lo blocked, hi free) ``iterations`` times.
+
+        Returns:
+            The free end of each final bracket, shape (K,).
+        """
+        if not len(base):
+            return np.asarray(hi, dtype=float).copy()
+        if self._scene is not None:
+            self.checks += len(base) * iterations
+            return self._scene.bisect(base, direction, lo, hi, iterations, self.margin_cm)
+        lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            ok = self.free(base + mid[:, None] * direction)
+            hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
+        return hi
+
     def segments_free(self, a: FloatArray, b: FloatArray, step_cm: float) -> BoolArray:
         """Whether each segment a[i]-b[i] is free at samples no farther apart than ``step_cm``.
 
@@ -84,6 +110,10 @@ class FreeSpace:
         b = np.asarray(b, dtype=float).reshape(-1, 2)
         if not len(a):
             return np.zeros(0, dtype=bool)
+        if self._scene is not None:
+            ok, tested = self._scene.segments_free(a, b, step_cm, self.margin_cm)
+            self.checks += tested
+            return ok
         n = np.maximum(np.ceil(np.hypot(*(b - a).T) / step_cm).astype(int), 1)
         owner = np.repeat(np.arange(len(a)), n + 1)
         start = np.concatenate([[0], np.cumsum(n + 1)[:-1]])

@@ -52,8 +52,10 @@ class GridGraph:
 
     def matrix(self) -> sp.csr_matrix:
         """The symmetric sparse adjacency matrix, shape (n_nodes, n_nodes)."""
-        m = sp.coo_matrix((self.w, (self.i, self.j)), shape=(self.n_nodes, self.n_nodes))
-        return (m + m.T).tocsr()
+        rows = np.concatenate([self.i, self.j])
+        cols = np.concatenate([self.j, self.i])
+        shape = (self.n_nodes, self.n_nodes)
+        return sp.csr_matrix((np.concatenate([self.w, self.w]), (rows, cols)), shape=shape)
 
     def with_edges(
         self, i: IntArray, j: IntArray, w: FloatArray, extra_nodes: int = 0

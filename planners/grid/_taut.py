@@ -173,13 +173,7 @@ def _profiles(space: FreeSpace, corners: list[_Corner], s: TautSettings) -> list
     lo = np.where(any_blocked, d[np.arange(t.size), top_blocked], 0.0)
     hi = np.where(any_blocked, top * (top_blocked + 1) / s.levels, 0.0)
     live = np.flatnonzero(any_blocked)
-    for _ in range(s.bisections):
-        if not live.size:
-            break
-        mid = 0.5 * (lo[live] + hi[live])
-        ok = space.free(base[live] + mid[:, None] * nn[live])
-        hi[live] = np.where(ok, mid, hi[live])
-        lo[live] = np.where(ok, lo[live], mid)
+    hi[live] = space.bisect(base[live], nn[live], lo[live], hi[live], s.bisections)
     hi = np.where(any_blocked, np.minimum(hi + s.lift_cm, top), 0.0)
     out, k = [], 0
     for c in corners:

@@ -42,3 +42,23 @@ def test_segments_are_free_only_when_every_sample_is(case2) -> None:
     ok = space.segments_free(a, b, 0.1)
     pts = [a[i] + np.linspace(0, 1, 2001)[:, None] * (b[i] - a[i]) for i in range(2)]
     assert ok.tolist() == [bool(space.free(p).all()) for p in pts] == [True, False]
+
+
+@pytest.mark.parametrize("name", ["case1", "shapes"])
+def test_compiled_segment_tests_and_bisection_equal_the_numpy_path(name: str) -> None:
+    scenario = load_scenario(SCENARIOS / f"{name}.toml")
+    rng = np.random.default_rng(3)
+    a = rng.uniform([-50.0, 0.0], [50.0, 50.0], (300, 2))
+    b = a + rng.normal(scale=4.0, size=a.shape)
+    fast, slow = FreeSpace(scenario, 0.2), FreeSpace(scenario, 0.2, compiled=False)
+    np.testing.assert_array_equal(fast.segments_free(a, b, 0.05), slow.segments_free(a, b, 0.05))
+    # Rays from a blocked point to a free one, bisected the same way by both.
+    free = slow.free(a)
+    lo_pts, hi_pts = a[~free][:40], a[free][:40]
+    k = min(len(lo_pts), len(hi_pts))
+    d = hi_pts[:k] - lo_pts[:k]
+    lo, hi = np.zeros(k), np.ones(k)
+    got = fast.bisect(lo_pts[:k], d, lo, hi, 12)
+    want = slow.bisect(lo_pts[:k], d, lo, hi, 12)
+    np.testing.assert_array_equal(got, want)
+    assert np.all(slow.free(lo_pts[:k] + got[:, None] * d))
