@@ -38,7 +38,7 @@ flash: firmware  ## upload the firmware to an UNO through its bootloader, check 
 
 benchmark: firmware  ## plan and replay every case: Table 3, the planner table, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
-	MPLBACKEND=Agg $(BIN)/python -m harness planners --out results --quiet
+	MPLBACKEND=Agg $(BIN)/python -m harness planners --out results --quiet --jobs 2
 	$(BIN)/python -m hw.stress --out results/hw_stress.md
 	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \

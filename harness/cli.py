@@ -161,7 +161,7 @@ def _planners(args: argparse.Namespace) -> int:
     by_name = {sc.name: sc for sc in scenarios}
     progress = Progress(sum(len(sc.planners) for sc in scenarios), enabled=not args.quiet)
     try:
-        table = run_planner_table(scenarios, seeds=args.seeds, progress=progress)
+        table = run_planner_table(scenarios, seeds=args.seeds, jobs=args.jobs, progress=progress)
     finally:
         progress.close()
     out = Path(args.out)
@@ -270,6 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--seeds", type=int, default=None, help="seeds per randomised planner (its own seeds)"
     )
+    p.add_argument(
+        "--jobs", type=int, default=1, help="worker processes for randomised planners' seeds (1)"
+    )
     p.add_argument("--out", default="results", help="output folder (results)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.set_defaults(func=_planners)
@@ -304,6 +307,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     seeds = getattr(args, "seeds", None)
     if seeds is not None and seeds < 1:
         print("error: --seeds must be at least 1", file=sys.stderr)
+        return 2
+    if getattr(args, "jobs", 1) < 1:
+        print("error: --jobs must be at least 1", file=sys.stderr)
         return 2
     try:
         return int(args.func(args))

@@ -261,6 +261,31 @@ def _one_run(
     )
 
 
+def _seed_in_worker(source: str, name: str, seed: int) -> PlannerRun:
+    """One seed's run in a worker process: the scenario read again, the planner built."""
+    from harness.scenario import load_scenario
+    from planners import build_planner
+
+    sc = load_scenario(source)
+    planner = build_planner(sc, name)
+    record, _ = _one_run(sc, name, planner, seed, 0, analyse_workspace(sc))
+    return record
+
+
+def _seeds_in_workers(sc: Scenario, name: str, seeds: int, jobs: int) -> list[PlannerRun]:
+    """Every seed of a randomised planner over ``jobs`` worker processes, in seed order."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        # Each worker warms up on its first seed; that seed is then run again, timed.
+        list(pool.map(_seed_in_worker, [str(sc.source)] * jobs, [name] * jobs, [0] * jobs))
+        return list(
+            pool.map(_seed_in_worker, [str(sc.source)] * seeds, [name] * seeds, range(seeds))
+        )
+
+
 def _short(message: str) -> str:
     """An error message without its file prefix, cut to a table cell."""
     text = message.split(": ", 1)[-1] if message.startswith("planner ") else message
@@ -322,6 +347,7 @@ def run_planner_table(
     planners_for: Callable[[Scenario], Mapping[str, Planner]] = build_planners,
     repeats: int = DETERMINISTIC_REPEATS,
     seeds: int | None = None,
+    jobs: int = 1,
     progress: Callable[[str], None] | None = None,
 ) -> PlannerTable:
     """Run every planner of every scenario; nothing is written here.
@@ -331,6 +357,9 @@ def run_planner_table(
         planners_for: builds the planners of a scenario (by default, all it names).
         repeats: timed runs of a deterministic planner (its one seed).
         seeds: seeds per randomised planner, overriding each planner's ``seeds``.
+        jobs: worker processes for the seeds of a randomised planner (1: in this process).
+            A worker reads the scenario from its file and builds the planner itself, so
+            this needs the default ``planners_for`` and scenarios loaded from files.
         progress: called with a label before each planner.
 
     Returns:
@@ -359,14 +388,21 @@ def run_planner_table(
             runs = []
             if not planner.deterministic:
                 # One untimed run first, so that no seed pays for imports or compilation
-                # (plan_scenario warms a deterministic planner up before its repeats).
-                _one_run(sc, name, planner, 0, 0, wsmap)
-            for seed in range(n_seeds):
-                rep = repeats if planner.deterministic else 0
-                record, run = _one_run(sc, name, planner, seed, rep, wsmap)
-                runs.append(record)
-                if run is not None and name not in examples:
-                    examples[name] = run
+                # (plan_scenario warms a deterministic planner up before its repeats); its
+                # path is the one drawn and written.
+                _, warm = _one_run(sc, name, planner, 0, 0, wsmap)
+                if warm is not None:
+                    examples[name] = warm
+            parallel = jobs > 1 and not planner.deterministic and sc.source is not None
+            if parallel and planners_for is build_planners:
+                runs = _seeds_in_workers(sc, name, n_seeds, jobs)
+            else:
+                for seed in range(n_seeds):
+                    rep = repeats if planner.deterministic else 0
+                    record, run = _one_run(sc, name, planner, seed, rep, wsmap)
+                    runs.append(record)
+                    if run is not None and name not in examples:
+                        examples[name] = run
             found[name] = runs
             table.runs += runs
         if ref_name and examples.get(ref_name):

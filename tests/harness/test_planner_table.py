@@ -81,3 +81,18 @@ def test_the_table_runs_any_planner_and_writes_its_files(case2, tmp_path) -> Non
     md = (tmp_path / "planners.md").read_text(encoding="utf-8")
     assert "| case2 | zigzag | zigzag-test | 4/5 |" in md
     assert not math.isnan(csv.loc[csv["planner"] == "zigzag", "plan_time_p75_ms"].iloc[0])
+
+
+def test_seeds_run_in_worker_processes_give_the_same_records(case2) -> None:
+    from harness.planner_table import _one_run, _seeds_in_workers
+    from harness.workspace import analyse_workspace
+
+    records = _seeds_in_workers(case2, "astar", 3, 2)
+    assert [r.seed for r in records] == [0, 1, 2]
+    here, _ = _one_run(
+        case2, "astar", build_planner(case2, "astar"), 0, 0, analyse_workspace(case2)
+    )
+    for r in records:
+        assert r.success
+        assert r.tip_length_cm == here.tip_length_cm
+        assert r.collision_checks == here.collision_checks
