@@ -241,6 +241,7 @@ def planners_figure(
     wsmap: WorkspaceMap,
     paths: dict[str, np.ndarray],
     reference_cm: float,
+    reference: str | None = None,
 ) -> Figure:
     """Every planner's tip path on the workspace map, with its length and gap to the reference.
 
@@ -249,6 +250,7 @@ def planners_figure(
         wsmap: its workspace map.
         paths: tip paths by planner name, each shape (N, 2) [cm].
         reference_cm: the reference (shortest) length [cm].
+        reference: the name of the reference planner, drawn in black on top.
     """
     fig, ax = plt.subplots(figsize=(10, 5.5))
     cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])

@@ -535,7 +535,10 @@ def write_planner_table(
     for case, examples in table.examples.items():
         sc, wsmap = table.scenarios[case], table.maps[case]
         paths = {name: run.plan.path.xy for name, run in examples.items()}
-        fig = figures.planners_figure(sc, wsmap, paths, table.reference_cm[case])
+        ref = next(
+            (r.planner for r in table.rows if r.case == case and r.kind == REFERENCE_KIND), None
+        )
+        fig = figures.planners_figure(sc, wsmap, paths, table.reference_cm[case], ref)
         written.append(figures.save_figure(fig, output_path(out_dir, f"{case}_planners.png")))
         grouped: dict[str, list[tuple[tuple[float, float], ...]]] = {}
         for r in table.runs:
