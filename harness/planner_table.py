@@ -24,10 +24,10 @@ from numpy.typing import NDArray
 from harness import figures
 from harness.atomic import output_path, write_atomic
 from harness.errors import HarnessError
-from harness.pipeline import RunResult, plan_scenario
+from harness.pipeline import RunResult, TrajectoryCollides, plan_scenario
 from harness.scenario import Scenario
 from harness.workspace import WorkspaceMap, analyse_workspace
-from planners import NoPath, Planner, build_planners
+from planners import NoPath, PathRejected, Planner, build_planners
 from planners.grid.shortest import ShortestPlanner, shortest_path
 
 __all__ = [
@@ -230,6 +230,12 @@ def _one_run(
         )
     except NoPath as e:
         return PlannerRun(case, name, kind, seed, success=False, reason=e.reason), None
+    except PathRejected as e:
+        why = f"path rejected at sample {e.sample}: {e.reason.describe(e.obstacle)}"
+        return PlannerRun(case, name, kind, seed, success=False, reason=why), None
+    except TrajectoryCollides:
+        why = "trajectory collides between samples"
+        return PlannerRun(case, name, kind, seed, success=False, reason=why), None
     except HarnessError as e:
         return PlannerRun(case, name, kind, seed, success=False, reason=_short(str(e))), None
     t = run.times["planning"]
@@ -373,11 +379,17 @@ def run_planner_table(
         built = dict(planners_for(sc))
         ref_name = next((n for n, p in built.items() if p.kind == REFERENCE_KIND), None)
         ref = built[ref_name] if ref_name else ShortestPlanner("reference")
-        res = getattr(ref, "resolution_cm", 1.0)
-        coarse = shortest_path(sc, resolution_cm=res, safety_cm=ref.safety_cm)  # type: ignore[attr-defined]
-        fine = shortest_path(sc, resolution_cm=res / 2.0, safety_cm=ref.safety_cm)  # type: ignore[attr-defined]
+        res = float(getattr(ref, "resolution_cm", 1.0))
+        safety = float(getattr(ref, "safety_cm", 0.01))
+        try:
+            lengths = tuple(
+                shortest_path(sc, resolution_cm=r, safety_cm=safety).length_cm
+                for r in (res, res / 2.0)
+            )
+        except NoPath:
+            lengths = (math.nan, math.nan)
         table.convergence[sc.name] = Convergence(
-            sc.name, (res, res / 2.0), (coarse.length_cm, fine.length_cm)
+            sc.name, (res, res / 2.0), (lengths[0], lengths[1])
         )
         examples: dict[str, RunResult] = {}
         found: dict[str, list[PlannerRun]] = {}
@@ -408,7 +420,7 @@ def run_planner_table(
         if ref_name and examples.get(ref_name):
             reference = examples[ref_name].polyline_length_cm
         else:
-            reference = coarse.length_cm
+            reference = lengths[0]
         table.reference_cm[sc.name] = reference
         table.examples[sc.name] = examples
         for name, runs in found.items():
@@ -465,7 +477,7 @@ def render_planner_markdown(table: PlannerTable) -> str:
         ref = table.reference_cm[name]
         for pname, pr in sc.paper_results.items():
             gap = 100.0 * (pr.length_cm - ref) / ref
-            out.append(f"| {name} | {pname} | {pr.length_cm:.4f} | {ref:.4f} | {gap:.3f} |")
+            out.append(f"| {name} | {pname} | {pr.length_cm:.4f} | {_f(ref, 4)} | {_f(gap)} |")
     out += [
         "",
         "## The reference does not depend on its grid",
@@ -479,8 +491,8 @@ def render_planner_markdown(table: PlannerTable) -> str:
     ]
     for c in table.convergence.values():
         out.append(
-            f"| {c.case} | {c.resolutions_cm[0]:g} | {c.lengths_cm[0]:.5f} | "
-            f"{c.resolutions_cm[1]:g} | {c.lengths_cm[1]:.5f} | {c.difference_cm:.5f} |"
+            f"| {c.case} | {c.resolutions_cm[0]:g} | {_f(c.lengths_cm[0], 5)} | "
+            f"{c.resolutions_cm[1]:g} | {_f(c.lengths_cm[1], 5)} | {_f(c.difference_cm, 5)} |"
         )
     out += [
         "",

@@ -96,3 +96,27 @@ def test_seeds_run_in_worker_processes_give_the_same_records(case2) -> None:
         assert r.success
         assert r.tip_length_cm == here.tip_length_cm
         assert r.collision_checks == here.collision_checks
+
+
+def test_planners_that_find_no_path_are_rows_with_their_reasons(edited_case, tmp_path) -> None:
+    from harness.scenario import load_scenario
+
+    wall = (
+        '[[obstacles]]\nshape = "rectangle"\ncenter = [17.5, 30.31]\nsize = [40.0, 1.0]\n'
+        "angle = 1.0471975511965976\n\n[planners.bezier]"
+    )
+    sc = load_scenario(edited_case(("[planners.bezier]", wall)))
+
+    def planners_for(s):  # type: ignore[no-untyped-def]
+        return {name: build_planner(s, name) for name in ("bezier", "shortest", "theta_star")}
+
+    table = run_planner_table([sc], planners_for=planners_for, repeats=1)
+    rows = {r.planner: r for r in table.rows}
+    assert rows["shortest"].successes == 0 and rows["shortest"].failures == "disconnected x1"
+    assert rows["theta_star"].failures == "disconnected x1"
+    assert rows["bezier"].failures.startswith("path rejected at sample ")
+    assert "the arm touches obstacle 5 x1" in rows["bezier"].failures
+    assert math.isnan(table.reference_cm["case2"]) and math.isnan(rows["bezier"].gap_pct)
+    written = write_planner_table(table, tmp_path, trajectories_of=lambda c, n: True)
+    assert not [p for p in written if p.suffix == ".npz"]
+    assert "| case2 | shortest | shortest | 0/1 |" in (tmp_path / "planners.md").read_text()
