@@ -220,6 +220,51 @@ def _hulls(
     return out
 
 
+def _free_hulls(
+    space: FreeSpace, path: FloatArray, spans: list[tuple[int, int, int]], s: TautSettings
+) -> dict[int, FloatArray]:
+    """The free hull chain of each corner that has one.
+
+    A hull chord can cut a sharp forbidden corner between two profile samples: such
+    corners are profiled again, finer; a corner that still fails is left out, so that it
+    keeps its old vertices and the path stays free.
+    """
+    pieces: dict[int, FloatArray] = {}
+    todo = spans
+    for step in (s.profile_step_cm, s.profile_step_cm / REFINE):
+        found = _hulls(space, path, todo, step, s)
+        pieces.update({g: c for g, c in found.items() if c is not None})
+        todo = [span for span in todo if span[0] in found and found[span[0]] is None]
+        if not todo:
+            break
+    return pieces
+
+
+def _replace_groups(
+    path: FloatArray, group: NDArray[np.int64], pieces: dict[int, FloatArray]
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """Put each new hull chain in place of its group's vertices; renumber the groups along
+    the path so that odd and even keep alternating (a group whose chain is empty is gone)."""
+    new_pts, new_group = [path[0]], [-1]
+    k = 1
+    while k < len(path) - 1:
+        g = int(group[k])
+        where = np.flatnonzero(group == g)
+        pts = pieces[g] if g in pieces else path[where]
+        new_pts.extend(pts)
+        new_group.extend([g] * len(pts))
+        k = int(where[-1]) + 1
+    new_pts.append(path[-1])
+    new_group.append(-1)
+    inner = np.asarray(new_group[1:-1], dtype=np.int64)
+    if inner.size:
+        labels, first = np.unique(inner, return_index=True)
+        order = np.argsort(np.argsort(first))
+        remap = dict(zip(labels.tolist(), order.tolist(), strict=True))
+        inner = np.asarray([remap[int(v)] for v in inner], dtype=np.int64)
+    return np.asarray(new_pts), np.concatenate([[-1], inner, [-1]]).astype(np.int64)
+
+
 def tighten(
     space: FreeSpace, xy: FloatArray, settings: TautSettings | None = None
 ) -> tuple[FloatArray, int]:
@@ -243,48 +288,10 @@ def tighten(
         sweeps += 1
         for parity in (0, 1):
             ids = [int(g) for g in np.unique(group[group >= 0]) if g % 2 == parity]
-            spans = []
-            for g in ids:
-                where = np.flatnonzero(group == g)
-                spans.append((g, int(where[0]), int(where[-1])))
-            pieces: dict[int, FloatArray] = {}
-            todo = spans
-            for step in (s.profile_step_cm, s.profile_step_cm / REFINE):
-                found = _hulls(space, path, todo, step, s)
-                bad = {g for g, chain in found.items() if chain is None}
-                pieces.update({g: c for g, c in found.items() if c is not None})
-                # A hull chord can cut a sharp forbidden corner between two profile samples:
-                # profile those corners again, finer; a corner that still fails keeps its
-                # old vertices, so the path stays free.
-                todo = [span for span in todo if span[0] in bad]
-                if not todo:
-                    break
-            if not pieces:
-                continue
-            new_pts, new_group = [path[0]], [-1]
-            k = 1
-            while k < len(path) - 1:
-                g = int(group[k])
-                where = np.flatnonzero(group == g)
-                if g in pieces:
-                    pts = pieces[g]
-                    new_pts.extend(pts)
-                    new_group.extend([g] * len(pts))
-                else:
-                    new_pts.extend(path[where])
-                    new_group.extend([g] * where.size)
-                k = int(where[-1]) + 1
-            new_pts.append(path[-1])
-            new_group.append(-1)
-            path = np.asarray(new_pts)
-            group = np.asarray(new_group)
-            # Renumber the groups along the path so that parities keep alternating.
-            inner = group[1:-1]
-            if inner.size:
-                _, first = np.unique(inner, return_index=True)
-                order = np.argsort(np.argsort(first))
-                remap = dict(zip(np.unique(inner).tolist(), order.tolist(), strict=True))
-                group = np.concatenate([[-1], [remap[int(v)] for v in inner], [-1]])
+            spans = [(g, int(w[0]), int(w[-1])) for g in ids for w in [np.flatnonzero(group == g)]]
+            pieces = _free_hulls(space, path, spans, s)
+            if pieces:
+                path, group = _replace_groups(path, group, pieces)
         new_length = polyline_length(path)
         if length - new_length < s.tolerance_cm:
             length = new_length
