@@ -120,3 +120,24 @@ def test_planners_that_find_no_path_are_rows_with_their_reasons(edited_case, tmp
     written = write_planner_table(table, tmp_path, trajectories_of=lambda c, n: True)
     assert not [p for p in written if p.suffix == ".npz"]
     assert "| case2 | shortest | shortest | 0/1 |" in (tmp_path / "planners.md").read_text()
+
+
+def test_the_command_writes_the_table_and_refuses_bad_counts(tmp_path, capsys) -> None:
+    from harness.cli import main
+    from tests.conftest import SCENARIOS
+
+    assert main(["planners", str(SCENARIOS / "case2.toml"), "--jobs", "0"]) == 2
+    assert "--jobs must be at least 1" in capsys.readouterr().err
+    out = tmp_path / "out"
+    assert main(["planners", str(SCENARIOS / "case2.toml"), "--quiet", "--out", str(out)]) == 0
+    csv = pd.read_csv(out / "planners.csv")
+    assert set(csv["planner"]) == set(load_planner_names(SCENARIOS / "case2.toml"))
+    assert (csv["successes"] == csv["runs"]).all()
+    # Table 3 writes the paper planners' trajectories; this command the others'.
+    assert (out / "case2_shortest.npz").exists() and not (out / "case2_bezier.npz").exists()
+
+
+def load_planner_names(path):  # type: ignore[no-untyped-def]
+    from harness.scenario import load_scenario
+
+    return list(load_scenario(path).planners)
