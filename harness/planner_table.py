@@ -446,11 +446,11 @@ def render_planner_markdown(table: PlannerTable) -> str:
         f"of a randomised planner, over {DETERMINISTIC_REPEATS} repeats of a deterministic "
         "one).",
         "",
-        "| case | planner | kind | success | tip length | gap [%] | min clearance | max "
-        "curvature | integral of curvature^2 | motion time [s] | planning [ms] | states | "
-        "checks | paper length | paper time [s] |",
+        "| case | planner | kind | success | tip length | gap [%] | joint length [rad] | min "
+        "clearance | max curvature | integral of curvature^2 | motion time [s] | planning [ms] "
+        "| states | checks | paper length | paper time [s] |",
         "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | "
-        "---: | ---: | ---: |",
+        "---: | ---: | ---: | ---: |",
     ]
     for r in table.rows:
         success = f"{r.successes}/{r.runs}"
@@ -459,7 +459,8 @@ def render_planner_markdown(table: PlannerTable) -> str:
         )
         out.append(
             f"| {r.case} | {r.planner} | {r.kind} | {success} | {_f(r.tip_length_cm, 4)} | "
-            f"{_f(r.gap_pct, 3)} | {_f(r.min_clearance_cm)} | {_f(r.max_curvature_per_cm)} | "
+            f"{_f(r.gap_pct, 3)} | {_f(r.joint_length_rad)} | {_f(r.min_clearance_cm)} | "
+            f"{_f(r.max_curvature_per_cm)} | "
             f"{_f(r.curvature_sq_integral_per_cm)} | {_f(r.motion_time_s)} | {timing} | "
             f"{_f(r.states, 0)} | {_f(r.collision_checks, 0)} | {_f(r.paper_length_cm, 4)} | "
             f"{_f(r.paper_time_s, 4)} |"
