@@ -186,28 +186,28 @@ def _point_free(
     r = math.sqrt(x * x + y * y)
     if r > l1 + l2 + 1e-9 or r < abs(l1 - l2) - 1e-9:
         return False
-    cos_alpha = (l1 * l1 + l2 * l2 - (x * x + y * y)) / (2.0 * l1 * l2)
-    alpha = math.acos(min(max(cos_alpha, -1.0), 1.0))
-    t2 = sign * (alpha - math.pi)
-    t1 = math.atan2(y, x) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
+    c = min(max((l1 * l1 + l2 * l2 - (x * x + y * y)) / (2.0 * l1 * l2), -1.0), 1.0)
+    t2 = sign * (math.acos(c) - math.pi)
+    # cos(t2) = -c and sin(t2) = -sign sqrt(1 - c^2): psi without two more trig calls.
+    t1 = math.atan2(y, x) - math.atan2(-sign * l2 * math.sqrt(1.0 - c * c), l1 - l2 * c)
     if t1 < arm[4] or t1 > arm[5] or t2 < arm[6] or t2 > arm[7]:
         return False
     ex, ey = l1 * math.cos(t1), l1 * math.sin(t1)
-    tx, ty = ex + l2 * math.cos(t1 + t2), ey + l2 * math.sin(t1 + t2)
+    tx, ty = x, y  # the tip is the point itself (FK of the IK, to rounding)
     strict = margin <= 0.0
     for j in range(circles.shape[0]):
         cx, cy, cr = circles[j, 0], circles[j, 1], circles[j, 2]
-        c = min(_point_segment(cx, cy, 0.0, 0.0, ex, ey), _point_segment(cx, cy, ex, ey, tx, ty))
-        c = c - cr - radius
-        if (strict and c <= 0.0) or (not strict and c < margin):
+        gap = min(_point_segment(cx, cy, 0.0, 0.0, ex, ey), _point_segment(cx, cy, ex, ey, tx, ty))
+        gap = gap - cr - radius
+        if (strict and gap <= 0.0) or (not strict and gap < margin):
             return False
     for p in range(starts.shape[0] - 1):
         g1 = _segment_polygon_gap(0.0, 0.0, ex, ey, vertices, starts[p], starts[p + 1])
         g2 = _segment_polygon_gap(ex, ey, tx, ty, vertices, starts[p], starts[p + 1])
         if g1 < 0.0 or g2 < 0.0:
             return False
-        c = min(g1, g2) - radius
-        if (strict and c <= 0.0) or (not strict and c < margin):
+        gap = min(g1, g2) - radius
+        if (strict and gap <= 0.0) or (not strict and gap < margin):
             return False
     return True
 
