@@ -11,15 +11,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from benchmarks.conftest import TARGETS_MS
 from tests.conftest import ROOT
 
-TARGETS = (
-    "test_workspace_analysis_1mm",
-    "test_plan_and_validate",
-    "test_build_mujoco_model",
-    "test_kinematic_replay_10k_samples",
-    "test_render_30_frames",
-)
+# Every benchmark that has a target, as benchmarks/conftest.py lists them.
+TARGETS = tuple(TARGETS_MS)
 # One benchmark per target, as the real ones are named; the one named TOO_SLOW sleeps
 # 3 ms a round (never less, on any machine), the others do nothing.
 SESSION = """
@@ -81,22 +77,23 @@ def test_a_missed_target_is_named_in_the_last_lines(tmp_path: Path) -> None:
     tail = "\n".join(lines[-4:])
     assert "speed target MISSED: test_plan_and_validate[case1]: median" in tail
     assert "target < 2 ms" in tail
-    assert "1 of 5 speed targets MISSED" in tail
+    assert f"1 of {len(TARGETS)} speed targets MISSED" in tail
     assert "all speed targets met" not in "\n".join(lines)
     table = speed_md.read_text(encoding="utf-8")
     assert "| test_plan_and_validate[case1] |" in table and "| MISSED |" in table
-    assert table.count("| met |") == 4
+    assert table.count("| met |") == len(TARGETS) - 1
 
 
 def test_all_targets_met_is_said_in_the_last_lines(tmp_path: Path) -> None:
     lines, speed_md = _run(tmp_path, slow="")
-    assert "all speed targets met (5 benchmarks with a target" in "\n".join(lines[-3:])
+    met = f"all speed targets met ({len(TARGETS)} benchmarks with a target"
+    assert met in "\n".join(lines[-3:])
     assert "MISSED" not in "\n".join(lines)
-    assert speed_md.read_text(encoding="utf-8").count("| met |") == 5
+    assert speed_md.read_text(encoding="utf-8").count("| met |") == len(TARGETS)
 
 
 def test_a_target_that_was_not_measured_is_named(tmp_path: Path) -> None:
     lines, _ = _run(tmp_path, slow="", targets=TARGETS[:-1])
     tail = "\n".join(lines[-4:])
-    assert "speed target not measured (skipped?): test_render_30_frames" in tail
+    assert f"speed target not measured (skipped?): {TARGETS[-1]}" in tail
     assert "all speed targets met" not in tail
