@@ -1,0 +1,1 @@
+"""Sampling planners: OMPL's RRT-Connect, RRT*, Informed RRT*, BIT* and PRM* on our checker."""

@@ -1,0 +1,172 @@
+"""OMPL's sampling planners (RRT-Connect, RRT*, Informed RRT*, BIT*, PRM*) on our checker.
+
+Scenario inputs (``[planners.NAME]`` with ``kind = "ompl"``):
+
+- ``planner``: one of ``rrt_connect``, ``rrt_star``, ``informed_rrt_star``, ``bit_star``,
+  ``prm_star`` (required);
+- ``space``: ``"tip"`` (R^2 in the workspace, poses on the scenario's IK branch; default) or
+  ``"joint"`` (the joint-limit box, either branch);
+- ``simplify``: run OMPL's path simplifier after planning (default true);
+- ``resolution_cm``: motion-validation step [cm] (default 0.1): the largest tip motion
+  (tip space) or link-point motion (joint space) between two checked states;
+- plus the common ``budget_s`` and ``seeds``.
+
+The path comes back sampled at most 0.25 cm apart at the tip (joint space: at any link
+point), with joint angles ``q`` in joint space. No exact solution within the budget is
+:class:`planners.NoPath` with reason ``"budget"``; an approximate solution is not a success.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from harness.kinematics import forward_kinematics
+from planners import NoPath, Planner, PlanStats, SampledPath, Solution
+from planners.sampling._ompl_adapter import (
+    ANYTIME,
+    PLANNERS,
+    SPACES,
+    OmplRun,
+    run_ompl,
+    tip_length_cm,
+    tip_path,
+)
+
+if TYPE_CHECKING:
+    from harness.fields import Fields
+    from harness.scenario import Scenario
+
+__all__ = ["PLANNER", "OmplPlanner"]
+
+DEFAULT_RESOLUTION_CM = 0.1
+OUTPUT_STEP_CM = 0.25
+
+
+class OmplPlanner(Planner):
+    """One OMPL planner in tip or joint space; randomised; anytime except RRT-Connect.
+
+    Attributes:
+        planner: the OMPL planner's key (see the module doc).
+        space: "tip" or "joint".
+        simplify: whether OMPL's path simplifier runs after planning.
+        resolution_cm: motion-validation step [cm].
+    """
+
+    kind = "ompl"
+    deterministic = False
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        planner: str,
+        space: str = "tip",
+        simplify: bool = True,
+        resolution_cm: float = DEFAULT_RESOLUTION_CM,
+    ) -> None:
+        super().__init__(name)
+        if planner not in PLANNERS:
+            raise ValueError(f"unknown OMPL planner {planner!r}; known: {', '.join(PLANNERS)}")
+        if space not in SPACES:
+            raise ValueError(f"unknown space {space!r}; known: {', '.join(SPACES)}")
+        if not resolution_cm > 0.0:
+            raise ValueError(f"resolution_cm must be positive (got {resolution_cm!r})")
+        self.planner = planner
+        self.space = space
+        self.simplify = simplify
+        self.resolution_cm = float(resolution_cm)
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> OmplPlanner:
+        """Read ``planner``, ``space``, ``simplify`` and ``resolution_cm``."""
+        planner = fields.string("planner")
+        if planner not in PLANNERS:
+            fields.fail("planner", f"unknown OMPL planner; known: {', '.join(PLANNERS)}", planner)
+        space = fields.string("space", "tip")
+        if space not in SPACES:
+            fields.fail("space", f"unknown space; known: {', '.join(SPACES)}", space)
+        return cls(
+            name,
+            planner=planner,
+            space=space,
+            simplify=fields.boolean("simplify", True),
+            resolution_cm=fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True),
+        )
+
+    def inputs(self) -> dict[str, Any]:
+        """The OMPL planner, space, simplification switch and motion resolution."""
+        return {
+            "planner": self.planner,
+            "space": self.space,
+            "simplify": self.simplify,
+            "resolution_cm": self.resolution_cm,
+        }
+
+    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+        """Plan with OMPL under ``budget_s`` [s] (simplification after it) and ``seed``.
+
+        ``stats.time_s`` is the time in OMPL's planner and simplifier; building the problem
+        (and the kernels' one-time load) is left out.
+
+        Raises:
+            NoPath: reason "budget" when OMPL has no exact solution when the budget is spent.
+        """
+        if not budget_s > 0.0:
+            raise ValueError(f"budget_s must be positive (got {budget_s!r})")
+        run = run_ompl(
+            scenario,
+            planner=self.planner,
+            space=self.space,
+            resolution_cm=self.resolution_cm,
+            budget_s=budget_s,
+            seed=seed,
+            simplify=self.simplify,
+        )
+        if not run.solved:
+            raise NoPath(
+                self.name,
+                "budget",
+                f"OMPL {self.planner} in {self.space} space has no exact solution after "
+                f"{run.solve_time_s:.3g} s ({run.status}, {run.checks} checks)",
+            )
+        path, extra = self._sampled(scenario, run)
+        stats = PlanStats(
+            time_s=run.solve_time_s + run.simplification_time_s,
+            iterations=run.iterations,
+            states=run.states,
+            collision_checks=run.checks + run.simplification_checks,
+            deterministic=False,
+            history=run.history if self.planner in ANYTIME else (),
+            extra=extra,
+        )
+        return Solution(path, stats)
+
+    def _sampled(self, scenario: Scenario, run: OmplRun) -> tuple[SampledPath, dict[str, float]]:
+        samples = tip_path(scenario, self.space, run.vertices, OUTPUT_STEP_CM)
+        q = None
+        if self.space == "joint":
+            q = samples
+            _, xy = forward_kinematics(scenario.arm, q)
+        else:
+            xy = samples
+        u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+        raw = tip_path(scenario, self.space, run.raw_vertices, OUTPUT_STEP_CM)
+        if self.space == "joint":
+            raw = forward_kinematics(scenario.arm, raw)[1]
+        extra = {
+            "solve_time_s": run.solve_time_s,
+            "simplification_time_s": run.simplification_time_s,
+            "simplification_checks": float(run.simplification_checks),
+            "planning_checks": float(run.checks),
+            "vertices": float(len(run.vertices)),
+            "length_before_simplification_cm": tip_length_cm(raw),
+            "resolution_cm": self.resolution_cm,
+        }
+        if q is not None:
+            extra["joint_length_rad"] = float(np.hypot(*np.diff(q, axis=0).T).sum())
+        return SampledPath(u, xy, q), extra
+
+
+PLANNER = OmplPlanner
