@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ANYTIME",
     "PLANNERS",
+    "SAMPLE_STEP_CM",
     "SPACES",
     "OmplRun",
     "arm_motion_bound_cm_per_rad",
@@ -64,6 +65,9 @@ SPACES = ("tip", "joint")
 # slice the best path's length goes into the convergence history.
 HISTORY_SLICES = 40
 MIN_SLICE_S = 0.005
+# Paths come back sampled this finely: the tip (tip space) or any link point (joint space)
+# moves at most this far between samples [cm].
+SAMPLE_STEP_CM = 0.25
 
 
 def arm_motion_bound_cm_per_rad(l1: float, l2: float) -> float:
@@ -113,7 +117,9 @@ class OmplRun:
         simplification_checks: state validity checks during simplification.
         states: vertices in the planner's graph or tree.
         iterations: the planner's iteration count where OMPL exposes it, else 0.
-        history: (time [s], best tip length [cm]) after each slice with an exact solution.
+        history: (time [s], tip length [cm]) of OMPL's best path after each slice with an
+            exact solution; in joint space OMPL ranks by joint length, so the tip length of
+            its best path can rise.
     """
 
     solved: bool
@@ -201,7 +207,7 @@ def _best_tip_length(scenario: Scenario, space: str, path: Any) -> float:
     v = _vertices(path)
     if space == "tip":
         return tip_length_cm(v)
-    _, tip = forward_kinematics(scenario.arm, tip_path(scenario, space, v, 0.1))
+    _, tip = forward_kinematics(scenario.arm, tip_path(scenario, space, v, SAMPLE_STEP_CM))
     return tip_length_cm(tip)
 
 

@@ -27,6 +27,7 @@ from planners import NoPath, Planner, PlanStats, SampledPath, Solution
 from planners.sampling._ompl_adapter import (
     ANYTIME,
     PLANNERS,
+    SAMPLE_STEP_CM,
     SPACES,
     OmplRun,
     run_ompl,
@@ -41,7 +42,6 @@ if TYPE_CHECKING:
 __all__ = ["PLANNER", "OmplPlanner"]
 
 DEFAULT_RESOLUTION_CM = 0.1
-OUTPUT_STEP_CM = 0.25
 
 
 class OmplPlanner(Planner):
@@ -144,7 +144,7 @@ class OmplPlanner(Planner):
         return Solution(path, stats)
 
     def _sampled(self, scenario: Scenario, run: OmplRun) -> tuple[SampledPath, dict[str, float]]:
-        samples = tip_path(scenario, self.space, run.vertices, OUTPUT_STEP_CM)
+        samples = tip_path(scenario, self.space, run.vertices, SAMPLE_STEP_CM)
         q = None
         if self.space == "joint":
             q = samples
@@ -152,7 +152,7 @@ class OmplPlanner(Planner):
         else:
             xy = samples
         u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-        raw = tip_path(scenario, self.space, run.raw_vertices, OUTPUT_STEP_CM)
+        raw = tip_path(scenario, self.space, run.raw_vertices, SAMPLE_STEP_CM)
         if self.space == "joint":
             raw = forward_kinematics(scenario.arm, raw)[1]
         extra = {
