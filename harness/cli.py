@@ -1,4 +1,4 @@
-"""Command line: ``python -m harness {analyse,plan,benchmark}``."""
+"""Command line: ``python -m harness {analyse,plan,planners,benchmark,replay,view}``."""
 
 from __future__ import annotations
 
@@ -7,8 +7,13 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from harness.atomic import output_path
 from harness.errors import HarnessError
+
+if TYPE_CHECKING:
+    from harness.scenario import Scenario
 
 __all__ = ["main"]
 
@@ -43,12 +48,22 @@ class Progress:
             sys.stderr.write("\n")
 
 
+def load_checked(path: str | Path) -> Scenario:
+    """Load a scenario and build each of its planners, so that a bad planner table is
+    refused (file, field, value) before any command runs or writes."""
+    from harness.scenario import load_scenario
+    from planners import build_planners
+
+    scenario = load_scenario(path)
+    build_planners(scenario)
+    return scenario
+
+
 def _analyse(args: argparse.Namespace) -> int:
     from harness import figures
-    from harness.scenario import load_scenario
     from harness.workspace import analyse_workspace
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_checked(args.scenario)
     t0 = time.perf_counter()
     wsmap = analyse_workspace(scenario, resolution=args.resolution)
     elapsed = (time.perf_counter() - t0) * 1e3
@@ -60,9 +75,10 @@ def _analyse(args: argparse.Namespace) -> int:
     for i, n in enumerate(wsmap.collisions_by_obstacle(len(scenario.obstacles))):
         print(f"  obstacle {i + 1}: {n:,} points forbidden")
     out = Path(args.out)
-    npz = wsmap.save(out / f"{scenario.name}_workspace.npz")
+    npz = wsmap.save(output_path(out, f"{scenario.name}_workspace.npz"))
     png = figures.save_figure(
-        figures.workspace_figure(scenario, wsmap), out / f"{scenario.name}_workspace.png"
+        figures.workspace_figure(scenario, wsmap),
+        output_path(out, f"{scenario.name}_workspace.png"),
     )
     print(f"wrote {npz} and {png}")
     return 0
@@ -71,10 +87,9 @@ def _analyse(args: argparse.Namespace) -> int:
 def _plan(args: argparse.Namespace) -> int:
     from harness import figures
     from harness.pipeline import plan_scenario
-    from harness.scenario import load_scenario
     from planners import NoPath, build_planner, known_kinds
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_checked(args.scenario)
     if args.planner not in scenario.planners:
         print(
             f"error: {args.scenario}: no planner {args.planner!r}; this scenario has: "
@@ -90,16 +105,16 @@ def _plan(args: argparse.Namespace) -> int:
         tail = f" ({e.detail})" if e.detail else ""
         print(f"{scenario.name}/{args.planner}: no path: {e.reason}{tail}", file=sys.stderr)
         return 3
-    check = run.plan.check
     print(
         f"{scenario.name}/{args.planner}: arc length {run.arc_length_cm:.4f} cm, polyline "
         f"{run.polyline_length_cm:.4f} cm over {len(run.plan.path.xy)} samples, min clearance "
-        f"{check.min_clearance_cm:.3f} cm, motion time {run.trajectory.duration_s:.3f} s"
+        f"{run.min_clearance_cm:.3f} cm (the trajectory, between samples too), motion time "
+        f"{run.trajectory.duration_s:.3f} s"
     )
     stem = f"{scenario.name}_{args.planner}"
-    npz = run.trajectory.save(out / f"{stem}.npz")
-    figures.save_figure(figures.path_figure(run), out / f"{stem}_path.png")
-    figures.save_figure(figures.joints_figure(run), out / f"{stem}_joints.png")
+    npz = run.trajectory.save(output_path(out, f"{stem}.npz"))
+    figures.save_figure(figures.path_figure(run), output_path(out, f"{stem}_path.png"))
+    figures.save_figure(figures.joints_figure(run), output_path(out, f"{stem}_joints.png"))
     print(f"wrote {npz} and its figures")
     return 0
 
@@ -111,17 +126,13 @@ def _benchmark(args: argparse.Namespace) -> int:
         table3_planners,
         write_results,
     )
-    from harness.scenario import load_scenario
-    from planners import build_planners
 
     paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
     if not paths:
         print("error: no scenario files given and none in scenarios/", file=sys.stderr)
         return 2
     out = Path(args.out)
-    scenarios = [load_scenario(p) for p in paths]
-    for sc in scenarios:
-        build_planners(sc)  # refuse a bad planner table before anything runs
+    scenarios = [load_checked(p) for p in paths]
     n_plans = sum(len(table3_planners(sc)) for sc in scenarios)
     # Steps: one per analysis and plan, one per figure (3 + a map each + 2 per plan), videos.
     steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans + 1
@@ -132,6 +143,32 @@ def _benchmark(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     print((out / "table3.md").read_text(encoding="utf-8"))
+    print(f"wrote {len(written)} files to {out}/")
+    return 0
+
+
+def _planners(args: argparse.Namespace) -> int:
+    from harness.benchmark import default_scenarios, table3_planners
+    from harness.planner_table import run_planner_table, write_planner_table
+
+    paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
+    if not paths:
+        print("error: no scenario files given and none in scenarios/", file=sys.stderr)
+        return 2
+    scenarios = [load_checked(p) for p in paths]
+    by_name = {sc.name: sc for sc in scenarios}
+    progress = Progress(sum(len(sc.planners) for sc in scenarios), enabled=not args.quiet)
+    try:
+        table = run_planner_table(scenarios, seeds=args.seeds, progress=progress)
+    finally:
+        progress.close()
+    out = Path(args.out)
+    written = write_planner_table(
+        table,
+        out,
+        trajectories_of=lambda case, name: name not in table3_planners(by_name[case]),
+    )
+    print((out / "planners.md").read_text(encoding="utf-8"))
     print(f"wrote {len(written)} files to {out}/")
     return 0
 
@@ -226,6 +263,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder (results)")
     p.set_defaults(func=_plan)
 
+    p = sub.add_parser("planners", help="every planner of every scenario against the shortest path")
+    p.add_argument("scenarios", nargs="*", help="scenario files (default: scenarios/case*.toml)")
+    p.add_argument(
+        "--seeds", type=int, default=None, help="seeds per randomised planner (its own seeds)"
+    )
+    p.add_argument("--out", default="results", help="output folder (results)")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=_planners)
+
     p = sub.add_parser("replay", help="replay a trajectory in MuJoCo: contacts, physics, video")
     p.add_argument("trajectory", help="trajectory .npz written by plan or benchmark")
     p.add_argument("--out", default="results", help="folder for the video (results)")
@@ -253,6 +299,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "repeats", 1) < 1:
         print("error: --repeats must be at least 1", file=sys.stderr)
         return 2
+    seeds = getattr(args, "seeds", None)
+    if seeds is not None and seeds < 1:
+        print("error: --seeds must be at least 1", file=sys.stderr)
+        return 2
     try:
         return int(args.func(args))
     except HarnessError as e:
@@ -260,4 +310,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except (ValueError, RuntimeError) as e:
         print(f"error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:
+        print(f"error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
+        return 1
+    except (MemoryError, RecursionError) as e:
+        # A last guard: bounds on every input should make this unreachable.
+        print(
+            f"error: out of {'memory' if isinstance(e, MemoryError) else 'stack'}", file=sys.stderr
+        )
         return 1
