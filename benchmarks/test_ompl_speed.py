@@ -21,6 +21,7 @@ from harness.scenario import load_scenario
 from harness.workspace import PointClass, classify_points
 from planners.grid.shortest import ShortestPlanner
 from planners.sampling._ompl_adapter import _CountingValidity, _state_space, run_ompl
+from planners.sampling.ompl_planner import DEFAULT_SAFETY_CM
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BATCH = 1_000_000
@@ -104,7 +105,7 @@ def _bit_star_times(scenario, target_cm: float, seed: int) -> tuple[float, float
     for budget in BIT_STAR_LADDER_S:
         run = run_ompl(
             scenario, planner="bit_star", space="tip", resolution_cm=0.1,
-            budget_s=budget, seed=seed, simplify=True,
+            budget_s=budget, seed=seed, simplify=True, safety_cm=DEFAULT_SAFETY_CM,
         )  # fmt: skip
         raw = min(raw, next((t for t, length in run.history if length <= target_cm), math.inf))
         if run.solved and _length(run.vertices) <= target_cm:
@@ -119,7 +120,7 @@ def _length(xy: np.ndarray) -> float:
 @pytest.mark.parametrize("case_name", ["case1", "case2"])
 def test_shortest_against_bit_star_to_the_same_length(benchmark, case_name: str, capsys) -> None:
     scenario = load_scenario(SCENARIOS / f"{case_name}.toml")
-    planner = ShortestPlanner("shortest")
+    planner = ShortestPlanner("shortest", safety_cm=DEFAULT_SAFETY_CM)  # the same free set
     ref = planner.solve(scenario, budget_s=60.0, seed=0)  # compiles and warms the caches
     target = SAME_LENGTH * _length(ref.path.xy)
     benchmark.pedantic(

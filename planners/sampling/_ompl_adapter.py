@@ -239,12 +239,14 @@ def run_ompl(
     budget_s: float,
     seed: int,
     simplify: bool,
+    safety_cm: float = 0.0,
     max_checks: int | None = None,
 ) -> OmplRun:
     """Plan from the scenario's start to its goal with one OMPL planner.
 
     Args:
-        scenario: the problem; its ``min_clearance_cm`` is the margin a valid pose keeps.
+        scenario: the problem; a valid pose keeps more than its ``min_clearance_cm`` plus
+            ``safety_cm`` from every obstacle.
         planner: a key of :data:`PLANNERS`.
         space: "tip" or "joint".
         resolution_cm: motion-validation step (see the module doc) [cm], > 0.
@@ -252,6 +254,7 @@ def run_ompl(
             after it.
         seed: the run's seed, >= 0 (OMPL gets ``seed + 1``; it refuses 0).
         simplify: run OMPL's path simplifier (shortcuts and smoothing) on the solution.
+        safety_cm: clearance kept on top of the scenario's margin [cm], >= 0.
         max_checks: stop planning after this many state checks as well, in one slice (no
             history); a run cut by checks before its time is up repeats exactly for a seed.
             Not for prm_star.
@@ -269,7 +272,9 @@ def run_ompl(
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_WARN)  # OMPL's info lines come once per slice
     try:
-        return _run(scenario, planner, space, resolution_cm, budget_s, seed, simplify, max_checks)
+        return _run(
+            scenario, planner, space, resolution_cm, budget_s, seed, simplify, safety_cm, max_checks
+        )
     finally:
         ou.setLogLevel(level)
 
@@ -282,12 +287,14 @@ def _run(
     budget_s: float,
     seed: int,
     simplify: bool,
+    safety_cm: float,
     max_checks: int | None,
 ) -> OmplRun:
     _seed_ompl(seed)
     rv = _state_space(scenario, space)
     si = ob.SpaceInformation(rv)
-    checker = FastChecker.from_scenario(scenario, min_clearance_cm=scenario.min_clearance_cm)
+    margin = scenario.min_clearance_cm + safety_cm
+    checker = FastChecker.from_scenario(scenario, min_clearance_cm=margin)
     validity = _CountingValidity(space, checker)
     si.setStateValidityChecker(validity.valid)
     l1, l2 = scenario.arm.link_lengths

@@ -9,6 +9,9 @@ Scenario inputs (``[planners.NAME]`` with ``kind = "ompl"``):
 - ``simplify``: run OMPL's path simplifier after planning (default true);
 - ``resolution_cm``: motion-validation step [cm] (default 0.1): the largest tip motion
   (tip space) or link-point motion (joint space) between two checked states;
+- ``safety_cm``: clearance kept on top of ``[task] min_clearance_cm`` (default 0.01, as
+  ``shortest`` keeps), so that the timed trajectory, which cuts the samples' corners by
+  micrometres, stays clear where a simplified path hugs an obstacle;
 - plus the common ``budget_s`` and ``seeds``.
 
 The path comes back sampled at most 0.25 cm apart at the tip (joint space: at any link
@@ -42,6 +45,7 @@ if TYPE_CHECKING:
 __all__ = ["PLANNER", "OmplPlanner"]
 
 DEFAULT_RESOLUTION_CM = 0.1
+DEFAULT_SAFETY_CM = 0.01
 
 
 class OmplPlanner(Planner):
@@ -52,6 +56,7 @@ class OmplPlanner(Planner):
         space: "tip" or "joint".
         simplify: whether OMPL's path simplifier runs after planning.
         resolution_cm: motion-validation step [cm].
+        safety_cm: clearance kept on top of the scenario's margin [cm].
     """
 
     kind = "ompl"
@@ -65,6 +70,7 @@ class OmplPlanner(Planner):
         space: str = "tip",
         simplify: bool = True,
         resolution_cm: float = DEFAULT_RESOLUTION_CM,
+        safety_cm: float = DEFAULT_SAFETY_CM,
     ) -> None:
         super().__init__(name)
         if planner not in PLANNERS:
@@ -73,35 +79,43 @@ class OmplPlanner(Planner):
             raise ValueError(f"unknown space {space!r}; known: {', '.join(SPACES)}")
         if not resolution_cm > 0.0:
             raise ValueError(f"resolution_cm must be positive (got {resolution_cm!r})")
+        if not safety_cm >= 0.0:
+            raise ValueError(f"safety_cm must be >= 0 (got {safety_cm!r})")
         self.planner = planner
         self.space = space
         self.simplify = simplify
         self.resolution_cm = float(resolution_cm)
+        self.safety_cm = float(safety_cm)
 
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> OmplPlanner:
-        """Read ``planner``, ``space``, ``simplify`` and ``resolution_cm``."""
+        """Read ``planner``, ``space``, ``simplify``, ``resolution_cm`` and ``safety_cm``."""
         planner = fields.string("planner")
         if planner not in PLANNERS:
             fields.fail("planner", f"unknown OMPL planner; known: {', '.join(PLANNERS)}", planner)
         space = fields.string("space", "tip")
         if space not in SPACES:
             fields.fail("space", f"unknown space; known: {', '.join(SPACES)}", space)
+        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
+        if safety < 0.0:
+            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
         return cls(
             name,
             planner=planner,
             space=space,
             simplify=fields.boolean("simplify", True),
             resolution_cm=fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True),
+            safety_cm=safety,
         )
 
     def inputs(self) -> dict[str, Any]:
-        """The OMPL planner, space, simplification switch and motion resolution."""
+        """The OMPL planner, space, simplification switch, motion resolution and safety gap."""
         return {
             "planner": self.planner,
             "space": self.space,
             "simplify": self.simplify,
             "resolution_cm": self.resolution_cm,
+            "safety_cm": self.safety_cm,
         }
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
@@ -123,6 +137,7 @@ class OmplPlanner(Planner):
             budget_s=budget_s,
             seed=seed,
             simplify=self.simplify,
+            safety_cm=self.safety_cm,
         )
         if not run.solved:
             raise NoPath(
@@ -163,6 +178,7 @@ class OmplPlanner(Planner):
             "vertices": float(len(run.vertices)),
             "length_before_simplification_cm": tip_length_cm(raw),
             "resolution_cm": self.resolution_cm,
+            "safety_cm": self.safety_cm,
         }
         if q is not None:
             extra["joint_length_rad"] = float(np.hypot(*np.diff(q, axis=0).T).sum())

@@ -66,6 +66,7 @@ def test_every_planner_finds_a_path_clear_at_ten_times_finer_resolution(
     np.testing.assert_allclose(path.xy[0], case1.start, atol=1e-9)
     np.testing.assert_allclose(path.xy[-1], case1.goal, atol=1e-9)
     assert (path.q is None) == (space == "tip")
+    # Clear at 10x finer resolution: the 0.01 cm safety gap absorbs the dip between checks.
     assert _numpy_recheck(case1, path.xy, path.q) > 0.0
     check_path(case1, "o", path)
     assert stats.collision_checks > 0 and stats.states > 0
@@ -95,12 +96,13 @@ def test_bit_star_with_a_long_budget_is_never_shorter_than_the_reference(
     case_name: str, request: pytest.FixtureRequest
 ) -> None:
     scenario = request.getfixturevalue(case_name)
-    # The reference without its safety gap: the geodesic of the very free set OMPL plans in.
-    ref = ShortestPlanner("shortest", safety_cm=0.0).solve(scenario, budget_s=60.0, seed=0)
-    ref_len = _length(ref.path.xy)
-    bit = OmplPlanner("bit", planner="bit_star", simplify=True).solve(
-        scenario, budget_s=2.0, seed=11
+    # Both keep the same safety gap, so both plan in the same free set.
+    bit_planner = OmplPlanner("bit", planner="bit_star", simplify=True)
+    ref = ShortestPlanner("shortest", safety_cm=bit_planner.safety_cm).solve(
+        scenario, budget_s=60.0, seed=0
     )
+    ref_len = _length(ref.path.xy)
+    bit = bit_planner.solve(scenario, budget_s=2.0, seed=11)
     assert _numpy_recheck(scenario, bit.path.xy, None) > 0.0
     # 0.01 cm is the reference's stated convergence; OMPL gets within about 0.1 % of it.
     assert _length(bit.path.xy) >= ref_len - 0.01
@@ -184,7 +186,8 @@ def test_a_table_builds_the_planner_it_names(edited_case: Callable[..., Path]) -
     p = build_planner(sc, "sampled")
     assert isinstance(p, OmplPlanner)
     assert p.inputs() == {
-        "planner": "bit_star", "space": "joint", "simplify": False, "resolution_cm": 0.2
+        "planner": "bit_star", "space": "joint", "simplify": False, "resolution_cm": 0.2,
+        "safety_cm": 0.01,
     }  # fmt: skip
     assert (p.budget_s, p.seeds) == (0.5, 25)
 
@@ -196,6 +199,7 @@ def test_a_table_builds_the_planner_it_names(edited_case: Callable[..., Path]) -
         ("space = 'cartesian'\nplanner = 'bit_star'", "planners.sampled.space", "cartesian"),
         ("planner = 'bit_star'\nresolution_cm = 0.0", "planners.sampled.resolution_cm", "0.0"),
         ("planner = 'bit_star'\nsimplify = 'yes'", "planners.sampled.simplify", "yes"),
+        ("planner = 'bit_star'\nsafety_cm = -0.5", "planners.sampled.safety_cm", "-0.5"),
         ("planner = 'bit_star'\nbudget_s = -1.0", "planners.sampled.budget_s", "-1.0"),
         ("planner = 'bit_star'\nrange = 3.0", "planners.sampled.range", ""),
         ("space = 'tip'", "planners.sampled.planner", "missing"),
