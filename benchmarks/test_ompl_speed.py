@@ -25,8 +25,10 @@ from planners.sampling.ompl_planner import DEFAULT_SAFETY_CM
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BATCH = 1_000_000
-# "The same length": within the 0.1 % that the issue quotes for BIT* plus simplification.
-SAME_LENGTH = 1.001
+# "The same length": within the 0.1 % that the issue quotes for BIT* plus simplification,
+# and within the 0.01 cm to which the reference's length is stable.
+SAME_LENGTH_PERCENT = 0.1
+SAME_LENGTH_CM = 0.01
 # BIT* runs with these budgets [s] until one reaches the length (each run starts afresh).
 BIT_STAR_LADDER_S = (0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6)
 BIT_STAR_SEEDS = 5
@@ -94,23 +96,31 @@ def test_batch_100k_poses_numpy(benchmark, scenario, space: str, capsys) -> None
     _report(capsys, f"numpy {space} batch: {rate:.2f} million poses/s")
 
 
-def _bit_star_times(scenario, target_cm: float, seed: int) -> tuple[float, float]:
-    """Time [s] BIT* needs to reach ``target_cm``: with and without simplification.
+def _bit_star_times(
+    scenario, targets_cm: tuple[float, ...], seed: int
+) -> list[tuple[float, float]]:
+    """Time [s] BIT* needs to reach each target length: with and without simplification.
 
     With: the smallest budget of the ladder whose path, once simplified, is no longer than
     the target, plus that simplification's time. Without: the first history point of the
     runs at or below the target. inf where the ladder's last budget does not reach it.
     """
-    raw = math.inf
+    simplified = [math.inf] * len(targets_cm)
+    raw = [math.inf] * len(targets_cm)
     for budget in BIT_STAR_LADDER_S:
         run = run_ompl(
             scenario, planner="bit_star", space="tip", resolution_cm=0.1,
             budget_s=budget, seed=seed, simplify=True, safety_cm=DEFAULT_SAFETY_CM,
         )  # fmt: skip
-        raw = min(raw, next((t for t, length in run.history if length <= target_cm), math.inf))
-        if run.solved and _length(run.vertices) <= target_cm:
-            return run.solve_time_s + run.simplification_time_s, raw
-    return math.inf, raw
+        length = _length(run.vertices) if run.solved else math.inf
+        for k, target in enumerate(targets_cm):
+            first = next((t for t, best in run.history if best <= target), math.inf)
+            raw[k] = min(raw[k], first)
+            if length <= target and math.isinf(simplified[k]):
+                simplified[k] = run.solve_time_s + run.simplification_time_s
+        if all(math.isfinite(t) for t in simplified):
+            break
+    return list(zip(simplified, raw, strict=True))
 
 
 def _length(xy: np.ndarray) -> float:
@@ -122,27 +132,29 @@ def test_shortest_against_bit_star_to_the_same_length(benchmark, case_name: str,
     scenario = load_scenario(SCENARIOS / f"{case_name}.toml")
     planner = ShortestPlanner("shortest", safety_cm=DEFAULT_SAFETY_CM)  # the same free set
     ref = planner.solve(scenario, budget_s=60.0, seed=0)  # compiles and warms the caches
-    target = SAME_LENGTH * _length(ref.path.xy)
+    ref_len = _length(ref.path.xy)
+    targets = (ref_len * (1.0 + SAME_LENGTH_PERCENT / 100.0), ref_len + SAME_LENGTH_CM)
     benchmark.pedantic(
         planner.solve, args=(scenario,), kwargs={"budget_s": 60.0, "seed": 0}, rounds=15
     )
     shortest_s = benchmark.stats.stats.median
-    times = [_bit_star_times(scenario, target, s) for s in range(BIT_STAR_SEEDS)]
-    simplified_s = statistics.median(t for t, _ in times)
-    raw_s = statistics.median(t for _, t in times)
-    benchmark.extra_info.update(
-        shortest_median_s=shortest_s,
-        bit_star_simplified_median_s=simplified_s,
-        bit_star_raw_median_s=raw_s,
-        ratio=simplified_s / shortest_s,
-    )
-    _report(
-        capsys,
-        f"{case_name}: shortest {_length(ref.path.xy):.4f} cm, median {shortest_s * 1e3:.1f} ms "
-        f"(15 runs). BIT* (tip space, fastcheck, 0.1 cm motion steps) to {target:.4f} cm "
-        f"(+0.1 %), median of {BIT_STAR_SEEDS} seeds: {simplified_s * 1e3:.0f} ms with "
-        f"simplification ({sum(math.isfinite(t) for t, _ in times)} reached within "
-        f"{BIT_STAR_LADDER_S[-1]:g} s), {raw_s * 1e3:.0f} ms without "
-        f"({sum(math.isfinite(t) for _, t in times)} reached; inf = not within the budget). "
-        f"Ratio BIT*/shortest: {simplified_s / shortest_s:.0f}x",
-    )
+    runs = [_bit_star_times(scenario, targets, s) for s in range(BIT_STAR_SEEDS)]
+    lines = [
+        f"{case_name}: shortest {ref_len:.4f} cm, median {shortest_s * 1e3:.1f} ms (15 runs); "
+        f"BIT* in tip space on fastcheck, 0.1 cm motion steps, median of {BIT_STAR_SEEDS} "
+        f"seeds, inf = not within {BIT_STAR_LADDER_S[-1]:g} s:"
+    ]
+    for k, (label, target) in enumerate(
+        zip((f"+{SAME_LENGTH_PERCENT:g} %", f"+{SAME_LENGTH_CM:g} cm"), targets, strict=True)
+    ):
+        simplified = statistics.median(r[k][0] for r in runs)
+        raw = statistics.median(r[k][1] for r in runs)
+        benchmark.extra_info[f"bit_star_simplified_s_{k}"] = simplified
+        benchmark.extra_info[f"bit_star_raw_s_{k}"] = raw
+        lines.append(
+            f"  to {target:.4f} cm ({label}): {simplified * 1e3:.0f} ms with simplification "
+            f"(ratio {simplified / shortest_s:.1f}x), {raw * 1e3:.0f} ms without "
+            f"(ratio {raw / shortest_s:.1f}x)"
+        )
+    benchmark.extra_info["shortest_median_s"] = shortest_s
+    _report(capsys, "\n    ".join(lines))
