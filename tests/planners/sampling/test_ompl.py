@@ -162,6 +162,9 @@ def test_a_wall_between_start_and_goal_is_no_path_for_budget(
     edited_case: Callable[..., Path], space: str
 ) -> None:
     scenario = load_scenario(edited_case((FIRST_OBSTACLE, WALL)))
+    # The wall cuts the free space in two: the reference proves it; OMPL can only run out.
+    with pytest.raises(NoPath, match="disconnected"):
+        ShortestPlanner("shortest").solve(scenario, budget_s=60.0, seed=0)
     with pytest.raises(NoPath) as err:
         OmplPlanner("o", planner="rrt_connect", space=space).solve(scenario, budget_s=0.2, seed=0)
     assert err.value.reason == "budget"
