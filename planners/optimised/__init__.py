@@ -1,0 +1,1 @@
+"""Curves whose control points and weights are optimised for length under a clearance."""

@@ -1,0 +1,371 @@
+"""Length-minimising optimisers for a curve under sampled clearance constraints.
+
+One problem (:class:`CurveProblem`: a curve layout, the arm, the obstacles, the required
+clearance and the constraint samples), two ways to solve it: scipy's SLSQP with the analytic
+gradients of length and constraints, or a metaheuristic from mealpy on length plus a penalty
+for every violated sampled constraint. Either result is then certified over the whole curve by
+the caller (:func:`planners.optimised._clearance.certify_curve`).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from harness.geometry import Obstacle
+from harness.kinematics import Arm
+from planners.optimised._clearance import tip_constraints
+from planners.optimised._model import CurveModel
+
+__all__ = [
+    "BOA_MISSING",
+    "METAHEURISTICS",
+    "OPTIMIZERS",
+    "CurveProblem",
+    "OptimiserRun",
+    "run_metaheuristic",
+    "run_slsqp",
+]
+
+FloatArray = NDArray[np.float64]
+WEIGHT_BOUNDS = (0.2, 5.0)
+PENALTY_PER_CM = 1000.0
+SLSQP_FTOL = 1e-4  # [cm] the window minima make the tail slow; this is far below 1 %
+
+# Name in a scenario file -> (mealpy module, class): the paper's metaheuristics.
+METAHEURISTICS: dict[str, tuple[str, str]] = {
+    "pso": ("mealpy.swarm_based.PSO", "OriginalPSO"),
+    "gwo": ("mealpy.swarm_based.GWO", "OriginalGWO"),
+    "woa": ("mealpy.swarm_based.WOA", "OriginalWOA"),
+    # The social spider optimiser; mealpy's "SSO" is the unrelated salp swarm optimiser.
+    "sspidero": ("mealpy.swarm_based.SSpiderO", "OriginalSSpiderO"),
+}
+OPTIMIZERS = ("slsqp", *METAHEURISTICS, "boa")
+BOA_MISSING = (
+    "the butterfly optimisation algorithm (BOA, Arora and Singh 2019) is not available: "
+    "mealpy 3.0.3 has no BOA and no installed package provides one (opytimizer 5.0.1 "
+    "does, as opytimizer.optimizers.swarm.BOA, but it is not a project dependency)"
+)
+
+
+@dataclass(frozen=True)
+class CurveProblem:
+    """Minimise the curve's arc length subject to clearance along dense curve samples.
+
+    The samples are grouped in windows of ``window`` consecutive parameters; each window
+    constraint is the smallest value over one window, so a few constraints per obstacle
+    follow the curve's local closest approach (their gradient is the gradient at the
+    window's worst sample, as the envelope theorem gives for a smooth minimum).
+
+    Attributes:
+        model: the curve layout.
+        arm: the arm.
+        obstacles: the obstacles.
+        required_cm: clearance to keep at the samples [cm] (the scenario's margin plus the
+            safety margin the certification needs between samples).
+        samples: curve parameters where the constraints are evaluated, shape (W * window,).
+        window: samples per window.
+        lower: lower bounds of theta, shape (D,).
+        upper: upper bounds of theta, shape (D,).
+        active: which window constraints SLSQP imposes, shape (W, G) (None: all). Leaving
+            out those far from binding keeps its subproblems small; the caller checks every
+            sample afterwards and certifies the whole curve.
+    """
+
+    model: CurveModel
+    arm: Arm
+    obstacles: Sequence[Obstacle]
+    required_cm: float
+    samples: FloatArray
+    window: int
+    lower: FloatArray
+    upper: FloatArray
+    active: NDArray[np.bool_] | None = None
+    _cache: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
+
+    def _memo(self, key: str, make: Callable[[], object]) -> Any:
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    @property
+    def quad_basis(self) -> tuple[FloatArray, FloatArray]:
+        """Basis matrices at the arc-length quadrature nodes (computed once)."""
+        return self._memo("quad", lambda: self.model.basis(self.model.quadrature.u))
+
+    @property
+    def sample_basis(self) -> tuple[FloatArray, FloatArray]:
+        """Basis matrices at every constraint sample (computed once)."""
+        return self._memo("samples", lambda: self.model.basis(self.samples))
+
+    @property
+    def _imposed(self) -> tuple[NDArray[np.intp], NDArray[np.bool_], tuple[FloatArray, FloatArray]]:
+        """Windows that hold an imposed constraint, their column mask, their samples' basis."""
+
+        def make() -> object:
+            n_windows = self.samples.size // self.window
+            g = len(self.obstacles) + 5
+            active = np.ones((n_windows, g), bool) if self.active is None else self.active
+            used = np.flatnonzero(active.any(axis=1))
+            rows = (used[:, None] * self.window + np.arange(self.window)).ravel()
+            nb, dnb = self.sample_basis
+            return used, active[used], (nb[rows], dnb[rows])
+
+        return self._memo("imposed", make)
+
+    def length(self, theta: FloatArray) -> float:
+        """Arc length [cm]."""
+        return self.model.length(theta, self.quad_basis)
+
+    def length_and_gradient(self, theta: FloatArray) -> tuple[float, FloatArray]:
+        """Arc length [cm] and its gradient, shape (D,)."""
+        return self.model.length_and_gradient(theta, self.quad_basis)
+
+    def sample_constraints(self, theta: FloatArray) -> FloatArray:
+        """Every constraint at every sample, shape (K, G) [cm]; >= 0 when satisfied."""
+        xy = self.model.points(theta, self.sample_basis[0])
+        return tip_constraints(
+            self.arm, self.obstacles, xy, self.required_cm, gradient=False
+        ).values
+
+    def window_constraints(self, theta: FloatArray) -> FloatArray:
+        """Every window constraint, shape (W, G) [cm]."""
+        values = self.sample_constraints(theta)
+        return values.reshape(-1, self.window, values.shape[1]).min(axis=1)
+
+    def _imposed_values(self, theta: FloatArray) -> FloatArray:
+        _, _, basis = self._imposed
+        xy = self.model.points(theta, basis[0])
+        values = tip_constraints(self.arm, self.obstacles, xy, self.required_cm, gradient=False)
+        return values.values.reshape(-1, self.window, values.values.shape[1])
+
+    def constraints(self, theta: FloatArray) -> FloatArray:
+        """The imposed window constraints, flattened, shape (C,) [cm]."""
+        _, mask, _ = self._imposed
+        return self._imposed_values(theta).min(axis=1)[mask]
+
+    def constraints_and_jacobian(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The imposed window constraints and their Jacobian by theta, (C,) and (C, D)."""
+        _, mask, (nb, dnb) = self._imposed
+        per_sample = self._imposed_values(theta)
+        n_used, _, g = per_sample.shape
+        worst = per_sample.argmin(axis=1)  # (U, G)
+        rows = (np.arange(n_used)[:, None] * self.window + worst)[mask]
+        cols = np.broadcast_to(np.arange(g), (n_used, g))[mask]
+        values = per_sample.min(axis=1)[mask]
+        picked, where = np.unique(rows, return_inverse=True)
+        jets = self.model.jets(theta, (nb[picked], dnb[picked]))
+        tc = tip_constraints(self.arm, self.obstacles, jets.point, self.required_cm)
+        grad = tc.gradient[where, cols]  # (C, 2)
+        return values, np.einsum("ci,cid->cd", grad, jets.d_point[where])
+
+    def violation(self, theta: FloatArray) -> float:
+        """Sum of the constraint violations over all samples [cm]; 0 when all hold."""
+        return float(np.sum(np.maximum(-self.sample_constraints(theta), 0.0)))
+
+    def worst(self, theta: FloatArray) -> float:
+        """The smallest constraint value over all samples [cm] (negative: violated)."""
+        return float(self.sample_constraints(theta).min())
+
+
+@dataclass(frozen=True)
+class OptimiserRun:
+    """The outcome of one optimiser run.
+
+    Attributes:
+        theta: the best parameters found, shape (D,).
+        length_cm: their arc length [cm].
+        violation_cm: their summed sampled constraint violation [cm].
+        iterations: optimiser iterations (SLSQP steps or metaheuristic epochs).
+        evaluations: objective evaluations.
+        time_s: wall-clock time [s].
+        history: (time [s] since the start, best feasible length [cm]) at each improvement.
+        message: the optimiser's own status line.
+    """
+
+    theta: FloatArray
+    length_cm: float
+    violation_cm: float
+    iterations: int
+    evaluations: int
+    time_s: float
+    history: tuple[tuple[float, float], ...]
+    message: str
+
+
+class _Memo:
+    """Caches the constraints and Jacobian of the last theta (SLSQP asks for both)."""
+
+    def __init__(self, problem: CurveProblem) -> None:
+        self.problem = problem
+        self.key: bytes = b""
+        self.value: tuple[FloatArray, FloatArray] = (np.zeros(0), np.zeros((0, 0)))
+
+    def __call__(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        key = np.asarray(theta, dtype=float).tobytes()
+        if key != self.key:
+            self.key, self.value = key, self.problem.constraints_and_jacobian(theta)
+        return self.value
+
+
+def run_slsqp(
+    problem: CurveProblem, theta0: FloatArray, *, max_iterations: int, budget_s: float
+) -> OptimiserRun:
+    """Minimise length under the sampled constraints with SLSQP and analytic gradients.
+
+    Args:
+        problem: the problem.
+        theta0: starting parameters, shape (D,).
+        max_iterations: SLSQP iteration limit.
+        budget_s: wall-clock budget [s]; the run stops at the first iteration past it.
+    """
+    t0 = time.perf_counter()
+    memo = _Memo(problem)
+    history: list[tuple[float, float]] = []
+    count = {"evals": 0, "iters": 0}
+
+    def fun(theta: FloatArray) -> tuple[float, FloatArray]:
+        count["evals"] += 1
+        return problem.length_and_gradient(theta)
+
+    class _OutOfTime(Exception):
+        pass
+
+    best: dict[str, FloatArray] = {"theta": np.asarray(theta0, dtype=float)}
+
+    def step(theta: FloatArray) -> None:
+        count["iters"] += 1
+        values, _ = memo(theta) if imposed else (np.zeros(1), None)
+        if values.min() >= 0.0:
+            best["theta"] = np.array(theta)
+            history.append((time.perf_counter() - t0, problem.length(theta)))
+        if time.perf_counter() - t0 > budget_s:
+            raise _OutOfTime
+
+    bounds = list(zip(problem.lower, problem.upper, strict=True))
+    x0 = np.clip(theta0, problem.lower, problem.upper)
+    imposed = problem.constraints(x0).size > 0
+    constraints = (
+        [{"type": "ineq", "fun": lambda th: memo(th)[0], "jac": lambda th: memo(th)[1]}]
+        if imposed
+        else []
+    )
+    message = ""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            result = minimize(
+                fun,
+                x0,
+                jac=True,
+                method="SLSQP",
+                bounds=bounds,
+                constraints=constraints,
+                callback=step,
+                options={"maxiter": max_iterations, "ftol": SLSQP_FTOL},
+            )
+        theta = np.asarray(result.x, dtype=float)
+        message = str(result.message)
+    except _OutOfTime:
+        theta = best["theta"]
+        message = "budget spent"
+    return OptimiserRun(
+        theta=theta,
+        length_cm=problem.length(theta),
+        violation_cm=problem.violation(theta),
+        iterations=count["iters"],
+        evaluations=count["evals"],
+        time_s=time.perf_counter() - t0,
+        history=tuple(history),
+        message=message,
+    )
+
+
+def _mealpy_optimizer(name: str, epochs: int, population: int) -> object:
+    import importlib
+
+    module, cls = METAHEURISTICS[name]
+    return getattr(importlib.import_module(module), cls)(epoch=epochs, pop_size=population)
+
+
+def run_metaheuristic(
+    problem: CurveProblem,
+    theta0: FloatArray,
+    name: str,
+    *,
+    epochs: int,
+    population: int,
+    budget_s: float,
+    seed: int,
+) -> OptimiserRun:
+    """Minimise length plus a penalty on violated sampled constraints with a mealpy optimiser.
+
+    The starting population holds ``theta0`` and ``population - 1`` points drawn uniformly in
+    the bounds from ``seed``; mealpy's own generator gets the same seed, so a run that ends on
+    its epoch count repeats exactly.
+
+    Args:
+        problem: the problem.
+        theta0: the seed parameters, shape (D,).
+        name: a key of :data:`METAHEURISTICS`.
+        epochs: epochs (iterations) to run.
+        population: population size.
+        budget_s: wall-clock budget [s], also a mealpy termination condition.
+        seed: random seed.
+    """
+    from mealpy import FloatVar  # type: ignore[import-untyped]
+
+    t0 = time.perf_counter()
+    history: list[tuple[float, float]] = []
+    best = {"length": np.inf, "fitness": np.inf}
+    count = {"evals": 0}
+    best_theta = {"theta": np.clip(theta0, problem.lower, problem.upper)}
+
+    def objective(theta: FloatArray) -> float:
+        count["evals"] += 1
+        length = problem.length(theta)
+        violation = problem.violation(theta)
+        fitness = length + PENALTY_PER_CM * violation
+        if violation == 0.0 and length < best["length"]:
+            best["length"] = length
+            history.append((time.perf_counter() - t0, length))
+        if fitness < best["fitness"]:
+            best["fitness"] = fitness
+            best_theta["theta"] = np.array(theta)
+        return fitness
+
+    rng = np.random.default_rng(seed)
+    start = rng.uniform(problem.lower, problem.upper, size=(population, problem.lower.size))
+    start[0] = best_theta["theta"]
+    model = _mealpy_optimizer(name, epochs, population)
+    fn: Callable[..., object] = model.solve  # type: ignore[attr-defined]
+    fn(
+        {
+            "obj_func": objective,
+            "bounds": FloatVar(lb=problem.lower, ub=problem.upper),
+            "minmax": "min",
+            "log_to": None,
+        },
+        termination={"max_epoch": epochs, "max_time": budget_s},
+        starting_solutions=start,
+        seed=seed,
+    )
+    epochs_run = len(model.history.list_global_best_fit)  # type: ignore[attr-defined]
+    theta = best_theta["theta"]
+    return OptimiserRun(
+        theta=theta,
+        length_cm=problem.length(theta),
+        violation_cm=problem.violation(theta),
+        iterations=epochs_run,
+        evaluations=count["evals"],
+        time_s=time.perf_counter() - t0,
+        history=tuple(history),
+        message=f"{name}: {epochs_run} epochs",
+    )

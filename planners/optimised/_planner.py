@@ -1,0 +1,286 @@
+"""The shared planner behind ``bezier_opt`` and ``nurbs_opt``: seed, optimise, certify.
+
+1. Seed: the reference path (the ``shortest`` planner's tip path, or one given to the
+   constructor) fitted by least squares (:meth:`CurveModel.fit`).
+2. Optimise: SLSQP with analytic gradients, or a mealpy metaheuristic with a penalty, on the
+   arc length under the clearance constraints at ``samples`` curve parameters, each kept
+   ``margin_cm`` above the scenario's ``[task] min_clearance_cm``.
+3. Certify the result at every point of the curve (:func:`certify_curve`); if it fails,
+   double the margin and the samples and optimise again from the last result, up to
+   ``MAX_ROUNDS`` times. A curve that is never certified is no path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners.optimised._clearance import CurveCertificate, certify_curve
+from planners.optimised._model import CurveModel
+from planners.optimised._optimise import (
+    BOA_MISSING,
+    METAHEURISTICS,
+    OPTIMIZERS,
+    WEIGHT_BOUNDS,
+    CurveProblem,
+    OptimiserRun,
+    run_metaheuristic,
+    run_slsqp,
+)
+
+if TYPE_CHECKING:
+    from harness.fields import Fields
+    from harness.scenario import Scenario
+
+__all__ = ["OptimisedCurvePlanner", "ReferenceFn", "shortest_reference"]
+
+FloatArray = NDArray[np.float64]
+ReferenceFn = Callable[["Scenario"], FloatArray]
+MAX_ROUNDS = 6
+DEFAULT_SAMPLES = 1001
+DEFAULT_CONSTRAINT_SAMPLES = 32  # windows
+DEFAULT_MARGIN_CM = 0.02
+DEFAULT_EPOCHS = 60
+DEFAULT_POPULATION = 30
+DEFAULT_SEARCH_RADIUS_CM = 4.0
+SLSQP_ITERATIONS = 100
+WINDOW = 8  # samples per constraint window
+SCREEN_CM = 1.5  # SLSQP imposes only the sampled constraints this close to binding
+
+
+def shortest_reference(scenario: Scenario) -> FloatArray:
+    """The tip path of the scenario's reference, the ``shortest`` planner, shape (N, 2) [cm].
+
+    Raises:
+        PlanningError: no ``shortest`` planner is installed.
+    """
+    from harness.fields import Fields
+    from planners import planner_class
+
+    try:
+        cls = planner_class("shortest")
+    except KeyError:
+        raise PlanningError(
+            "the optimised curves are seeded from the 'shortest' planner, which is not installed"
+        ) from None
+    planner = cls.from_fields("shortest", Fields({}, file=None, path="planners.shortest"))
+    return np.asarray(planner.solve(scenario, budget_s=10.0, seed=0).path.xy, dtype=float)
+
+
+class OptimisedCurvePlanner(Planner):
+    """A curve whose interior control points and weights minimise length under clearance.
+
+    Scenario inputs common to ``bezier_opt`` and ``nurbs_opt``: ``optimizer`` (one of
+    :data:`OPTIMIZERS`, default ``"slsqp"``), ``epochs`` and ``population`` (metaheuristics),
+    ``search_radius_cm`` (metaheuristics: how far from the seed a control point may move
+    [cm]), ``constraint_samples`` (curve parameters where clearance is imposed), ``margin_cm``
+    (extra clearance at those samples so the certificate can close between them [cm]) and
+    ``samples`` (points of the returned path).
+    """
+
+    kind = "optimised"  # overridden by each planner module
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        optimizer: str,
+        epochs: int = DEFAULT_EPOCHS,
+        population: int = DEFAULT_POPULATION,
+        search_radius_cm: float = DEFAULT_SEARCH_RADIUS_CM,
+        constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES,
+        margin_cm: float = DEFAULT_MARGIN_CM,
+        samples: int = DEFAULT_SAMPLES,
+        reference: ReferenceFn | None = None,
+    ) -> None:
+        super().__init__(name)
+        if optimizer not in OPTIMIZERS:
+            raise ValueError(
+                f"optimizer must be one of {', '.join(OPTIMIZERS)} (got {optimizer!r})"
+            )
+        self.optimizer = optimizer
+        self.epochs = epochs
+        self.population = population
+        self.search_radius_cm = search_radius_cm
+        self.constraint_samples = constraint_samples
+        self.margin_cm = margin_cm
+        self.samples = samples
+        self.reference: ReferenceFn = reference or shortest_reference
+        self.curve: Any = None
+        self.certificate: CurveCertificate | None = None
+
+    # -- what each planner module defines -------------------------------------------------
+    def model(self, scenario: Scenario) -> CurveModel:
+        """The curve layout for this scenario (start and goal fixed)."""
+        raise NotImplementedError
+
+    def layout_inputs(self) -> dict[str, Any]:
+        """The layout's own inputs (degree, or order and number of points)."""
+        raise NotImplementedError
+
+    # -- reading the table ----------------------------------------------------------------
+    @staticmethod
+    def common_options(fields: Fields) -> dict[str, Any]:
+        """Read the options of :class:`OptimisedCurvePlanner` from a planner table."""
+        optimizer = fields.string("optimizer", "slsqp")
+        if optimizer == "boa":
+            fields.fail("optimizer", BOA_MISSING, optimizer)
+        if optimizer not in OPTIMIZERS:
+            fields.fail("optimizer", f"must be one of {', '.join(OPTIMIZERS)}", optimizer)
+        margin = fields.number("margin_cm", DEFAULT_MARGIN_CM, positive=True)
+        return {
+            "optimizer": optimizer,
+            "epochs": fields.integer("epochs", DEFAULT_EPOCHS, minimum=1),
+            "population": fields.integer("population", DEFAULT_POPULATION, minimum=4),
+            "search_radius_cm": fields.number(
+                "search_radius_cm", DEFAULT_SEARCH_RADIUS_CM, positive=True
+            ),
+            "constraint_samples": fields.integer(
+                "constraint_samples", DEFAULT_CONSTRAINT_SAMPLES, minimum=8
+            ),
+            "margin_cm": margin,
+            "samples": fields.integer("samples", DEFAULT_SAMPLES, minimum=2),
+        }
+
+    def inputs(self) -> dict[str, Any]:
+        """The layout, the optimiser and its options, and the optimised curve once solved."""
+        out: dict[str, Any] = {
+            **self.layout_inputs(),
+            "optimizer": self.optimizer,
+            "constraint_samples": self.constraint_samples,
+            "margin_cm": self.margin_cm,
+            "samples": self.samples,
+        }
+        if self.optimizer in METAHEURISTICS:
+            out |= {
+                "epochs": self.epochs,
+                "population": self.population,
+                "search_radius_cm": self.search_radius_cm,
+            }
+        if self.curve is not None:
+            out |= {
+                "control_points_cm": self.curve.control_points.tolist(),
+                "weights": self.curve.weights.tolist(),
+                "knot_vector": self.curve.knots.tolist(),
+            }
+        return out
+
+    # -- solving --------------------------------------------------------------------------
+    def _problem(
+        self, scenario: Scenario, model: CurveModel, theta0: FloatArray, required: float, k: int
+    ) -> CurveProblem:
+        (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+        m = model.n_free_points
+        pad = scenario.arm.reach
+        lo_pts = np.tile([x0 - pad, y0 - pad], m)
+        hi_pts = np.tile([x1 + pad, y1 + pad], m)
+        if self.optimizer in METAHEURISTICS:
+            lo_pts = np.maximum(lo_pts, theta0[: 2 * m] - self.search_radius_cm)
+            hi_pts = np.minimum(hi_pts, theta0[: 2 * m] + self.search_radius_cm)
+        lower = np.concatenate([lo_pts, np.full(m, WEIGHT_BOUNDS[0])])
+        upper = np.concatenate([hi_pts, np.full(m, WEIGHT_BOUNDS[1])])
+        lo, hi = model.domain
+        problem = CurveProblem(
+            model=model,
+            arm=scenario.arm,
+            obstacles=scenario.obstacles,
+            required_cm=required,
+            samples=np.linspace(lo, hi, k * WINDOW),
+            window=WINDOW,
+            lower=lower,
+            upper=upper,
+        )
+        if self.optimizer != "slsqp":
+            return problem
+        return dataclasses.replace(problem, active=problem.window_constraints(theta0) < SCREEN_CM)
+
+    def _optimise(
+        self, problem: CurveProblem, theta0: FloatArray, budget_s: float, seed: int
+    ) -> OptimiserRun:
+        if self.optimizer == "slsqp":
+            return run_slsqp(problem, theta0, max_iterations=SLSQP_ITERATIONS, budget_s=budget_s)
+        return run_metaheuristic(
+            problem,
+            theta0,
+            self.optimizer,
+            epochs=self.epochs,
+            population=self.population,
+            budget_s=budget_s,
+            seed=seed,
+        )
+
+    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+        """Seed, optimise and certify the curve (see the module docstring).
+
+        Raises:
+            NoPath: ``"budget"`` when no certified curve was found in ``MAX_ROUNDS`` rounds or
+                the budget, ``"clearance"`` when even the seed cannot be fitted.
+        """
+        t0 = time.perf_counter()
+        reference = self.reference(scenario)
+        t_ref = time.perf_counter() - t0
+        model = self.model(scenario)
+        theta = model.fit(reference)
+        seed_length = model.length(theta, model.basis(model.quadrature.u))
+        required = float(scenario.min_clearance_cm)
+        margin, k = self.margin_cm, self.constraint_samples
+        history: list[tuple[float, float]] = []
+        iterations = evaluations = 0
+        cert_time = 0.0
+        cert: CurveCertificate | None = None
+        run: OptimiserRun | None = None
+        for _ in range(MAX_ROUNDS):
+            left = budget_s - (time.perf_counter() - t0)
+            if left <= 0.0:
+                break
+            problem = self._problem(scenario, model, theta, required + margin, k)
+            t_run = time.perf_counter() - t0
+            run = self._optimise(problem, theta, left, seed)
+            history += [(t_run + t, length) for t, length in run.history]
+            iterations += run.iterations
+            evaluations += run.evaluations
+            theta = run.theta
+            if problem.worst(theta) < -0.5 * margin:
+                continue  # a sample left out by the screening came to bind: screen again
+            t_cert = time.perf_counter()
+            cert = certify_curve(model, theta, scenario.arm, scenario.obstacles, required)
+            cert_time += time.perf_counter() - t_cert
+            if cert.ok:
+                break
+            margin, k = 2.0 * margin, 2 * k
+        elapsed = time.perf_counter() - t0
+        if cert is None or run is None or not cert.ok:
+            why = cert.reason if cert is not None else "no optimiser round fitted the budget"
+            raise NoPath(self.name, "budget", f"{self.optimizer}: {why}")
+        self.curve = model.curve(theta)
+        self.certificate = cert
+        lo, hi = model.domain
+        u = np.linspace(lo, hi, self.samples)
+        xy = self.curve.evaluate(u)
+        xy[0], xy[-1] = scenario.start, scenario.goal
+        stats = PlanStats(
+            time_s=elapsed,
+            iterations=iterations,
+            states=0,
+            collision_checks=evaluations * k + cert.intervals,
+            deterministic=self.optimizer == "slsqp",
+            history=tuple(history),
+            extra={
+                "reference_time_s": t_ref,
+                "certificate_time_s": cert_time,
+                "seed_length_cm": seed_length,
+                "length_cm": run.length_cm,
+                "certified_clearance_cm": cert.lower_bound_cm,
+                "certificate_intervals": float(cert.intervals),
+                "margin_cm": margin,
+                "constraint_samples": float(k),
+                "evaluations": float(evaluations),
+            },
+        )
+        return Solution(SampledPath(u, xy), stats)

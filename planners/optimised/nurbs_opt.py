@@ -1,0 +1,65 @@
+"""``nurbs_opt``: a NURBS of a chosen order and number of control points, optimised for length."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from planners.optimised._model import CurveModel
+from planners.optimised._planner import OptimisedCurvePlanner, ReferenceFn
+
+if TYPE_CHECKING:
+    from harness.fields import Fields
+    from harness.scenario import Scenario
+
+__all__ = ["PLANNER", "OptimisedNurbsPlanner"]
+
+DEFAULT_ORDER = 4
+DEFAULT_POINTS = 8
+
+
+class OptimisedNurbsPlanner(OptimisedCurvePlanner):
+    """A NURBS of ``order`` (default 4, cubic) over ``control_points`` points (default 8).
+
+    The knot vector is open uniform. Scenario inputs (``[planners.NAME]`` with
+    ``kind = "nurbs_opt"``): ``order`` (>= 2), ``control_points`` (a count, >= order and
+    >= 3) and the options of :class:`OptimisedCurvePlanner`.
+    """
+
+    kind = "nurbs_opt"
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        order: int,
+        n_points: int,
+        reference: ReferenceFn | None = None,
+        **options: Any,
+    ) -> None:
+        super().__init__(name, reference=reference, **options)
+        self.order = order
+        self.n_points = n_points
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> OptimisedNurbsPlanner:
+        """Read ``order``, ``control_points`` and the common options."""
+        order = fields.integer("order", DEFAULT_ORDER, minimum=2)
+        n_points = fields.integer("control_points", DEFAULT_POINTS, minimum=3)
+        if n_points < order:
+            fields.fail(
+                "control_points",
+                f"a NURBS of order {order} needs at least {order} control points",
+                n_points,
+            )
+        return cls(name, order=order, n_points=n_points, **cls.common_options(fields))
+
+    def model(self, scenario: Scenario) -> CurveModel:
+        """The NURBS layout with an open uniform knot vector."""
+        return CurveModel.nurbs(scenario.start, scenario.goal, self.order, self.n_points)
+
+    def layout_inputs(self) -> dict[str, Any]:
+        """Order and number of control points."""
+        return {"order": self.order, "control_points": self.n_points}
+
+
+PLANNER = OptimisedNurbsPlanner
