@@ -149,9 +149,9 @@ class CurveModel:
 
     @cached_property
     def quadrature(self) -> Quadrature:
-        """Gauss nodes for the arc length: at least 16 pieces over the whole domain."""
+        """Gauss nodes for the arc length: at least 32 pieces over the whole domain."""
         spans = len(np.unique(self.knots[self.degree : self.n_points + 1])) - 1
-        return _gauss(self.knots, self.degree, self.n_points, max(1, -(-16 // spans)))
+        return _gauss(self.knots, self.degree, self.n_points, max(2, -(-32 // spans)))
 
     def jets(self, theta: FloatArray, basis: tuple[FloatArray, FloatArray]) -> CurveJets:
         """Points, tangents and their derivatives with respect to ``theta``.
