@@ -137,7 +137,7 @@ class OptimisedCurvePlanner(Planner):
         return {
             "optimizer": optimizer,
             "epochs": fields.integer("epochs", DEFAULT_EPOCHS, minimum=1),
-            "population": fields.integer("population", DEFAULT_POPULATION, minimum=4),
+            "population": fields.integer("population", DEFAULT_POPULATION, minimum=5),
             "search_radius_cm": fields.number(
                 "search_radius_cm", DEFAULT_SEARCH_RADIUS_CM, positive=True
             ),
@@ -242,7 +242,9 @@ class OptimisedCurvePlanner(Planner):
             problem = self._problem(scenario, model, theta, required + margin, k)
             t_run = time.perf_counter() - t0
             run = self._optimise(problem, theta, left, seed)
-            history += [(t_run + t, length) for t, length in run.history]
+            for t, length in run.history:
+                if not history or length < history[-1][1]:
+                    history.append((t_run + t, length))
             iterations += run.iterations
             evaluations += run.evaluations
             theta = run.theta

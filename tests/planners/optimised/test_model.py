@@ -73,10 +73,7 @@ def test_length_and_its_gradient(name: str) -> None:
     eps = 1e-6
     fd = np.array(
         [
-            (
-                model.curve(theta + eps * e).arc_length()
-                - model.curve(theta - eps * e).arc_length()
-            )
+            (model.curve(theta + eps * e).arc_length() - model.curve(theta - eps * e).arc_length())
             / (2 * eps)
             for e in np.eye(theta.size)
         ]

@@ -1,0 +1,172 @@
+"""bezier_opt and nurbs_opt end to end: built from scenario tables, densely re-checked."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.errors import ScenarioError
+from harness.scenario import Scenario, load_scenario
+from harness.workspace import PointClass, classify_points
+from planners import NoPath, build_planner, check_path, planner_class
+from planners.optimised._planner import OptimisedCurvePlanner
+
+DENSE = 200_001
+TABLES = {
+    "bezier_opt": 'kind = "bezier_opt"\ndegree = 6',
+    "nurbs_opt": 'kind = "nurbs_opt"\norder = 4\ncontrol_points = 8',
+}
+
+
+def _with_planner(
+    edited_case: Callable[..., Path], table: str, *extra: tuple[str, str], case: str = "case2"
+) -> Scenario:
+    path = edited_case(("[paper]\n", f"[planners.opt]\n{table}\n\n[paper]\n"), *extra)
+    if case == "case1":
+        text = path.read_text(encoding="utf-8")
+        for old, new in (
+            ("center = [34.0, 17.0]", "center = [37.0, 15.0]"),
+            ("center = [18.0, 31.0]", "center = [35.0, 36.0]"),
+            ("center = [8.0, 42.0]", "center = [15.0, 36.0]"),
+            ("center = [-12.0, 36.0]", "center = [-11.0, 39.0]"),
+        ):
+            text = text.replace(old, new, 1)
+        path.write_text(text, encoding="utf-8")
+    return load_scenario(path)
+
+
+def _planner(scenario: Scenario, seed_polyline, case: str) -> OptimisedCurvePlanner:
+    planner = build_planner(scenario, "opt")
+    assert isinstance(planner, OptimisedCurvePlanner)
+    polyline = seed_polyline(case)
+    planner.reference = lambda _scenario: polyline
+    return planner
+
+
+def _dense(scenario: Scenario, planner: OptimisedCurvePlanner) -> tuple[np.ndarray, float]:
+    """Every point of the curve at a 1/200,000 parameter step, checked by the workspace map."""
+    lo, hi = planner.curve.domain
+    xy = planner.curve.evaluate(np.linspace(lo, hi, DENSE))
+    found = classify_points(scenario, xy)
+    return found.classes, float(found.min_clearance.min())
+
+
+def _polyline_length(xy: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(xy, axis=0).T).sum())
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+@pytest.mark.parametrize("kind", TABLES)
+def test_slsqp_curve_is_clear_everywhere_and_short(
+    edited_case, seed_polyline, kind: str, case: str
+) -> None:
+    scenario = _with_planner(edited_case, TABLES[kind], case=case)
+    planner = _planner(scenario, seed_polyline, case)
+    solution = planner.solve(scenario, budget_s=5.0, seed=0)
+    classes, dense_min = _dense(scenario, planner)
+    assert np.all(classes == PointClass.ACCEPTABLE)
+    assert dense_min > 0.0
+    assert solution.stats.extra["certified_clearance_cm"] <= dense_min
+    # The returned samples pass the harness's own check and end on the start and goal.
+    check = check_path(scenario, "opt", solution.path)
+    assert check.min_clearance_cm >= dense_min
+    length = planner.curve.arc_length()
+    reference = _polyline_length(seed_polyline(case))
+    assert length <= 1.01 * reference
+    assert length >= np.hypot(*np.subtract(scenario.goal, scenario.start))
+    assert solution.stats.deterministic
+    assert solution.stats.iterations > 0
+
+
+@pytest.mark.parametrize("kind", TABLES)
+def test_a_clearance_margin_holds_at_every_point(edited_case, seed_polyline, kind: str) -> None:
+    scenario = _with_planner(
+        edited_case,
+        TABLES[kind],
+        ("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 0.75"),
+    )
+    assert scenario.min_clearance_cm == 0.75
+    planner = _planner(scenario, seed_polyline, "case2")
+    planner.solve(scenario, budget_s=5.0, seed=0)
+    classes, dense_min = _dense(scenario, planner)
+    assert np.all(classes == PointClass.ACCEPTABLE)
+    assert dense_min >= 0.75
+
+
+def _pso(edited_case, epochs: int = 6) -> Scenario:
+    table = f'{TABLES["nurbs_opt"]}\noptimizer = "pso"\nepochs = {epochs}\npopulation = 10'
+    return _with_planner(edited_case, table)
+
+
+def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, seed_polyline) -> None:
+    scenario = _pso(edited_case)
+    planner = _planner(scenario, seed_polyline, "case2")
+    first = planner.solve(scenario, budget_s=30.0, seed=3)
+    points = planner.curve.control_points.copy()
+    again = planner.solve(scenario, budget_s=30.0, seed=3)
+    np.testing.assert_array_equal(planner.curve.control_points, points)
+    np.testing.assert_array_equal(first.path.xy, again.path.xy)
+    planner.solve(scenario, budget_s=30.0, seed=4)
+    assert not np.array_equal(planner.curve.control_points, points)
+    assert not first.stats.deterministic
+    lengths = [length for _, length in first.stats.history]
+    assert lengths and all(b < a for a, b in itertools.pairwise(lengths))
+    classes, dense_min = _dense(scenario, planner)
+    assert np.all(classes == PointClass.ACCEPTABLE) and dense_min > 0.0
+
+
+def test_slsqp_repeats_exactly(edited_case, seed_polyline) -> None:
+    scenario = _with_planner(edited_case, TABLES["bezier_opt"])
+    planner = _planner(scenario, seed_polyline, "case2")
+    a = planner.solve(scenario, budget_s=5.0, seed=0)
+    b = planner.solve(scenario, budget_s=5.0, seed=9)
+    np.testing.assert_array_equal(a.path.xy, b.path.xy)
+
+
+def test_no_certified_curve_is_no_path(edited_case) -> None:
+    """Seeded on the straight line through the obstacles with no room to move: no path."""
+    table = f'{TABLES["bezier_opt"]}\noptimizer = "gwo"\nepochs = 2\npopulation = 5'
+    scenario = _with_planner(edited_case, f"{table}\nsearch_radius_cm = 0.01")
+    planner = build_planner(scenario, "opt")
+    assert isinstance(planner, OptimisedCurvePlanner)
+    planner.reference = lambda s: np.array([s.start, s.goal])
+    with pytest.raises(NoPath) as err:
+        planner.solve(scenario, budget_s=5.0, seed=0)
+    assert err.value.reason == "budget"
+    assert planner.curve is None
+
+
+@pytest.mark.parametrize(
+    ("line", "field", "words"),
+    [
+        ('optimizer = "annealing"', "planners.opt.optimizer", "must be one of slsqp, pso"),
+        ('optimizer = "boa"', "planners.opt.optimizer", "BOA"),
+        ("budget_s = 0.0", "planners.opt.budget_s", "positive"),
+        ("budget_s = -1.0", "planners.opt.budget_s", "positive"),
+        ("epochs = 0", "planners.opt.epochs", "at least 1"),
+        ("margin_cm = 0.0", "planners.opt.margin_cm", "positive"),
+        ("degree = 1", "planners.opt.degree", "at least 2"),
+    ],
+)
+def test_bad_options_name_the_file_and_field(edited_case, line: str, field: str, words: str):
+    table = TABLES["bezier_opt"].replace("degree = 6", "") + f"\n{line}"
+    scenario = _with_planner(edited_case, table)
+    with pytest.raises(ScenarioError) as err:
+        build_planner(scenario, "opt")
+    message = str(err.value)
+    assert "edited.toml" in message and field in message and words in message
+
+
+def test_nurbs_needs_enough_control_points(edited_case) -> None:
+    scenario = _with_planner(edited_case, 'kind = "nurbs_opt"\norder = 5\ncontrol_points = 4')
+    with pytest.raises(ScenarioError, match=r"planners\.opt\.control_points.*order 5"):
+        build_planner(scenario, "opt")
+
+
+def test_both_kinds_are_registered() -> None:
+    assert planner_class("bezier_opt").kind == "bezier_opt"
+    assert planner_class("nurbs_opt").kind == "nurbs_opt"
