@@ -197,16 +197,37 @@ class CurveModel:
     ) -> tuple[float, FloatArray]:
         """Arc length [cm] by Gauss quadrature and its gradient (D,) [cm per unit of theta].
 
+        The gradient is sum_k g_k t_k . dC'_k/dtheta over the nodes, with g_k the quadrature
+        weights and t_k the unit tangents; the sums over nodes are matrix products with the
+        basis, so dC'/dtheta (K, 2, D) is never formed.
+
         Args:
             theta: parameters, shape (D,).
             basis: ``self.basis(self.quadrature.u)``.
         """
-        jets = self.jets(theta, basis)
-        speed = np.linalg.norm(jets.tangent, axis=1)
-        w = self.quadrature.weights
-        unit = jets.tangent / np.maximum(speed, 1e-12)[:, None]
-        grad = np.einsum("k,ki,kid->d", w, unit, jets.d_tangent)
-        return float(w @ speed), grad
+        nb, dnb = basis
+        points, weights = self.unpack(theta)
+        big_w = nb @ weights
+        d_big_w = dnb @ weights
+        c = (nb @ (weights[:, None] * points)) / big_w[:, None]
+        dc = ((dnb @ (weights[:, None] * points)) - c * d_big_w[:, None]) / big_w[:, None]
+        speed = np.sqrt(np.einsum("ki,ki->k", dc, dc))
+        a = (self.quadrature.weights / np.maximum(speed, 1e-12))[:, None] * dc / big_w[:, None]
+        # Points: dC'/dP_j = R_j' = (N_j' w_j - R_j W') / W with R_j = N_j w_j / W.
+        a_dw = a * (d_big_w / big_w)[:, None]
+        g_points = weights[:, None] * (dnb.T @ a - nb.T @ a_dw)
+        # Weights: dC'/dw_j = (N_j' (P_j - C) - N_j C') / W - N_j (P_j - C) W' / W^2.
+        a_c, adw_c = np.einsum("ki,ki->k", a, c), np.einsum("ki,ki->k", a_dw, c)
+        a_dc = np.einsum("ki,ki->k", a, dc)
+        g_weights = (
+            np.einsum("ji,ji->j", points, dnb.T @ a)
+            - dnb.T @ a_c
+            - nb.T @ a_dc
+            - np.einsum("ji,ji->j", points, nb.T @ a_dw)
+            + nb.T @ adw_c
+        )
+        grad = np.concatenate([g_points[1:-1].ravel(), g_weights[1:-1]])
+        return float(self.quadrature.weights @ speed), grad
 
     def points(self, theta: FloatArray, nb: FloatArray) -> FloatArray:
         """Curve points (K, 2) [cm] from the basis ``nb`` (K, n) of :meth:`basis`."""
