@@ -58,21 +58,26 @@ class TipConstraints:
 
 
 def _circles_link(
-    centers: FloatArray, a: FloatArray, b: FloatArray
+    centers: FloatArray, a: FloatArray, b: FloatArray, *, unit: bool = True
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Distances from circle centres (M, 2) to segments ab (K, 2), each (K, M) [cm].
 
     Returns:
         (d, t, n): the distances, the closest point's position t in [0, 1] along each
-        segment, and the unit vectors from the centres to the closest points (K, M, 2).
+        segment, and the unit vectors from the centres to the closest points (K, M, 2),
+        empty unless ``unit``.
     """
-    ab = (b - a)[:, None, :]
-    rel = centers[None, :, :] - a[:, None, :]
-    denom = np.maximum(np.einsum("kmi,kmi->km", ab, ab), 1e-300)
-    t = np.clip(np.einsum("kmi,kmi->km", rel, ab) / denom, 0.0, 1.0)
-    v = t[..., None] * ab - rel
-    d = np.sqrt(np.einsum("kmi,kmi->km", v, v))
-    return d, t, v / np.maximum(d, 1e-12)[..., None]
+    ax, ay = a[:, 0:1], a[:, 1:2]
+    abx, aby = b[:, 0:1] - ax, b[:, 1:2] - ay
+    rx, ry = centers[:, 0] - ax, centers[:, 1] - ay  # (K, M)
+    denom = np.maximum(abx * abx + aby * aby, 1e-300)
+    t = np.clip((rx * abx + ry * aby) / denom, 0.0, 1.0)
+    vx, vy = t * abx - rx, t * aby - ry
+    d = np.sqrt(vx * vx + vy * vy)
+    if not unit:
+        return d, t, np.zeros((0, 0, 2))
+    inv = 1.0 / np.maximum(d, 1e-12)
+    return d, t, np.stack([vx * inv, vy * inv], axis=-1)
 
 
 def _other_clearance(arm: Arm, obstacles: Sequence[Obstacle], xy: FloatArray) -> FloatArray:
@@ -114,8 +119,8 @@ def tip_constraints(
     if discs:
         centers = np.array([obstacles[i].center for i in discs])  # type: ignore[attr-defined]
         radii = np.array([obstacles[i].radius for i in discs])  # type: ignore[attr-defined]
-        d1, t_1, n1 = _circles_link(centers, np.zeros_like(elbow), elbow)
-        d2, t_2, n2 = _circles_link(centers, elbow, xy)
+        d1, t_1, n1 = _circles_link(centers, np.zeros_like(elbow), elbow, unit=gradient)
+        d2, t_2, n2 = _circles_link(centers, elbow, xy, unit=gradient)
         first = d1 < d2
         values[:, discs] = np.where(first, d1, d2) - radii - arm.link_radius - required_cm
     if others:

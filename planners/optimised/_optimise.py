@@ -37,6 +37,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 WEIGHT_BOUNDS = (0.2, 5.0)
 PENALTY_PER_CM = 1000.0
+FEASIBLE_TOLERANCE_CM = 1e-6  # an SLSQP iterate this close to its constraints counts
 SLSQP_FTOL = 1e-4  # [cm] the window minima make the tail slow; this is far below 1 %
 
 # Name in a scenario file -> (mealpy module, class): the paper's metaheuristics.
@@ -243,7 +244,7 @@ def run_slsqp(
     def step(theta: FloatArray) -> None:
         count["iters"] += 1
         values, _ = memo(theta) if imposed else (np.zeros(1), None)
-        if values.min() >= 0.0:
+        if values.min() >= -FEASIBLE_TOLERANCE_CM:
             best["theta"] = np.array(theta)
             history.append((time.perf_counter() - t0, problem.length(theta)))
         if time.perf_counter() - t0 > budget_s:

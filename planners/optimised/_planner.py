@@ -231,7 +231,7 @@ class OptimisedCurvePlanner(Planner):
         required = float(scenario.min_clearance_cm)
         margin, k = self.margin_cm, self.constraint_samples
         history: list[tuple[float, float]] = []
-        iterations = evaluations = 0
+        iterations = evaluations = rounds = 0
         cert_time = 0.0
         cert: CurveCertificate | None = None
         run: OptimiserRun | None = None
@@ -239,6 +239,7 @@ class OptimisedCurvePlanner(Planner):
             left = budget_s - (time.perf_counter() - t0)
             if left <= 0.0:
                 break
+            rounds += 1
             problem = self._problem(scenario, model, theta, required + margin, k)
             t_run = time.perf_counter() - t0
             run = self._optimise(problem, theta, left, seed)
@@ -283,6 +284,7 @@ class OptimisedCurvePlanner(Planner):
                 "margin_cm": margin,
                 "constraint_samples": float(k),
                 "evaluations": float(evaluations),
+                "rounds": float(rounds),
             },
         )
         return Solution(SampledPath(u, xy), stats)
