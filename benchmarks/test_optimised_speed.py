@@ -27,6 +27,7 @@ WITHIN = 0.01  # the target: 1 % of the reference length
 SLSQP_REPEATS = 9
 META_SEEDS = 5
 META_BUDGET_S = 1.0
+META_OPTIONS = {"epochs": 20, "population": 20}  # as in the scenario tables
 
 
 @pytest.fixture(scope="module", params=["case1", "case2"])
@@ -80,51 +81,56 @@ def _time_to(history: tuple[tuple[float, float], ...], target: float) -> float:
     return float("nan")
 
 
+def _summary(
+    name: str, runs: list[tuple[float, float, tuple]], total: int, ref: float, slsqp_length: float
+) -> str:
+    """One table row: certified runs, median length and gap, median times."""
+    if not runs:
+        return f"| {name} | 0/{total} | - | - | - | - | - |"
+    times, lengths, histories = zip(*runs, strict=True)
+    cells = []
+    for target in ((1.0 + WITHIN) * ref, slsqp_length + 1e-3 * ref):
+        hit = np.array([_time_to(h, target) for h in histories])
+        got = np.count_nonzero(~np.isnan(hit))
+        cells.append(f"{np.nanmedian(hit) * 1e3:.0f} ({got}/{len(runs)})" if got else "never")
+    gap = 100.0 * (np.median(lengths) / ref - 1.0)
+    return (
+        f"| {name} | {len(runs)}/{total} | {np.median(lengths):.4f} | {gap:+.3f} | "
+        f"{np.median(times) * 1e3:.0f} | {cells[0]} | {cells[1]} |"
+    )
+
+
 @pytest.mark.parametrize("kind", ["bezier_opt", "nurbs_opt"])
 def test_optimisers_side_by_side(benchmark, capsys, scenario, reference, kind: str) -> None:
     ref_length = _length(reference)
-    target = (1.0 + WITHIN) * ref_length
     rows: list[str] = []
 
-    def compare() -> None:
-        runs = {
-            "slsqp": [
-                (_planner(kind, reference, optimizer="slsqp"), s) for s in range(SLSQP_REPEATS)
-            ]
-        }
-        for name in METAHEURISTICS:
-            runs[name] = [(_planner(kind, reference, optimizer=name), s) for s in range(META_SEEDS)]
-        for name, jobs in runs.items():
-            times, reach, lengths, ok = [], [], [], 0
-            for planner, seed in jobs:
-                try:
-                    sol = planner.solve(scenario, budget_s=META_BUDGET_S, seed=seed)
-                except NoPath:
-                    continue
-                ok += 1
-                times.append(sol.stats.time_s)
-                lengths.append(planner.curve.arc_length())
-                reach.append(_time_to(sol.stats.history, target))
-            if not ok:
-                rows.append(f"| {name} | 0/{len(jobs)} | - | - | - | - |")
+    def solve_all(name: str, seeds: int) -> list[tuple[float, float, tuple]]:
+        out = []
+        for seed in range(seeds):
+            options = META_OPTIONS if name in METAHEURISTICS else {}
+            planner = _planner(kind, reference, optimizer=name, **options)
+            try:
+                sol = planner.solve(scenario, budget_s=META_BUDGET_S, seed=seed)
+            except NoPath:
                 continue
-            gap = 100.0 * (np.median(lengths) / ref_length - 1.0)
-            hit = np.asarray(reach)
-            reached = (
-                f"{np.nanmedian(hit) * 1e3:.0f} ({np.count_nonzero(~np.isnan(hit))}/{ok})"
-                if np.any(~np.isnan(hit))
-                else "never"
-            )
-            rows.append(
-                f"| {name} | {ok}/{len(jobs)} | {np.median(lengths):.4f} | {gap:+.3f} | "
-                f"{np.median(times) * 1e3:.0f} | {reached} |"
-            )
+            out.append((sol.stats.time_s, planner.curve.arc_length(), sol.stats.history))
+        return out
+
+    def compare() -> None:
+        slsqp = solve_all("slsqp", SLSQP_REPEATS)
+        best = float(np.median([length for _, length, _ in slsqp]))
+        rows.append(_summary("slsqp", slsqp, SLSQP_REPEATS, ref_length, best))
+        for name in METAHEURISTICS:
+            rows.append(_summary(name, solve_all(name, META_SEEDS), META_SEEDS, ref_length, best))
 
     benchmark.pedantic(compare, rounds=1, iterations=1)
     with capsys.disabled():
         print(
-            f"\n{scenario.name} {kind}: reference {ref_length:.4f} cm; time to within 1 % "
-            f"(median over runs that got there)\n"
+            f"\n{scenario.name} {kind}: reference {ref_length:.4f} cm; times to a length are "
+            "medians over the runs that reached it, from each run's history of its best "
+            "sample-feasible length\n"
             "| optimiser | certified | median length [cm] | gap [%] | median time [ms] | "
-            "time to 1 % [ms] |\n| --- | ---: | ---: | ---: | ---: | ---: |\n" + "\n".join(rows)
+            "time to 1 % of the reference [ms] | time to SLSQP's length + 0.1 % [ms] |\n"
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n" + "\n".join(rows)
         )

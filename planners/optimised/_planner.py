@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners.optimised._blas import single_blas_thread
 from planners.optimised._clearance import CurveCertificate, certify_curve
 from planners.optimised._model import CurveModel
 from planners.optimised._optimise import (
@@ -218,10 +219,16 @@ class OptimisedCurvePlanner(Planner):
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         """Seed, optimise and certify the curve (see the module docstring).
 
+        OpenBLAS runs on one thread meanwhile (:func:`single_blas_thread`).
+
         Raises:
-            NoPath: ``"budget"`` when no certified curve was found in ``MAX_ROUNDS`` rounds or
-                the budget, ``"clearance"`` when even the seed cannot be fitted.
+            NoPath: ``"budget"`` when no certified curve was found in ``MAX_ROUNDS`` rounds
+                or within the budget.
         """
+        with single_blas_thread():
+            return self._solve(scenario, budget_s=budget_s, seed=seed)
+
+    def _solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         t0 = time.perf_counter()
         reference = self.reference(scenario)
         t_ref = time.perf_counter() - t0
