@@ -13,9 +13,10 @@ from harness.errors import ScenarioError
 from harness.scenario import Scenario, load_scenario
 from harness.workspace import PointClass, classify_points
 from planners import NoPath, build_planner, check_path, planner_class
-from planners.optimised._planner import OptimisedCurvePlanner
+from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference
 
 DENSE = 200_001
+LENGTH_TOLERANCE_CM = 0.01  # the reference keeps 0.01 cm more clearance than the curves
 TABLES = {
     "bezier_opt": 'kind = "bezier_opt"\ndegree = 6',
     "nurbs_opt": 'kind = "nurbs_opt"\norder = 4\ncontrol_points = 8',
@@ -39,12 +40,17 @@ def _with_planner(
     return load_scenario(path)
 
 
-def _planner(scenario: Scenario, seed_polyline, case: str) -> OptimisedCurvePlanner:
+def _planner(scenario: Scenario, reference: np.ndarray) -> OptimisedCurvePlanner:
     planner = build_planner(scenario, "opt")
     assert isinstance(planner, OptimisedCurvePlanner)
-    polyline = seed_polyline(case)
-    planner.reference = lambda _scenario: polyline
+    planner.reference = lambda _scenario: reference
     return planner
+
+
+@pytest.fixture(scope="module")
+def shortest_xy(case1: Scenario, case2: Scenario) -> dict[str, np.ndarray]:
+    """The reference (the ``shortest`` planner's path) of each paper case, computed once."""
+    return {"case1": shortest_reference(case1), "case2": shortest_reference(case2)}
 
 
 def _dense(scenario: Scenario, planner: OptimisedCurvePlanner) -> tuple[np.ndarray, float]:
@@ -61,11 +67,11 @@ def _polyline_length(xy: np.ndarray) -> float:
 
 @pytest.mark.parametrize("case", ["case1", "case2"])
 @pytest.mark.parametrize("kind", TABLES)
-def test_slsqp_curve_is_clear_everywhere_and_short(
-    edited_case, seed_polyline, kind: str, case: str
+def test_slsqp_curve_is_clear_everywhere_and_near_the_shortest(
+    edited_case, shortest_xy, kind: str, case: str
 ) -> None:
     scenario = _with_planner(edited_case, TABLES[kind], case=case)
-    planner = _planner(scenario, seed_polyline, case)
+    planner = _planner(scenario, shortest_xy[case])
     solution = planner.solve(scenario, budget_s=5.0, seed=0)
     classes, dense_min = _dense(scenario, planner)
     assert np.all(classes == PointClass.ACCEPTABLE)
@@ -75,26 +81,51 @@ def test_slsqp_curve_is_clear_everywhere_and_short(
     check = check_path(scenario, "opt", solution.path)
     assert check.min_clearance_cm >= dense_min
     length = planner.curve.arc_length()
-    reference = _polyline_length(seed_polyline(case))
-    assert length <= 1.01 * reference
-    assert length >= np.hypot(*np.subtract(scenario.goal, scenario.start))
+    reference = _polyline_length(shortest_xy[case])
+    assert reference - LENGTH_TOLERANCE_CM <= length <= 1.01 * reference
     assert solution.stats.deterministic
     assert solution.stats.iterations > 0
 
 
+def test_an_independent_seed_reaches_the_same_length(
+    edited_case, seed_polyline, shortest_xy
+) -> None:
+    """Seeded from a polyline made by scipy's Dijkstra, not from the reference."""
+    scenario = _with_planner(edited_case, TABLES["nurbs_opt"], case="case1")
+    planner = _planner(scenario, seed_polyline("case1"))
+    planner.solve(scenario, budget_s=5.0, seed=0)
+    classes, _ = _dense(scenario, planner)
+    assert np.all(classes == PointClass.ACCEPTABLE)
+    reference = _polyline_length(shortest_xy["case1"])
+    assert reference - LENGTH_TOLERANCE_CM <= planner.curve.arc_length() <= 1.01 * reference
+
+
+def test_the_default_seed_is_the_shortest_planner(edited_case) -> None:
+    scenario = _with_planner(edited_case, TABLES["bezier_opt"])
+    planner = build_planner(scenario, "opt")
+    solution = planner.solve(scenario, budget_s=30.0, seed=0)
+    assert solution.stats.extra["reference_time_s"] > 0.0
+    reference = _polyline_length(shortest_reference(scenario))
+    assert solution.stats.extra["seed_length_cm"] == pytest.approx(reference, rel=0.01)
+
+
 @pytest.mark.parametrize("kind", TABLES)
-def test_a_clearance_margin_holds_at_every_point(edited_case, seed_polyline, kind: str) -> None:
+def test_a_clearance_margin_holds_at_every_point(edited_case, kind: str) -> None:
     scenario = _with_planner(
         edited_case,
         TABLES[kind],
-        ("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 0.75"),
+        ("min_clearance_cm = 0.0 ", "min_clearance_cm = 0.75 "),
     )
     assert scenario.min_clearance_cm == 0.75
-    planner = _planner(scenario, seed_polyline, "case2")
+    reference = shortest_reference(scenario)
+    planner = _planner(scenario, reference)
     planner.solve(scenario, budget_s=5.0, seed=0)
     classes, dense_min = _dense(scenario, planner)
     assert np.all(classes == PointClass.ACCEPTABLE)
     assert dense_min >= 0.75
+    length = planner.curve.arc_length()
+    assert _polyline_length(reference) - LENGTH_TOLERANCE_CM <= length
+    assert length <= 1.01 * _polyline_length(reference)
 
 
 def _pso(edited_case, epochs: int = 6) -> Scenario:
@@ -102,9 +133,9 @@ def _pso(edited_case, epochs: int = 6) -> Scenario:
     return _with_planner(edited_case, table)
 
 
-def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, seed_polyline) -> None:
+def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, shortest_xy) -> None:
     scenario = _pso(edited_case)
-    planner = _planner(scenario, seed_polyline, "case2")
+    planner = _planner(scenario, shortest_xy["case2"])
     first = planner.solve(scenario, budget_s=30.0, seed=3)
     points = planner.curve.control_points.copy()
     again = planner.solve(scenario, budget_s=30.0, seed=3)
@@ -119,9 +150,9 @@ def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, seed_polyline) ->
     assert np.all(classes == PointClass.ACCEPTABLE) and dense_min > 0.0
 
 
-def test_slsqp_repeats_exactly(edited_case, seed_polyline) -> None:
+def test_slsqp_repeats_exactly(edited_case, shortest_xy) -> None:
     scenario = _with_planner(edited_case, TABLES["bezier_opt"])
-    planner = _planner(scenario, seed_polyline, "case2")
+    planner = _planner(scenario, shortest_xy["case2"])
     a = planner.solve(scenario, budget_s=5.0, seed=0)
     b = planner.solve(scenario, budget_s=5.0, seed=9)
     np.testing.assert_array_equal(a.path.xy, b.path.xy)
