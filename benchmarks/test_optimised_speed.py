@@ -27,7 +27,7 @@ WITHIN = 0.01  # the target: 1 % of the reference length
 SLSQP_REPEATS = 9
 META_SEEDS = 5
 META_BUDGET_S = 1.0
-META_OPTIONS = {"epochs": 20, "population": 20}  # as in the scenario tables
+META_OPTIONS = {"evaluations": 300, "population": 15}  # as in the scenario tables
 
 
 @pytest.fixture(scope="module", params=["case1", "case2"])

@@ -302,6 +302,7 @@ def run_metaheuristic(
     name: str,
     *,
     epochs: int,
+    evaluations: int,
     population: int,
     budget_s: float,
     seed: int,
@@ -316,7 +317,10 @@ def run_metaheuristic(
         problem: the problem.
         theta0: the seed parameters, shape (D,).
         name: a key of :data:`METAHEURISTICS`.
-        epochs: epochs (iterations) to run.
+        epochs: epochs (iterations) to run at most.
+        evaluations: objective evaluations at most (checked after each epoch, so the last
+            epoch may run past it); the same for every optimiser, whatever its evaluations
+            per epoch.
         population: population size.
         budget_s: wall-clock budget [s], also a mealpy termination condition.
         seed: random seed.
@@ -354,7 +358,7 @@ def run_metaheuristic(
             "minmax": "min",
             "log_to": None,
         },
-        termination={"max_epoch": epochs, "max_time": budget_s},
+        termination={"max_epoch": epochs, "max_fe": evaluations, "max_time": budget_s},
         starting_solutions=start,
         seed=seed,
     )

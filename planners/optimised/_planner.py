@@ -47,8 +47,9 @@ MAX_ROUNDS = 6
 DEFAULT_SAMPLES = 1001
 DEFAULT_CONSTRAINT_SAMPLES = 32  # windows
 DEFAULT_MARGIN_CM = 0.02
-DEFAULT_EPOCHS = 60
-DEFAULT_POPULATION = 30
+DEFAULT_EPOCHS = 1000
+DEFAULT_EVALUATIONS = 300
+DEFAULT_POPULATION = 15
 DEFAULT_SEARCH_RADIUS_CM = 4.0
 SLSQP_ITERATIONS = 100
 WINDOW = 8  # samples per constraint window
@@ -77,12 +78,17 @@ def shortest_reference(scenario: Scenario) -> FloatArray:
 class OptimisedCurvePlanner(Planner):
     """A curve whose interior control points and weights minimise length under clearance.
 
-    Scenario inputs common to ``bezier_opt`` and ``nurbs_opt``: ``optimizer`` (one of
-    :data:`OPTIMIZERS`, default ``"slsqp"``), ``epochs`` and ``population`` (metaheuristics),
-    ``search_radius_cm`` (metaheuristics: how far from the seed a control point may move
-    [cm]), ``constraint_samples`` (curve parameters where clearance is imposed), ``margin_cm``
-    (extra clearance at those samples so the certificate can close between them [cm]) and
-    ``samples`` (points of the returned path).
+    Scenario inputs common to ``bezier_opt`` and ``nurbs_opt``:
+
+    - ``optimizer``: one of :data:`OPTIMIZERS`, default ``"slsqp"`` (``"boa"`` is refused:
+      no installed library has it);
+    - for the metaheuristics: ``evaluations`` (objective evaluations, default 300),
+      ``epochs`` (default 1000; the run stops at whichever comes first), ``population``
+      (default 15, >= 5) and ``search_radius_cm`` (how far from the seed a control point may
+      move [cm], default 4);
+    - ``constraint_samples``: windows of 8 curve samples where the clearance is imposed
+      (default 32); ``margin_cm``: extra clearance at those samples so the certificate can
+      close between them [cm] (default 0.02); ``samples``: points of the returned path.
     """
 
     kind = "optimised"  # overridden by each planner module
@@ -93,6 +99,7 @@ class OptimisedCurvePlanner(Planner):
         *,
         optimizer: str,
         epochs: int = DEFAULT_EPOCHS,
+        evaluations: int = DEFAULT_EVALUATIONS,
         population: int = DEFAULT_POPULATION,
         search_radius_cm: float = DEFAULT_SEARCH_RADIUS_CM,
         constraint_samples: int = DEFAULT_CONSTRAINT_SAMPLES,
@@ -107,6 +114,7 @@ class OptimisedCurvePlanner(Planner):
             )
         self.optimizer = optimizer
         self.epochs = epochs
+        self.evaluations = evaluations
         self.population = population
         self.search_radius_cm = search_radius_cm
         self.constraint_samples = constraint_samples
@@ -138,6 +146,7 @@ class OptimisedCurvePlanner(Planner):
         return {
             "optimizer": optimizer,
             "epochs": fields.integer("epochs", DEFAULT_EPOCHS, minimum=1),
+            "evaluations": fields.integer("evaluations", DEFAULT_EVALUATIONS, minimum=1),
             "population": fields.integer("population", DEFAULT_POPULATION, minimum=5),
             "search_radius_cm": fields.number(
                 "search_radius_cm", DEFAULT_SEARCH_RADIUS_CM, positive=True
@@ -161,6 +170,7 @@ class OptimisedCurvePlanner(Planner):
         if self.optimizer in METAHEURISTICS:
             out |= {
                 "epochs": self.epochs,
+                "evaluations": self.evaluations,
                 "population": self.population,
                 "search_radius_cm": self.search_radius_cm,
             }
@@ -211,6 +221,7 @@ class OptimisedCurvePlanner(Planner):
             theta0,
             self.optimizer,
             epochs=self.epochs,
+            evaluations=self.evaluations,
             population=self.population,
             budget_s=budget_s,
             seed=seed,
@@ -268,6 +279,8 @@ class OptimisedCurvePlanner(Planner):
         if cert is None or run is None or not cert.ok:
             why = cert.reason if cert is not None else "no optimiser round fitted the budget"
             raise NoPath(self.name, "budget", f"{self.optimizer}: {why}")
+        if not history or run.length_cm < history[-1][1]:
+            history.append((elapsed, run.length_cm))  # the certified result itself
         self.curve = model.curve(theta)
         self.certificate = cert
         lo, hi = model.domain

@@ -179,6 +179,8 @@ def test_no_certified_curve_is_no_path(edited_case) -> None:
         ("budget_s = 0.0", "planners.opt.budget_s", "positive"),
         ("budget_s = -1.0", "planners.opt.budget_s", "positive"),
         ("epochs = 0", "planners.opt.epochs", "at least 1"),
+        ("evaluations = 0", "planners.opt.evaluations", "at least 1"),
+        ("population = 4", "planners.opt.population", "at least 5"),
         ("margin_cm = 0.0", "planners.opt.margin_cm", "positive"),
         ("degree = 1", "planners.opt.degree", "at least 2"),
     ],
