@@ -291,7 +291,7 @@ class OptimisedCurvePlanner(Planner):
             time_s=elapsed,
             iterations=iterations,
             states=0,
-            collision_checks=evaluations * k + cert.intervals,
+            collision_checks=evaluations * k * WINDOW + cert.intervals,
             deterministic=self.optimizer == "slsqp",
             history=tuple(history),
             extra={

@@ -203,3 +203,19 @@ def test_nurbs_needs_enough_control_points(edited_case) -> None:
 def test_both_kinds_are_registered() -> None:
     assert planner_class("bezier_opt").kind == "bezier_opt"
     assert planner_class("nurbs_opt").kind == "nurbs_opt"
+
+
+@pytest.mark.parametrize("kind", TABLES)
+def test_without_obstacles_the_curve_is_the_straight_line(edited_case, kind: str) -> None:
+    """Nothing in the way: the shortest tip path is the segment from the start to the goal."""
+    import dataclasses
+
+    scenario = dataclasses.replace(_with_planner(edited_case, TABLES[kind]), obstacles=())
+    planner = build_planner(scenario, "opt")
+    assert isinstance(planner, OptimisedCurvePlanner)
+    # Seeded off the line on purpose: a detour through (30, 30).
+    planner.reference = lambda s: np.array([s.start, (30.0, 30.0), s.goal])
+    planner.solve(scenario, budget_s=5.0, seed=0)
+    straight = float(np.hypot(*np.subtract(scenario.goal, scenario.start)))
+    assert straight <= planner.curve.arc_length() <= straight + 0.02  # SLSQP ftol 1e-4 cm
+    assert planner.certificate is not None and planner.certificate.ok
