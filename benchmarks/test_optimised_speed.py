@@ -19,8 +19,8 @@ from harness.scenario import Scenario, load_scenario
 from planners import NoPath
 from planners.optimised._optimise import METAHEURISTICS
 from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference
-from planners.optimised.bezier_opt import OptimisedBezierPlanner
-from planners.optimised.nurbs_opt import OptimisedNurbsPlanner
+from planners.optimised.bezier_opt import bezier_planner
+from planners.optimised.nurbs_opt import nurbs_planner
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 WITHIN = 0.01  # the target: 1 % of the reference length
@@ -52,8 +52,8 @@ def _planner(kind: str, reference: np.ndarray, **options: Any) -> OptimisedCurve
         return reference
 
     if kind == "bezier_opt":
-        return OptimisedBezierPlanner(kind, degree=6, reference=fixed, **options)
-    return OptimisedNurbsPlanner(kind, order=4, n_points=8, reference=fixed, **options)
+        return bezier_planner(kind, degree=6, reference=fixed, **options)
+    return nurbs_planner(kind, order=4, n_points=8, reference=fixed, **options)
 
 
 @pytest.mark.parametrize("kind", ["bezier_opt", "nurbs_opt"])

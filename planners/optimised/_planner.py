@@ -112,6 +112,12 @@ class OptimisedCurvePlanner(Planner):
             raise ValueError(
                 f"optimizer must be one of {', '.join(OPTIMIZERS)} (got {optimizer!r})"
             )
+        if (optimizer in METAHEURISTICS) == self.deterministic:
+            raise ValueError(
+                f"{type(self).__name__} is {'' if self.deterministic else 'not '}deterministic"
+                f" but optimizer {optimizer!r} is {'' if optimizer == 'slsqp' else 'not '}: "
+                "build it with the planner module's factory"
+            )
         self.optimizer = optimizer
         self.epochs = epochs
         self.evaluations = evaluations

@@ -5,13 +5,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from planners.optimised._model import CurveModel
+from planners.optimised._optimise import METAHEURISTICS
 from planners.optimised._planner import OptimisedCurvePlanner, ReferenceFn
 
 if TYPE_CHECKING:
     from harness.fields import Fields
     from harness.scenario import Scenario
 
-__all__ = ["PLANNER", "OptimisedBezierPlanner"]
+__all__ = ["PLANNER", "OptimisedBezierPlanner", "RandomisedBezierPlanner", "bezier_planner"]
 
 DEFAULT_DEGREE = 6
 
@@ -35,7 +36,7 @@ class OptimisedBezierPlanner(OptimisedCurvePlanner):
     def from_fields(cls, name: str, fields: Fields) -> OptimisedBezierPlanner:
         """Read ``degree`` and the common options."""
         degree = fields.integer("degree", DEFAULT_DEGREE, minimum=2)
-        return cls(name, degree=degree, **cls.common_options(fields))
+        return bezier_planner(name, degree=degree, **cls.common_options(fields))
 
     def model(self, scenario: Scenario) -> CurveModel:
         """One Bezier segment from the start to the goal."""
@@ -44,6 +45,20 @@ class OptimisedBezierPlanner(OptimisedCurvePlanner):
     def layout_inputs(self) -> dict[str, Any]:
         """The degree."""
         return {"degree": self.degree}
+
+
+class RandomisedBezierPlanner(OptimisedBezierPlanner):
+    """``bezier_opt`` with a metaheuristic: the curve depends on the seed."""
+
+    deterministic = False
+
+
+def bezier_planner(
+    name: str, *, degree: int, optimizer: str, reference: ReferenceFn | None = None, **options: Any
+) -> OptimisedBezierPlanner:
+    """An optimised Bezier planner: randomised for a metaheuristic, deterministic for SLSQP."""
+    cls = RandomisedBezierPlanner if optimizer in METAHEURISTICS else OptimisedBezierPlanner
+    return cls(name, degree=degree, optimizer=optimizer, reference=reference, **options)
 
 
 PLANNER = OptimisedBezierPlanner

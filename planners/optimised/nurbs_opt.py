@@ -5,13 +5,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from planners.optimised._model import CurveModel
+from planners.optimised._optimise import METAHEURISTICS
 from planners.optimised._planner import OptimisedCurvePlanner, ReferenceFn
 
 if TYPE_CHECKING:
     from harness.fields import Fields
     from harness.scenario import Scenario
 
-__all__ = ["PLANNER", "OptimisedNurbsPlanner"]
+__all__ = ["PLANNER", "OptimisedNurbsPlanner", "RandomisedNurbsPlanner", "nurbs_planner"]
 
 DEFAULT_ORDER = 4
 DEFAULT_POINTS = 8
@@ -51,7 +52,7 @@ class OptimisedNurbsPlanner(OptimisedCurvePlanner):
                 f"a NURBS of order {order} needs at least {order} control points",
                 n_points,
             )
-        return cls(name, order=order, n_points=n_points, **cls.common_options(fields))
+        return nurbs_planner(name, order=order, n_points=n_points, **cls.common_options(fields))
 
     def model(self, scenario: Scenario) -> CurveModel:
         """The NURBS layout with an open uniform knot vector."""
@@ -60,6 +61,28 @@ class OptimisedNurbsPlanner(OptimisedCurvePlanner):
     def layout_inputs(self) -> dict[str, Any]:
         """Order and number of control points."""
         return {"order": self.order, "control_points": self.n_points}
+
+
+class RandomisedNurbsPlanner(OptimisedNurbsPlanner):
+    """``nurbs_opt`` with a metaheuristic: the curve depends on the seed."""
+
+    deterministic = False
+
+
+def nurbs_planner(
+    name: str,
+    *,
+    order: int,
+    n_points: int,
+    optimizer: str,
+    reference: ReferenceFn | None = None,
+    **options: Any,
+) -> OptimisedNurbsPlanner:
+    """An optimised NURBS planner: randomised for a metaheuristic, deterministic for SLSQP."""
+    cls = RandomisedNurbsPlanner if optimizer in METAHEURISTICS else OptimisedNurbsPlanner
+    return cls(
+        name, order=order, n_points=n_points, optimizer=optimizer, reference=reference, **options
+    )
 
 
 PLANNER = OptimisedNurbsPlanner

@@ -24,9 +24,13 @@ TABLES = {
 
 
 def _with_planner(
-    edited_case: Callable[..., Path], table: str, *extra: tuple[str, str], case: str = "case2"
+    edited_case: Callable[..., Path],
+    table: str,
+    *extra: tuple[str, str],
+    case: str = "case2",
+    name: str = "edited.toml",
 ) -> Scenario:
-    path = edited_case(("[paper]\n", f"[planners.opt]\n{table}\n\n[paper]\n"), *extra)
+    path = edited_case(("[paper]\n", f"[planners.opt]\n{table}\n\n[paper]\n"), *extra, name=name)
     if case == "case1":
         text = path.read_text(encoding="utf-8")
         for old, new in (
@@ -219,3 +223,12 @@ def test_without_obstacles_the_curve_is_the_straight_line(edited_case, kind: str
     straight = float(np.hypot(*np.subtract(scenario.goal, scenario.start)))
     assert straight <= planner.curve.arc_length() <= straight + 0.02  # SLSQP ftol 1e-4 cm
     assert planner.certificate is not None and planner.certificate.ok
+
+
+def test_a_metaheuristic_table_builds_a_randomised_planner(edited_case) -> None:
+    scenario = _with_planner(edited_case, f'{TABLES["nurbs_opt"]}\noptimizer = "woa"\nseeds = 20')
+    planner = build_planner(scenario, "opt")
+    assert not planner.deterministic and planner.seeds == 20
+    assert planner.kind == "nurbs_opt"
+    slsqp = build_planner(_with_planner(edited_case, TABLES["nurbs_opt"], name="b.toml"), "opt")
+    assert slsqp.deterministic and slsqp.seeds == 1
