@@ -3,11 +3,13 @@
 1. Seed: the reference path (the ``shortest`` planner's tip path, or one given to the
    constructor) fitted by least squares (:meth:`CurveModel.fit`).
 2. Optimise: SLSQP with analytic gradients, or a mealpy metaheuristic with a penalty, on the
-   arc length under the clearance constraints at ``samples`` curve parameters, each kept
-   ``margin_cm`` above the scenario's ``[task] min_clearance_cm``.
+   arc length under the clearance constraints at ``constraint_samples`` windows of
+   ``WINDOW`` curve samples, each kept ``margin_cm`` above ``[task] min_clearance_cm``.
+   SLSQP imposes only the windows within ``SCREEN_CM`` of binding; if a left-out sample
+   comes to bind, it screens again from its result.
 3. Certify the result at every point of the curve (:func:`certify_curve`); if it fails,
    double the margin and the samples and optimise again from the last result, up to
-   ``MAX_ROUNDS`` times. A curve that is never certified is no path.
+   ``MAX_ROUNDS`` rounds in all. A curve that is never certified is no path.
 """
 
 from __future__ import annotations
@@ -240,14 +242,18 @@ class OptimisedCurvePlanner(Planner):
 
         Raises:
             NoPath: ``"budget"`` when no certified curve was found in ``MAX_ROUNDS`` rounds
-                or within the budget.
+                or within the budget; the reference's own reason when it has no path.
         """
         with single_blas_thread():
             return self._solve(scenario, budget_s=budget_s, seed=seed)
 
     def _solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         t0 = time.perf_counter()
-        reference = self.reference(scenario)
+        self.curve, self.certificate = None, None
+        try:
+            reference = self.reference(scenario)
+        except NoPath as e:
+            raise NoPath(self.name, e.reason, f"no reference path to seed from: {e}") from e
         t_ref = time.perf_counter() - t0
         model = self.model(scenario)
         theta = model.fit(reference)

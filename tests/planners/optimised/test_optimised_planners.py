@@ -232,3 +232,19 @@ def test_a_metaheuristic_table_builds_a_randomised_planner(edited_case) -> None:
     assert planner.kind == "nurbs_opt"
     slsqp = build_planner(_with_planner(edited_case, TABLES["nurbs_opt"], name="b.toml"), "opt")
     assert slsqp.deterministic and slsqp.seeds == 1
+
+
+def test_no_reference_path_is_no_path_of_this_planner(edited_case, shortest_xy) -> None:
+    scenario = _with_planner(edited_case, TABLES["bezier_opt"])
+    planner = _planner(scenario, shortest_xy["case2"])
+    planner.solve(scenario, budget_s=5.0, seed=0)
+    assert planner.curve is not None
+
+    def enclosed(_: Scenario) -> np.ndarray:
+        raise NoPath("shortest", "disconnected", "start and goal apart")
+
+    planner.reference = enclosed
+    with pytest.raises(NoPath) as err:
+        planner.solve(scenario, budget_s=5.0, seed=0)
+    assert err.value.planner == "opt" and err.value.reason == "disconnected"
+    assert planner.curve is None  # nothing of the earlier run is left to report
