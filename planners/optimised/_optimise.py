@@ -201,6 +201,10 @@ class OptimiserRun:
     message: str
 
 
+class _OutOfTime(Exception):
+    """Raised from SLSQP's callback to stop it when the budget is spent."""
+
+
 class _Memo:
     """Caches the constraints and Jacobian of the last theta (SLSQP asks for both)."""
 
@@ -231,36 +235,32 @@ def run_slsqp(
     memo = _Memo(problem)
     history: list[tuple[float, float]] = []
     count = {"evals": 0, "iters": 0}
-
-    def fun(theta: FloatArray) -> tuple[float, FloatArray]:
-        count["evals"] += 1
-        return problem.length_and_gradient(theta)
-
-    class _OutOfTime(Exception):
-        pass
-
-    best: dict[str, FloatArray] = {"theta": np.asarray(theta0, dtype=float)}
-
-    def step(theta: FloatArray) -> None:
-        count["iters"] += 1
-        values, _ = memo(theta) if imposed else (np.zeros(1), None)
-        if values.min() >= -FEASIBLE_TOLERANCE_CM:
-            best["theta"] = np.array(theta)
-            history.append((time.perf_counter() - t0, problem.length(theta)))
-        if time.perf_counter() - t0 > budget_s:
-            raise _OutOfTime
-
-    bounds = list(zip(problem.lower, problem.upper, strict=True))
     x0 = np.clip(theta0, problem.lower, problem.upper)
+    best = {"theta": x0}
     imposed = problem.constraints(x0).size > 0
     constraints = (
         [{"type": "ineq", "fun": lambda th: memo(th)[0], "jac": lambda th: memo(th)[1]}]
         if imposed
         else []
     )
+    bounds = list(zip(problem.lower, problem.upper, strict=True))
+
+    def fun(theta: FloatArray) -> tuple[float, FloatArray]:
+        count["evals"] += 1
+        return problem.length_and_gradient(theta)
+
+    def step(theta: FloatArray) -> None:
+        count["iters"] += 1
+        if not imposed or memo(theta)[0].min() >= -FEASIBLE_TOLERANCE_CM:
+            best["theta"] = np.array(theta)
+            history.append((time.perf_counter() - t0, problem.length(theta)))
+        if time.perf_counter() - t0 > budget_s:
+            raise _OutOfTime
+
     message = ""
     try:
         with warnings.catch_warnings():
+            # SLSQP warns when a line-search step grazes a bound; the bounds still hold.
             warnings.simplefilter("ignore", RuntimeWarning)
             result = minimize(
                 fun,
