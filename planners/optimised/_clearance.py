@@ -3,12 +3,15 @@
 The constraints are evaluated at samples of the curve, with their analytic gradient with
 respect to the tip position (through the inverse kinematics). The certificate covers every
 point of the curve, between the samples too: on a parameter interval of width h around u_m
-the tip stays within rho = L h / 2 of C(u_m), where L bounds |C'| on the knot span (from the
-control polygon of the homogeneous curve and of its hodograph, see :func:`tangent_bounds`).
-For tip positions in that disc no point of either link moves more than rho / min|sin theta2|
-(the elbow moves |dx| / |sin theta2| for a tip step dx, and link 2 interpolates the elbow and
-the tip), so the clearance at C(u_m) minus that displacement is a lower bound over the whole
-interval. Intervals whose bound is too small are halved until it holds or a sample fails.
+the tip stays within rho = L h / 2 of C(u_m), where L bounds |C'| on a piece of a knot span
+(from the Bernstein coefficients of the homogeneous curve and of its derivative on that
+piece, see :func:`tangent_bounds`). For tip positions in that disc, which must lie inside
+the annulus where theta2 is neither 0 nor pi, no point of either link moves more than
+rho / min|sin theta2| (the elbow moves |dx| / |sin theta2| for a tip step dx, and a point of
+link 2 interpolates the elbow and the tip), and the joint angles move at most
+rho / (l1 min|sin theta2|) and rho R / (l1 l2 min|sin theta2|); so the clearance and the
+joint-limit margins at C(u_m) less those moves are lower bounds over the whole interval.
+Intervals whose bound is too small are halved until it holds or a curve point fails.
 """
 
 from __future__ import annotations
