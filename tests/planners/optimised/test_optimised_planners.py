@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness.continuous import certify_joint_path
 from harness.errors import ScenarioError
 from harness.scenario import Scenario, load_scenario
 from harness.workspace import PointClass, classify_points
@@ -58,10 +59,16 @@ def shortest_xy(case1: Scenario, case2: Scenario) -> dict[str, np.ndarray]:
 
 
 def _dense(scenario: Scenario, planner: OptimisedCurvePlanner) -> tuple[np.ndarray, float]:
-    """Every point of the curve at a 1/200,000 parameter step, checked by the workspace map."""
+    """Every point of the curve at a 1/200,000 parameter step, checked by the workspace map;
+    the joint motion through those poses certified by harness.continuous as well."""
     lo, hi = planner.curve.domain
     xy = planner.curve.evaluate(np.linspace(lo, hi, DENSE))
     found = classify_points(scenario, xy)
+    if np.all(found.classes == PointClass.ACCEPTABLE):
+        motion = certify_joint_path(
+            scenario.arm, scenario.obstacles, found.q, margin_cm=scenario.min_clearance_cm
+        )
+        assert motion.ok, motion.reason
     return found.classes, float(found.min_clearance.min())
 
 
