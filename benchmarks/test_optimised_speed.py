@@ -103,7 +103,6 @@ def _summary(
 @pytest.mark.parametrize("kind", ["bezier_opt", "nurbs_opt"])
 def test_optimisers_side_by_side(benchmark, capsys, scenario, reference, kind: str) -> None:
     ref_length = _length(reference)
-    rows: list[str] = []
 
     def solve_all(name: str, seeds: int) -> list[tuple[float, float, tuple]]:
         out = []
@@ -117,14 +116,23 @@ def test_optimisers_side_by_side(benchmark, capsys, scenario, reference, kind: s
             out.append((sol.stats.time_s, planner.curve.arc_length(), sol.stats.history))
         return out
 
+    results: dict[str, tuple[list[tuple[float, float, tuple]], int]] = {}
+
     def compare() -> None:
-        slsqp = solve_all("slsqp", SLSQP_REPEATS)
-        best = float(np.median([length for _, length, _ in slsqp]))
-        rows.append(_summary("slsqp", slsqp, SLSQP_REPEATS, ref_length, best))
+        results["slsqp"] = (solve_all("slsqp", SLSQP_REPEATS), SLSQP_REPEATS)
         for name in METAHEURISTICS:
-            rows.append(_summary(name, solve_all(name, META_SEEDS), META_SEEDS, ref_length, best))
+            results[name] = (solve_all(name, META_SEEDS), META_SEEDS)
 
     benchmark.pedantic(compare, rounds=1, iterations=1)
+    best = float(np.median([length for _, length, _ in results["slsqp"][0]]))
+    rows = [_summary(n, runs, total, ref_length, best) for n, (runs, total) in results.items()]
+    done = {n: runs for n, (runs, _) in results.items() if runs}
+
+    def winner(key: Any) -> str:
+        return min(done, key=key)
+
+    top = max(len(runs) / total for runs, total in results.values())
+
     with capsys.disabled():
         print(
             f"\n{scenario.name} {kind}: reference {ref_length:.4f} cm; times to a length are "
@@ -132,5 +140,9 @@ def test_optimisers_side_by_side(benchmark, capsys, scenario, reference, kind: s
             "sample-feasible length\n"
             "| optimiser | certified | median length [cm] | gap [%] | median time [ms] | "
             "time to 1 % of the reference [ms] | time to SLSQP's length + 0.1 % [ms] |\n"
-            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n" + "\n".join(rows)
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n" + "\n".join(rows) + "\n"
+            f"shortest: {winner(lambda n: np.median([r[1] for r in done[n]]))}; fastest: "
+            f"{winner(lambda n: np.median([r[0] for r in done[n]]))}; most often certified: "
+            f"{', '.join(n for n in results if len(results[n][0]) / results[n][1] == top)} "
+            "(boa: not run, no installed library has it)"
         )
