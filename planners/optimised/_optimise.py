@@ -52,7 +52,7 @@ OPTIMIZERS = ("slsqp", *METAHEURISTICS, "boa")
 BOA_MISSING = (
     "the butterfly optimisation algorithm (BOA, Arora and Singh 2019) is not available: "
     "mealpy 3.0.3 has no BOA and no installed package provides one (opytimizer 5.0.1 "
-    "does, as opytimizer.optimizers.swarm.BOA, but it is not a project dependency)"
+    "does, as opytimizer.optimizers.swarm.boa.BOA, but it is not a project dependency)"
 )
 
 
