@@ -119,3 +119,40 @@ def test_certificate_refutes_a_colliding_curve(case2: Scenario) -> None:
     cert = certify_curve(model, theta, case2.arm, case2.obstacles, 0.0)
     assert not cert.ok and cert.reason
     assert 0.0 <= cert.failed_at <= 1.0
+
+
+@pytest.mark.parametrize("layout", ["bezier", "nurbs"])
+def test_window_constraint_jacobian_equals_finite_differences(case2: Scenario, layout: str):
+    """What SLSQP gets: the window minima and their Jacobian by the curve parameters."""
+    from planners.optimised._optimise import CurveProblem
+
+    if layout == "bezier":
+        model = CurveModel.bezier(case2.start, case2.goal, 4)
+        theta = model.pack(TABLE2_POINTS, TABLE2_WEIGHTS)
+    else:
+        model = CurveModel.nurbs(case2.start, case2.goal, 4, 7)
+        theta = model.fit(_tips(case2))
+    d = theta.size
+    problem = CurveProblem(
+        model=model,
+        arm=case2.arm,
+        obstacles=case2.obstacles,
+        required_cm=0.1,
+        samples=np.linspace(*model.domain, 16 * 8),
+        window=8,
+        lower=np.full(d, -100.0),
+        upper=np.full(d, 100.0),
+    )
+    values, jac = problem.constraints_and_jacobian(theta)
+    np.testing.assert_allclose(values, problem.constraints(theta))
+    assert values.size == 16 * (len(case2.obstacles) + 5)
+    eps = 1e-6
+    steps = eps * np.eye(d)
+    fd = np.stack(
+        [
+            (problem.constraints(theta + s) - problem.constraints(theta - s)) / (2 * eps)
+            for s in steps
+        ],
+        axis=1,
+    )
+    np.testing.assert_allclose(jac, fd, atol=1e-5)
