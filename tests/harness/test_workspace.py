@@ -3,44 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-import math
+import json
 
 import numpy as np
 import pytest
 
+from harness import workspace
+from harness.errors import HarnessError
 from harness.scenario import Scenario
 from harness.workspace import PointClass, analyse_workspace, classify_points
-
-
-def _classify_loop(scenario: Scenario, x: float, y: float) -> tuple[int, int]:
-    arm = scenario.arm
-    l1, l2 = arm.link_lengths
-    r = math.hypot(x, y)
-    if r > l1 + l2 + 1e-9:
-        return PointClass.OUT_OF_REACH, -1
-    if r < abs(l1 - l2) - 1e-9:
-        return PointClass.INNER_ZONE, -1
-    cos_a = min(max((l1 * l1 + l2 * l2 - r * r) / (2 * l1 * l2), -1.0), 1.0)
-    t2 = math.acos(cos_a) - math.pi
-    t1 = math.atan2(y, x) - math.atan2(l2 * math.sin(t2), l1 + l2 * math.cos(t2))
-    lo1, hi1 = arm.shoulder_limits
-    lo2, hi2 = arm.elbow_limits
-    if not (lo1 <= t1 <= hi1 and lo2 <= t2 <= hi2):
-        return PointClass.JOINT_LIMITS, -1
-    elbow = (l1 * math.cos(t1), l1 * math.sin(t1))
-    best, best_j = math.inf, -1
-    for j, ob in enumerate(scenario.obstacles):
-        for a, b in (((0.0, 0.0), elbow), (elbow, (x, y))):
-            dx, dy = b[0] - a[0], b[1] - a[1]
-            px, py = ob.center
-            t = ((px - a[0]) * dx + (py - a[1]) * dy) / (dx * dx + dy * dy)
-            t = min(max(t, 0.0), 1.0)
-            d = math.hypot(px - a[0] - t * dx, py - a[1] - t * dy) - ob.radius - arm.link_radius
-            if d < best:
-                best, best_j = d, j
-    if best <= 0.0:
-        return PointClass.COLLISION, best_j
-    return PointClass.ACCEPTABLE, best_j
+from tests.oracles import classify_loop
 
 
 @pytest.mark.parametrize("radius", [0.0, 1.0])
@@ -50,7 +22,7 @@ def test_classification_equals_a_plain_loop(case1: Scenario, radius: float) -> N
     wsmap = analyse_workspace(scenario, resolution=2.5)
     for iy, y in enumerate(wsmap.y):
         for ix, x in enumerate(wsmap.x):
-            cls, ob = _classify_loop(scenario, float(x), float(y))
+            cls, ob = classify_loop(scenario, float(x), float(y))
             assert wsmap.classes[iy, ix] == cls, (x, y)
             if cls in (PointClass.COLLISION, PointClass.ACCEPTABLE):
                 assert wsmap.obstacle[iy, ix] == ob, (x, y)
@@ -77,10 +49,50 @@ def test_points_inside_an_obstacle_are_collisions(case2: Scenario) -> None:
 def test_map_saves_to_npz_with_metadata(case2: Scenario, tmp_path) -> None:
     wsmap = analyse_workspace(case2, resolution=5.0)
     path = wsmap.save(tmp_path / "ws.npz")
-    with np.load(path) as npz:
+    with np.load(path, allow_pickle=False) as npz:
+        assert sorted(npz.files) == ["classes", "meta_json", "obstacle", "x_cm", "y_cm"]
         np.testing.assert_array_equal(npz["classes"], wsmap.classes)
-        assert "planar2r-workspace" in str(npz["meta_json"])
+        np.testing.assert_array_equal(npz["obstacle"], wsmap.obstacle)
+        np.testing.assert_array_equal(npz["x_cm"], wsmap.x)
+        np.testing.assert_array_equal(npz["y_cm"], wsmap.y)
+        assert npz["classes"].dtype == np.uint8 and npz["obstacle"].dtype == np.int16
+        meta = json.loads(str(npz["meta_json"]))
+    assert meta["format"] == "planar2r-workspace" and meta["format_version"] == 1
+    assert meta["scenario"] == "case2" and meta["resolution_cm"] == 5.0
+    assert meta["classes"] == {c.name.lower(): int(c) for c in PointClass}
     assert [p.name for p in tmp_path.iterdir()] == ["ws.npz"]
+    # The same map gives the same bytes: a re-run leaves a committed map unchanged.
+    assert wsmap.save(tmp_path / "again.npz").read_bytes() == path.read_bytes()
+
+
+def test_a_saved_map_reads_back_equal(case2: Scenario, tmp_path) -> None:
+    wsmap = analyse_workspace(case2, resolution=5.0)
+    back = workspace.load_workspace(wsmap.save(tmp_path / "ws.npz"))
+    assert back.scenario == wsmap.scenario and back.resolution_cm == wsmap.resolution_cm
+    for name in ("x", "y", "classes", "obstacle"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(wsmap, name))
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"meta_json": np.array("{not json")}, "meta_json"),
+        ({"classes": np.full((2, 2), 9, dtype=np.uint8)}, "classes"),
+        ({"x_cm": np.array([np.nan, 1.0])}, "x_cm"),
+    ],
+)
+def test_a_bad_map_file_is_refused_naming_the_file_and_field(
+    case2: Scenario, tmp_path, change, field
+) -> None:
+    path = analyse_workspace(case2, resolution=5.0).save(tmp_path / "ws.npz")
+    with np.load(path) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    arrays.update(change)
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    with pytest.raises(HarnessError) as err:
+        workspace.load_workspace(bad)
+    assert str(bad) in str(err.value) and field in str(err.value)
 
 
 def test_bad_resolution_is_refused(case2: Scenario) -> None:
