@@ -130,3 +130,17 @@ def test_pack_and_unpack_round_trip() -> None:
     assert weights[0] == weights[-1] == 1.0
     np.testing.assert_array_equal(model.pack(points, weights), theta)
     assert isinstance(model.curve(theta), RationalCurve)
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_points_equal_geomdl(name: str) -> None:
+    """An independent NURBS library evaluates the same curve (weights included)."""
+    from tests.oracles import geomdl_curve
+
+    model = MODELS[name]
+    theta = _random_theta(model, 6)
+    points, weights = model.unpack(theta)
+    curve, lo, hi = geomdl_curve(points, weights, model.degree, model.knots)
+    u = np.linspace(*model.domain, 23)
+    expected = np.array(curve.evaluate_list(list((u - lo) / (hi - lo))))
+    np.testing.assert_allclose(model.jets(theta, model.basis(u)).point, expected, atol=1e-9)
