@@ -38,7 +38,7 @@ FloatArray = NDArray[np.float64]
 WEIGHT_BOUNDS = (0.2, 5.0)
 PENALTY_PER_CM = 1000.0
 FEASIBLE_TOLERANCE_CM = 1e-6  # an SLSQP iterate this close to its constraints counts
-SLSQP_FTOL = 1e-4  # [cm] the window minima make the tail slow; this is far below 1 %
+SLSQP_FTOL = 3e-4  # [cm]: the window minima make the tail slow; 5e-6 of a 65 cm path
 
 # Name in a scenario file -> (mealpy module, class): the paper's metaheuristics.
 METAHEURISTICS: dict[str, tuple[str, str]] = {
