@@ -2,16 +2,22 @@
 
 One problem (:class:`CurveProblem`: a curve layout, the arm, the obstacles, the required
 clearance and the constraint samples), two ways to solve it: scipy's SLSQP with the analytic
-gradients of length and constraints, or a metaheuristic from mealpy on length plus a penalty
-for every violated sampled constraint. Either result is then certified over the whole curve by
-the caller (:func:`planners.optimised._clearance.certify_curve`).
+gradients of length and constraints, or a metaheuristic (PSO, GWO, WOA and the social spider
+optimiser from mealpy; BOA, the butterfly optimiser, from opytimizer) on length plus a penalty
+for every violated sampled constraint, with one starting population and one budget for all.
+Either result is then certified over the whole curve by the caller
+(:func:`planners.optimised._clearance.certify_curve`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib
+import logging
+import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,9 +31,9 @@ from planners.optimised._clearance import tip_constraints
 from planners.optimised._model import CurveModel
 
 __all__ = [
-    "BOA_MISSING",
     "METAHEURISTICS",
     "OPTIMIZERS",
+    "OPTIMIZER_SOURCES",
     "CurveProblem",
     "OptimiserRun",
     "run_metaheuristic",
@@ -38,21 +44,31 @@ FloatArray = NDArray[np.float64]
 WEIGHT_BOUNDS = (0.2, 5.0)
 PENALTY_PER_CM = 1000.0
 FEASIBLE_TOLERANCE_CM = 1e-6  # an SLSQP iterate this close to its constraints counts
+MEALPY_MIN_EVALUATIONS = 10  # the smallest max_fe mealpy accepts
+MEALPY_MIN_TIME_S = 0.1  # [s]: the smallest max_time mealpy accepts
+_GLOBAL_RNG_LOCK = threading.Lock()  # one run at a time may own numpy's global generator
 SLSQP_FTOL = 3e-4  # [cm]: the window minima make the tail slow; 5e-6 of a 65 cm path
 
-# Name in a scenario file -> (mealpy module, class): the paper's metaheuristics.
+# Name in a scenario file -> (module, class): the paper's metaheuristics, from mealpy and
+# (BOA, which mealpy lacks) opytimizer; the module's top package picks the runner.
 METAHEURISTICS: dict[str, tuple[str, str]] = {
     "pso": ("mealpy.swarm_based.PSO", "OriginalPSO"),
     "gwo": ("mealpy.swarm_based.GWO", "OriginalGWO"),
     "woa": ("mealpy.swarm_based.WOA", "OriginalWOA"),
     # The social spider optimiser; mealpy's "SSO" is the unrelated salp swarm optimiser.
     "sspidero": ("mealpy.swarm_based.SSpiderO", "OriginalSSpiderO"),
+    # The butterfly optimisation algorithm of Arora and Singh (2019).
+    "boa": ("opytimizer.optimizers.single_objective.swarm.boa", "BOA"),
 }
-OPTIMIZERS = ("slsqp", *METAHEURISTICS, "boa")
-BOA_MISSING = (
-    "the butterfly optimisation algorithm (BOA, Arora and Singh 2019) is not available: "
-    "mealpy 3.0.3 has no BOA and no installed package provides one (opytimizer 5.0.1 "
-    "does, as opytimizer.optimizers.swarm.boa.BOA, but it is not a project dependency)"
+OPTIMIZERS = ("slsqp", *METAHEURISTICS)
+# Where each optimiser comes from, for the planners table.
+OPTIMIZER_SOURCES: dict[str, str] = {
+    "slsqp": "scipy.optimize.minimize(method='SLSQP') with analytic gradients",
+    **{name: f"{module}.{cls}" for name, (module, cls) in METAHEURISTICS.items()},
+}
+OPTIMIZER_SOURCES["boa"] += (
+    " (opytimizer 5.0.1; mealpy 3.0.3 has no BOA), seeded through numpy's global "
+    "generator for the run, which is restored afterwards"
 )
 
 
@@ -289,11 +305,159 @@ def run_slsqp(
     )
 
 
-def _mealpy_optimizer(name: str, epochs: int, population: int) -> object:
-    import importlib
+class _PenaltyObjective:
+    """Length plus the penalty; counts evaluations, keeps the best theta and the history."""
+
+    def __init__(self, problem: CurveProblem, theta0: FloatArray) -> None:
+        self.problem = problem
+        self.t0 = time.perf_counter()
+        self.evaluations = 0
+        self.best_length = np.inf
+        self.best_fitness = np.inf
+        self.best_theta = np.clip(theta0, problem.lower, problem.upper)
+        self.history: list[tuple[float, float]] = []
+
+    def __call__(self, theta: FloatArray) -> float:
+        """Length [cm] plus :data:`PENALTY_PER_CM` times the summed violation [cm]."""
+        theta = np.asarray(theta, dtype=float).ravel()  # opytimizer passes shape (D, 1)
+        self.evaluations += 1
+        length = self.problem.length(theta)
+        violation = self.problem.violation(theta)
+        fitness = length + PENALTY_PER_CM * violation
+        if violation == 0.0 and length < self.best_length:
+            self.best_length = length
+            self.history.append((time.perf_counter() - self.t0, length))
+        if fitness < self.best_fitness:
+            self.best_fitness = fitness
+            self.best_theta = theta.copy()
+        return fitness
+
+    def spent(self, evaluations: int, budget_s: float) -> bool:
+        """Whether the evaluation count or the wall-clock budget [s] is used up."""
+        return self.evaluations >= evaluations or time.perf_counter() - self.t0 >= budget_s
+
+
+@dataclass(frozen=True)
+class _Budget:
+    """The limits every metaheuristic stops on, checked after each epoch."""
+
+    epochs: int
+    evaluations: int
+    budget_s: float
+
+
+def _run_mealpy(
+    name: str, objective: _PenaltyObjective, start: FloatArray, budget: _Budget, seed: int
+) -> int:
+    """Run a mealpy optimiser from ``start``, shape (P, D); returns the epochs run."""
+    from mealpy import FloatVar  # type: ignore[import-untyped]
 
     module, cls = METAHEURISTICS[name]
-    return getattr(importlib.import_module(module), cls)(epoch=epochs, pop_size=population)
+    problem = objective.problem
+    model = getattr(importlib.import_module(module), cls)(
+        epoch=budget.epochs, pop_size=start.shape[0]
+    )
+    model.solve(
+        {
+            "obj_func": objective,
+            "bounds": FloatVar(lb=problem.lower, ub=problem.upper),
+            "minmax": "min",
+            "log_to": None,
+        },
+        termination={
+            "max_epoch": budget.epochs,
+            # mealpy refuses fewer than 10 evaluations or 0.1 s; one epoch of >= 5 agents
+            # after the first evaluation already makes 10, the time may overrun to 0.1 s.
+            "max_fe": max(budget.evaluations, MEALPY_MIN_EVALUATIONS),
+            "max_time": max(budget.budget_s, MEALPY_MIN_TIME_S),
+        },
+        starting_solutions=start,
+        seed=seed,
+    )
+    return len(model.history.list_global_best_fit)
+
+
+@contextlib.contextmanager
+def _quiet_opytimizer() -> Iterator[None]:
+    """Silence opytimizer's loggers (INFO to stdout and to ./opytimizer.log) for one run.
+
+    They are raised to WARNING and put back afterwards; with no record emitted, the file
+    handler (opened lazily) never creates its log file.
+    """
+    loggers = [
+        logger
+        for name, logger in logging.Logger.manager.loggerDict.items()
+        if (name == "opytimizer" or name.startswith("opytimizer."))
+        and isinstance(logger, logging.Logger)
+    ]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.WARNING)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
+
+
+@contextlib.contextmanager
+def _global_numpy_seed(seed: int) -> Iterator[None]:
+    """Seed numpy's global generator (opytimizer draws only from it) and restore it after.
+
+    A lock keeps two such runs in one process (threaded workers) from sharing the stream.
+    """
+    with _GLOBAL_RNG_LOCK:
+        state = np.random.get_state()
+        np.random.seed(seed)
+        try:
+            yield
+        finally:
+            np.random.set_state(state)
+
+
+def _run_opytimizer(
+    name: str, objective: _PenaltyObjective, start: FloatArray, budget: _Budget, seed: int
+) -> int:
+    """Run an opytimizer optimiser from ``start``, shape (P, D); returns the epochs run.
+
+    The stopping rule is this module's own (so no tqdm bar is made): the epoch count, the
+    evaluations or the wall-clock budget, whichever comes first, checked after each epoch
+    as mealpy does (the first evaluation of the population counts, as in mealpy).
+    """
+    from opytimizer import Opytimizer  # type: ignore[import-untyped]
+    from opytimizer.core import Function  # type: ignore[import-untyped]
+    from opytimizer.core.stopping import _StoppingCriterion  # type: ignore[import-untyped]
+    from opytimizer.spaces import SearchSpace  # type: ignore[import-untyped]
+
+    class Spent(_StoppingCriterion):  # type: ignore[misc]
+        """Stops on the shared budget; its progress-bar hooks stay the base class's no-ops."""
+
+        def should_stop(self, opt: Any) -> bool:
+            done = int(opt.total_iterations)
+            # At least one epoch, as mealpy, which checks its limits only after an epoch.
+            return done >= budget.epochs or (
+                done >= 1 and objective.spent(budget.evaluations, budget.budget_s)
+            )
+
+    module, cls = METAHEURISTICS[name]
+    optimizer_cls = getattr(importlib.import_module(module), cls)
+    problem = objective.problem
+    with _quiet_opytimizer(), _global_numpy_seed(seed):
+        space = SearchSpace(
+            n_agents=start.shape[0],
+            n_variables=start.shape[1],
+            n_objectives=1,
+            lower_bound=problem.lower.tolist(),
+            upper_bound=problem.upper.tolist(),
+        )
+        for agent, theta in zip(space.agents, start, strict=True):
+            agent.position = theta[:, None].copy()  # the shared start, shape (D, 1)
+        runner = Opytimizer(space, optimizer_cls(), Function(objective))
+        runner.start([Spent()])
+        return int(runner.total_iterations)
+
+
+_RUNNERS = {"mealpy": _run_mealpy, "opytimizer": _run_opytimizer}
 
 
 def run_metaheuristic(
@@ -307,11 +471,12 @@ def run_metaheuristic(
     budget_s: float,
     seed: int,
 ) -> OptimiserRun:
-    """Minimise length plus a penalty on violated sampled constraints with a mealpy optimiser.
+    """Minimise length plus a penalty on violated sampled constraints with a metaheuristic.
 
-    The starting population holds ``theta0`` and ``population - 1`` points drawn uniformly in
-    the bounds from ``seed``; mealpy's own generator gets the same seed, so a run that ends on
-    its epoch count repeats exactly.
+    Every optimiser of :data:`METAHEURISTICS` gets the same objective, the same starting
+    population (``theta0`` and ``population - 1`` points drawn uniformly in the bounds from
+    ``seed``) and the same limits; its own generator gets the same seed, so a run that ends on
+    its epoch or evaluation count repeats exactly.
 
     Args:
         problem: the problem.
@@ -322,55 +487,25 @@ def run_metaheuristic(
             epoch may run past it); the same for every optimiser, whatever its evaluations
             per epoch.
         population: population size.
-        budget_s: wall-clock budget [s], also a mealpy termination condition.
+        budget_s: wall-clock budget [s], checked after each epoch as well.
         seed: random seed.
     """
-    from mealpy import FloatVar  # type: ignore[import-untyped]
-
-    t0 = time.perf_counter()
-    history: list[tuple[float, float]] = []
-    best = {"length": np.inf, "fitness": np.inf}
-    count = {"evals": 0}
-    best_theta = {"theta": np.clip(theta0, problem.lower, problem.upper)}
-
-    def objective(theta: FloatArray) -> float:
-        count["evals"] += 1
-        length = problem.length(theta)
-        violation = problem.violation(theta)
-        fitness = length + PENALTY_PER_CM * violation
-        if violation == 0.0 and length < best["length"]:
-            best["length"] = length
-            history.append((time.perf_counter() - t0, length))
-        if fitness < best["fitness"]:
-            best["fitness"] = fitness
-            best_theta["theta"] = np.array(theta)
-        return fitness
-
+    objective = _PenaltyObjective(problem, theta0)
     rng = np.random.default_rng(seed)
     start = rng.uniform(problem.lower, problem.upper, size=(population, problem.lower.size))
-    start[0] = best_theta["theta"]
-    model = _mealpy_optimizer(name, epochs, population)
-    fn: Callable[..., object] = model.solve  # type: ignore[attr-defined]
-    fn(
-        {
-            "obj_func": objective,
-            "bounds": FloatVar(lb=problem.lower, ub=problem.upper),
-            "minmax": "min",
-            "log_to": None,
-        },
-        termination={"max_epoch": epochs, "max_fe": evaluations, "max_time": budget_s},
-        starting_solutions=start,
-        seed=seed,
+    start[0] = objective.best_theta
+    library = METAHEURISTICS[name][0].partition(".")[0]
+    epochs_run = _RUNNERS[library](
+        name, objective, start, _Budget(epochs, evaluations, budget_s), seed
     )
-    epochs_run = len(model.history.list_global_best_fit)  # type: ignore[attr-defined]
-    theta = best_theta["theta"]
+    theta = objective.best_theta
     return OptimiserRun(
         theta=theta,
         length_cm=problem.length(theta),
         violation_cm=problem.violation(theta),
         iterations=epochs_run,
-        evaluations=count["evals"],
-        time_s=time.perf_counter() - t0,
-        history=tuple(history),
+        evaluations=objective.evaluations,
+        time_s=time.perf_counter() - objective.t0,
+        history=tuple(objective.history),
         message=f"{name}: {epochs_run} epochs",
     )

@@ -2,9 +2,10 @@
 
 1. Seed: the reference path (the ``shortest`` planner's tip path, or one given to the
    constructor) fitted by least squares (:meth:`CurveModel.fit`).
-2. Optimise: SLSQP with analytic gradients, or a mealpy metaheuristic with a penalty, on the
-   arc length under the clearance constraints at ``constraint_samples`` windows of
-   ``WINDOW`` curve samples, each kept ``margin_cm`` above ``[task] min_clearance_cm``.
+2. Optimise: SLSQP with analytic gradients, or a metaheuristic with a penalty (mealpy's
+   PSO, GWO, WOA, social spider; opytimizer's BOA), on the arc length under the clearance
+   constraints at ``constraint_samples`` windows of ``WINDOW`` curve samples, each kept
+   ``margin_cm`` above ``[task] min_clearance_cm``.
    SLSQP imposes only the windows within ``SCREEN_CM`` of binding; if a left-out sample
    comes to bind, it screens again from its result.
 3. Certify the result at every point of the curve (:func:`certify_curve`); if it fails,
@@ -27,7 +28,6 @@ from planners.optimised._blas import single_blas_thread
 from planners.optimised._clearance import CurveCertificate, certify_curve
 from planners.optimised._model import CurveModel
 from planners.optimised._optimise import (
-    BOA_MISSING,
     METAHEURISTICS,
     OPTIMIZERS,
     WEIGHT_BOUNDS,
@@ -82,8 +82,8 @@ class OptimisedCurvePlanner(Planner):
 
     Scenario inputs common to ``bezier_opt`` and ``nurbs_opt``:
 
-    - ``optimizer``: one of :data:`OPTIMIZERS`, default ``"slsqp"`` (``"boa"`` is refused:
-      no installed library has it);
+    - ``optimizer``: one of :data:`OPTIMIZERS`, default ``"slsqp"`` (``"boa"`` runs
+      opytimizer's butterfly optimiser, the others mealpy's);
     - for the metaheuristics: ``evaluations`` (objective evaluations, default 300),
       ``epochs`` (default 1000; the run stops at whichever comes first), ``population``
       (default 15, >= 5) and ``search_radius_cm`` (how far from the seed a control point may
@@ -146,8 +146,6 @@ class OptimisedCurvePlanner(Planner):
     def common_options(fields: Fields) -> dict[str, Any]:
         """Read the options of :class:`OptimisedCurvePlanner` from a planner table."""
         optimizer = fields.string("optimizer", "slsqp")
-        if optimizer == "boa":
-            fields.fail("optimizer", BOA_MISSING, optimizer)
         if optimizer not in OPTIMIZERS:
             fields.fail("optimizer", f"must be one of {', '.join(OPTIMIZERS)}", optimizer)
         margin = fields.number("margin_cm", DEFAULT_MARGIN_CM, positive=True)

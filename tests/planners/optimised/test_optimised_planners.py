@@ -139,13 +139,14 @@ def test_a_clearance_margin_holds_at_every_point(edited_case, kind: str) -> None
     assert length <= 1.01 * _polyline_length(reference)
 
 
-def _pso(edited_case, epochs: int = 6) -> Scenario:
-    table = f'{TABLES["nurbs_opt"]}\noptimizer = "pso"\nepochs = {epochs}\npopulation = 10'
+def _metaheuristic(edited_case, name: str = "pso", epochs: int = 6) -> Scenario:
+    table = f'{TABLES["nurbs_opt"]}\noptimizer = "{name}"\nepochs = {epochs}\npopulation = 10'
     return _with_planner(edited_case, table)
 
 
-def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, shortest_xy) -> None:
-    scenario = _pso(edited_case)
+@pytest.mark.parametrize("name", ["pso", "boa"])
+def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, shortest_xy, name: str) -> None:
+    scenario = _metaheuristic(edited_case, name)
     planner = _planner(scenario, shortest_xy["case2"])
     first = planner.solve(scenario, budget_s=30.0, seed=3)
     points = planner.curve.control_points.copy()
@@ -159,6 +160,78 @@ def test_a_metaheuristic_repeats_for_a_fixed_seed(edited_case, shortest_xy) -> N
     assert lengths and all(b < a for a, b in itertools.pairwise(lengths))
     classes, dense_min = _dense(scenario, planner)
     assert np.all(classes == PointClass.ACCEPTABLE) and dense_min > 0.0
+    # No curve beats the shortest tip path; a few epochs keep it within 2 % of it.
+    reference = _polyline_length(shortest_xy["case2"])
+    length = planner.curve.arc_length()
+    assert reference - LENGTH_TOLERANCE_CM <= length <= 1.02 * reference
+
+
+def test_boa_leaves_numpy_logging_and_the_terminal_as_they_were(
+    edited_case, shortest_xy, tmp_path, monkeypatch, capfd
+) -> None:
+    """opytimizer draws from numpy's global generator, logs INFO to stdout and to
+    ./opytimizer.log, and can show tqdm bars: none of it may outlast or show from a run."""
+    import logging
+
+    scenario = _metaheuristic(edited_case, "boa")
+    planner = _planner(scenario, shortest_xy["case2"])
+    monkeypatch.chdir(tmp_path)
+    planner.solve(scenario, budget_s=30.0, seed=0)  # the opytimizer loggers exist from here
+    loggers = {
+        name: logger
+        for name, logger in logging.Logger.manager.loggerDict.items()
+        if name.startswith("opytimizer") and isinstance(logger, logging.Logger)
+    }
+    assert loggers
+    levels = {name: logger.level for name, logger in loggers.items()}
+    np.random.seed(123)
+    expected = np.random.RandomState(123)
+    expected.random_sample(7)
+    np.random.random_sample(7)  # both streams are 7 draws in
+    first = planner.solve(scenario, budget_s=30.0, seed=5)
+    np.testing.assert_array_equal(np.random.random_sample(5), expected.random_sample(5))
+    again = planner.solve(scenario, budget_s=30.0, seed=5)  # from another global state
+    np.testing.assert_array_equal(first.path.xy, again.path.xy)
+    assert {name: logger.level for name, logger in loggers.items()} == levels
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert list(tmp_path.iterdir()) == [tmp_path / "edited.toml"]
+
+
+@pytest.mark.parametrize("name", ["pso", "boa"])
+def test_every_metaheuristic_stops_on_the_same_evaluations_epochs_and_time(
+    edited_case, shortest_xy, name: str
+) -> None:
+    """The population is evaluated once, then once per epoch; each limit is checked after
+    an epoch, so a run ends on the first epoch that reaches it."""
+    from planners.optimised._optimise import run_metaheuristic
+
+    scenario = _metaheuristic(edited_case, name)
+    planner = _planner(scenario, shortest_xy["case2"])
+    model = planner.model(scenario)
+    theta0 = model.fit(shortest_xy["case2"])
+    problem = planner._problem(scenario, model, theta0, scenario.min_clearance_cm + 0.02, 32)
+
+    def run(epochs: int, evaluations: int, budget_s: float) -> tuple[int, int]:
+        out = run_metaheuristic(
+            problem,
+            theta0,
+            name,
+            epochs=epochs,
+            evaluations=evaluations,
+            population=10,
+            budget_s=budget_s,
+            seed=1,
+        )
+        assert out.evaluations == 10 * (out.iterations + 1)
+        return out.iterations, out.evaluations
+
+    assert run(epochs=100, evaluations=45, budget_s=60.0) == (4, 50)
+    assert run(epochs=3, evaluations=1000, budget_s=60.0) == (3, 40)
+    assert run(epochs=100, evaluations=1, budget_s=60.0) == (1, 20)  # one epoch at least
+    # mealpy runs for at least 0.1 s; the butterfly runner stops after its first epoch.
+    epochs, _ = run(epochs=10_000, evaluations=10**6, budget_s=1e-9)
+    assert epochs == 1 if name == "boa" else 1 <= epochs < 10_000
 
 
 def test_slsqp_repeats_exactly(edited_case, shortest_xy) -> None:
@@ -186,7 +259,6 @@ def test_no_certified_curve_is_no_path(edited_case) -> None:
     ("line", "field", "words"),
     [
         ('optimizer = "annealing"', "planners.opt.optimizer", "must be one of slsqp, pso"),
-        ('optimizer = "boa"', "planners.opt.optimizer", "BOA"),
         ("budget_s = 0.0", "planners.opt.budget_s", "positive"),
         ("budget_s = -1.0", "planners.opt.budget_s", "positive"),
         ("epochs = 0", "planners.opt.epochs", "at least 1"),
@@ -233,11 +305,12 @@ def test_without_obstacles_the_curve_is_the_straight_line(edited_case, kind: str
     assert planner.certificate is not None and planner.certificate.ok
 
 
-def test_a_metaheuristic_table_builds_a_randomised_planner(edited_case) -> None:
-    scenario = _with_planner(edited_case, f'{TABLES["nurbs_opt"]}\noptimizer = "woa"\nseeds = 20')
-    planner = build_planner(scenario, "opt")
+@pytest.mark.parametrize("name", ["woa", "boa"])
+def test_a_metaheuristic_table_builds_a_randomised_planner(edited_case, name: str) -> None:
+    table = f'{TABLES["nurbs_opt"]}\noptimizer = "{name}"\nseeds = 20'
+    planner = build_planner(_with_planner(edited_case, table), "opt")
     assert not planner.deterministic and planner.seeds == 20
-    assert planner.kind == "nurbs_opt"
+    assert planner.kind == "nurbs_opt" and planner.inputs()["optimizer"] == name
     slsqp = build_planner(_with_planner(edited_case, TABLES["nurbs_opt"], name="b.toml"), "opt")
     assert slsqp.deterministic and slsqp.seeds == 1
 
