@@ -2,9 +2,10 @@
 
 Target: ``bezier_opt`` and ``nurbs_opt`` with the gradient optimiser (SLSQP) within 1 % of
 the reference length (the ``shortest`` planner) at the same clearance in at most 100 ms
-median. Beside it, for each metaheuristic over several seeds: how often it ends with a
-certified curve, its length, and the time its best sample-feasible length first came within
-1 % of the reference (from the run's history).
+median. Beside it, for each metaheuristic (mealpy's PSO, GWO, WOA and social spider
+optimiser, opytimizer's BOA) over several seeds, each with the same evaluations, population and
+time budget: how often it ends with a certified curve, its length, and the time its best
+sample-feasible length first came within 1 % of the reference (from the run's history).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import pytest
 
 from harness.scenario import Scenario, load_scenario
 from planners import NoPath
-from planners.optimised._optimise import METAHEURISTICS
+from planners.optimised._optimise import METAHEURISTICS, OPTIMIZER_SOURCES
 from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference
 from planners.optimised.bezier_opt import bezier_planner
 from planners.optimised.nurbs_opt import nurbs_planner
@@ -143,6 +144,6 @@ def test_optimisers_side_by_side(benchmark, capsys, scenario, reference, kind: s
             "| --- | ---: | ---: | ---: | ---: | ---: | ---: |\n" + "\n".join(rows) + "\n"
             f"shortest: {winner(lambda n: np.median([r[1] for r in done[n]]))}; fastest: "
             f"{winner(lambda n: np.median([r[0] for r in done[n]]))}; most often certified: "
-            f"{', '.join(n for n in results if len(results[n][0]) / results[n][1] == top)} "
-            "(boa: not run, no installed library has it)"
+            f"{', '.join(n for n in results if len(results[n][0]) / results[n][1] == top)}; "
+            f"boa: {OPTIMIZER_SOURCES['boa']}"
         )
