@@ -24,7 +24,7 @@ from harness.kinematics import forward_kinematics
 from harness.pipeline import RunResult
 from harness.scenario import Scenario
 from harness.workspace import PointClass, WorkspaceMap
-from planners._rational import RationalCurve, bezier_knots, open_uniform_knots
+from planners.curves._rational import RationalCurve, bezier_knots, open_uniform_knots
 
 __all__ = [
     "basis_functions_figure",
@@ -186,7 +186,7 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
             forbidden, origin="lower", extent=extent, cmap="Greys", alpha=0.15, vmin=0, vmax=1
         )
     _draw_obstacles(ax, scenario.obstacles)
-    curve = getattr(scenario.planners[plan.planner], "curve", None)
+    curve = getattr(run.planner, "curve", None)
     if curve is not None:
         ax.plot(*curve.control_points.T, "o--", color="tab:orange", lw=1, label="control polygon")
     ax.plot(*plan.path.xy.T, color="tab:blue", lw=2, label=f"{plan.planner} path")

@@ -18,6 +18,7 @@ from harness.errors import ScenarioError, TrajectoryFileError
 from harness.geometry import ConvexPolygon, FieldError
 from harness.scenario import load_scenario
 from harness.trajectory import load_trajectory
+from planners import build_planner
 from tests.conftest import ROOT, SCENARIOS
 
 #: A disc of radius 0.5 cm on Case 2's Bezier: all 25 planned samples are clear of it, the
@@ -59,7 +60,7 @@ def test_a_trajectory_that_dips_into_an_obstacle_between_planned_samples_is_not_
     from harness.trajectory import trajectory_from_path
 
     sc = load_scenario(coarse_bezier_by_a_small_disc)
-    planned = sc.planners["bezier"].plan(sc)
+    planned = build_planner(sc, "bezier").plan(sc)
     trajectory = trajectory_from_path(sc.arm, planned.check.q, planned.path.xy, {})
     # MuJoCo, an independent collision engine, sees the planned samples clear and the
     # re-timed trajectory inside the disc.
@@ -93,7 +94,7 @@ def test_the_reported_clearance_is_the_trajectorys_own(edited_case, tmp_path, ca
     s = np.linspace(0.0, 1.0, 65)[:, None, None]
     dense = (q[:-1][None] + s * np.diff(q, axis=0)[None]).reshape(-1, 2)
     truth = mujoco_link_distance(build_model(sc), dense).min()
-    planned_samples = sc.planners["bezier"].plan(sc).check.min_clearance_cm
+    planned_samples = build_planner(sc, "bezier").plan(sc).check.min_clearance_cm
     assert reported <= truth + 1e-3
     assert truth - reported < 5e-3
     assert abs(planned_samples - truth) > 0.05  # the planned samples' figure would be wrong
