@@ -241,6 +241,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress display")
     p.add_argument("--no-video", action="store_true", help="skip the offscreen videos")
     p.set_defaults(func=_benchmark)
+
+    from harness.sweepcli import add_parsers  # issue 9: sweep and report
+
+    add_parsers(sub)
     return parser
 
 

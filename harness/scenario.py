@@ -115,6 +115,9 @@ class Scenario:
         paper_results: the paper's Table 3 values by planner name.
         source: the file it was read from, if any.
         digest: SHA-256 of the file's bytes, so a trajectory can tell if it changed.
+        generated: for a file written by the scenario generator (``harness.families``), its
+            ``[generated]`` table: family, parameters, whether a path exists, reference
+            length; plain strings, numbers and booleans. Empty for a hand-made scenario.
     """
 
     name: str
@@ -131,6 +134,7 @@ class Scenario:
     paper_results: Mapping[str, PaperResult] = field(default_factory=dict)
     source: Path | None = None
     digest: str = ""
+    generated: Mapping[str, str | float | int | bool] = field(default_factory=dict)
 
     def planner(self, name: str) -> PlannerSpec:
         """The planner table called ``name``.
@@ -258,6 +262,7 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
             rf.finish()
         res.finish()
         pp.finish()
+    generated = _generated(top.table("generated")) if top.has("generated") else {}
     top.finish()
 
     scenario = Scenario(
@@ -274,9 +279,25 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
         paper_note=paper_note,
         paper_results=paper_results,
         source=Path(file) if file is not None else None,
+        generated=generated,
     )
     _check_endpoints(scenario, task)
     return scenario
+
+
+def _generated(f: Fields) -> dict[str, str | float | int | bool]:
+    """The generator's ``[generated]`` table: at most 64 plain scalar values."""
+    if len(f.data) > 64:
+        f.fail("", f"holds {len(f.data)} keys; at most 64 are accepted")
+    out: dict[str, str | float | int | bool] = {}
+    for key in f.data:
+        value = f.raw(key)
+        if not isinstance(value, str | float | int | bool) or (
+            isinstance(value, str) and len(value) > 256
+        ):
+            f.fail(key, "must be a string (at most 256 characters), a number or a boolean", value)
+        out[key] = value
+    return out
 
 
 def _check_endpoints(scenario: Scenario, task: Fields) -> None:
