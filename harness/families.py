@@ -25,7 +25,7 @@ import json
 import math
 import tomllib
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,6 +68,9 @@ MIN_START_GOAL_CM = 25.0
 #: Start and goal keep at least this clearance from every obstacle [cm].
 ENDPOINT_CLEARANCE_CM = 0.5
 MAX_ATTEMPTS = 200
+#: The reference planner's budget [s]: generous, so that "no path" means none exists (the
+#: first call in a process also compiles its kernel).
+REFERENCE_BUDGET_S = 60.0
 
 
 class SuiteError(InputFileError):
@@ -223,7 +226,7 @@ class Reference:
             the reference planner is not available.
         planner: which reference answered: ``"shortest"``, or ``"grid-connectivity"`` (the
             acceptable region's connected components at 1 cm, existence only).
-        reason: the no-path reason, or "".
+        reason: the no-path reason, why the reference planner failed, or "".
     """
 
     exists: bool
@@ -232,20 +235,32 @@ class Reference:
     reason: str = ""
 
 
-def _grid_connected(scenario: Scenario) -> bool:
-    """Whether start and goal lie in one 8-connected component of the acceptable grid."""
+def _free_components(scenario: Scenario) -> tuple[Any, Callable[[np.ndarray], np.ndarray]]:
+    """Labels of the acceptable grid's 8-connected components at 1 cm, and a point labeller.
+
+    The labeller maps tip points of shape (N, 2) [cm] to the label of the nearest grid
+    node, 0 where that node is not acceptable.
+    """
     from scipy import ndimage
 
     wsmap = analyse_workspace(scenario, resolution=1.0)
     free = wsmap.classes == PointClass.ACCEPTABLE
     labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=int))
-    gx, gy = np.meshgrid(wsmap.x, wsmap.y)
+    x0, y0, res = wsmap.x[0], wsmap.y[0], wsmap.resolution_cm
 
-    def label_at(p: tuple[float, float]) -> int:
-        d = np.where(free, np.hypot(gx - p[0], gy - p[1]), np.inf)
-        return int(labels.flat[int(np.argmin(d))])
+    def label_of(xy: np.ndarray) -> np.ndarray:
+        ix = np.clip(np.rint((xy[:, 0] - x0) / res).astype(int), 0, wsmap.x.size - 1)
+        iy = np.clip(np.rint((xy[:, 1] - y0) / res).astype(int), 0, wsmap.y.size - 1)
+        return np.asarray(labels[iy, ix])
 
-    return label_at(scenario.start) == label_at(scenario.goal)
+    return labels, label_of
+
+
+def _grid_connected(scenario: Scenario) -> bool:
+    """Whether start and goal lie in one component of the acceptable grid (1 cm)."""
+    _, label_of = _free_components(scenario)
+    lab = label_of(np.array([scenario.start, scenario.goal]))
+    return bool(lab[0] and lab[0] == lab[1])
 
 
 def reference_path(scenario: Scenario) -> Reference:
@@ -255,7 +270,7 @@ def reference_path(scenario: Scenario) -> Reference:
     that planner is not installed, existence comes from the acceptable grid's connectivity
     and the length is NaN.
     """
-    from planners import NoPath, planner_class
+    from planners import NoPath, PlanningError, planner_class
 
     try:
         cls = planner_class("shortest")
@@ -264,9 +279,13 @@ def reference_path(scenario: Scenario) -> Reference:
         return Reference(exists, math.nan, "grid-connectivity", "" if exists else "disconnected")
     planner = cls.from_fields("reference", Fields({}, file=scenario.source, path="reference"))
     try:
-        solution = planner.solve(scenario, budget_s=planner.budget_s, seed=0)
+        solution = planner.solve(scenario, budget_s=REFERENCE_BUDGET_S, seed=0)
     except NoPath as e:
         return Reference(False, math.nan, "shortest", e.reason)
+    except PlanningError as e:
+        # The reference failed on its own terms: existence from the grid, no length.
+        exists = _grid_connected(scenario)
+        return Reference(exists, math.nan, "grid-connectivity", f"shortest failed: {e}"[:200])
     xy = solution.path.xy
     return Reference(True, float(np.hypot(*np.diff(xy, axis=0).T).sum()), "shortest")
 
@@ -323,14 +342,20 @@ def _endpoints(
     xy = np.round(np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1), 3)
     found = classify_points(scenario, xy)
     ok = (found.classes == PointClass.ACCEPTABLE) & (found.min_clearance > ENDPOINT_CLEARANCE_CM)
-    cands = xy[ok]
+    # The goal is drawn from the start's component of the free grid: most problems have a
+    # path, and the reference planner still has the last word on whether one exists.
+    _, label_of = _free_components(scenario)
+    lab = label_of(xy)
+    ok &= lab > 0
+    cands, lab = xy[ok], lab[ok]
     if len(cands) < 2:
         return None
     start = cands[0]
-    far = cands[np.hypot(*(cands - start).T) >= MIN_START_GOAL_CM]
-    if not len(far):
+    far = (np.hypot(*(cands - start).T) >= MIN_START_GOAL_CM) & (lab == lab[0])
+    if not far.any():
         return None
-    return [float(v) for v in start], [float(v) for v in far[0]]
+    goal = cands[int(np.argmax(far))]
+    return [float(v) for v in start], [float(v) for v in goal]
 
 
 def _scenario_data(
