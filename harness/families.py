@@ -483,9 +483,7 @@ def generate_scenario(
         "draws": draws,
         **params,
         "path_exists": ref.exists,
-        "reference_length_cm": round(ref.length_cm, 6)
-        if math.isfinite(ref.length_cm)
-        else math.nan,
+        "reference_length_cm": ref.length_cm,
         "reference_planner": ref.planner,
         "no_path_reason": ref.reason,
     }

@@ -362,6 +362,8 @@ def _outcome(run_fn: RunFn, scenario: Scenario, spec: RunSpec) -> dict[str, Any]
             "failure_detail": f"{type(e).__name__}: {e}"[:500],
         }
     out["run_time_s"] = time.perf_counter() - t0
+    # A run that failed before the planner reported its time: the time it took to fail.
+    out.setdefault("planning_time_s", out["run_time_s"])
     out["finished_utc"] = datetime.now(UTC).isoformat(timespec="milliseconds")
     ref, length = out.get("reference_length_cm"), out.get("length_cm")
     if out.get("success") and ref is None:

@@ -1,7 +1,7 @@
-"""Command line of issue 9: ``python -m harness sweep`` and ``python -m harness report``.
+"""Command line of issue 9: ``python -m harness sweep``, ``report`` and ``ompl-log``.
 
 Kept apart from ``harness.cli`` so that parsing the command line imports neither Dask nor
-pyarrow; :func:`add_parsers` registers both subcommands.
+pyarrow; :func:`add_parsers` registers the subcommands.
 """
 
 from __future__ import annotations
@@ -57,8 +57,19 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ompl_log(args: argparse.Namespace) -> int:
+    from harness.ompl_log import export_ompl_logs
+
+    written = export_ompl_logs(Path(args.sweep_dir), Path(args.out))
+    print(
+        f"wrote {len(written)} OMPL benchmark logs to {args.out}/ "
+        "(ompl_benchmark_statistics.py turns them into Planner Arena's database)"
+    )
+    return 0
+
+
 def add_parsers(sub: Any) -> None:
-    """Add ``sweep`` and ``report`` to the subparsers of ``python -m harness``."""
+    """Add ``sweep``, ``report`` and ``ompl-log`` to the subparsers of ``python -m harness``."""
     p = sub.add_parser("sweep", help="planners x generated scenarios x seeds on Dask, a row a run")
     p.add_argument("suite", help="suite TOML file (suites/default.toml)")
     p.add_argument("--out", help="sweep folder (results/sweeps/SUITE)")
@@ -77,3 +88,8 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("sweep_dir", help="a folder written by `python -m harness sweep`")
     p.add_argument("--out", default="results/sweep", help="output folder (results/sweep)")
     p.set_defaults(func=_report)
+
+    p = sub.add_parser("ompl-log", help="export a sweep folder as OMPL benchmark log files")
+    p.add_argument("sweep_dir", help="a folder written by `python -m harness sweep`")
+    p.add_argument("--out", default="results/sweep/ompl", help="output folder")
+    p.set_defaults(func=_ompl_log)

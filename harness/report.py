@@ -1,0 +1,354 @@
+"""The report of a sweep: a summary table per planner and the figures to look at.
+
+``python -m harness report SWEEP_DIR`` writes to ``results/sweep/``: ``summary.md`` and
+``summary.csv`` (per planner: success rate with a 95% Wilson interval over the problems that
+have a path, median gap to the reference, median and 90th percentile planning time, failure
+reasons), ``success_vs_clutter.png``, ``gap_boxplot.png``, ``performance_profile.png``
+(share of problems solved against planning time) and ``worst_cases.png`` (each planner's
+worst runs drawn on their workspace maps, the path re-planned with the run's seed).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import math
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+
+from harness.atomic import output_path, write_atomic
+from harness.figures import CLASS_COLOURS, _draw_obstacles, save_figure
+from harness.scenario import load_scenario
+from harness.sweep import read_runs
+from harness.workspace import PointClass, analyse_workspace
+
+__all__ = ["PlannerSummary", "summarise", "wilson_interval", "write_report"]
+
+#: z of a two-sided 95% interval.
+Z95 = 1.959963984540054
+WORST_PER_PLANNER = 3
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion: (low, high), both in [0, 1].
+
+    ``(nan, nan)`` when ``n`` is 0.
+    """
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class PlannerSummary:
+    """One planner's line of the summary table.
+
+    Attributes:
+        planner: the planner's name.
+        runs: runs on problems where the reference found a path.
+        successes: of those, runs with a certified trajectory.
+        success_rate: successes / runs.
+        ci_low: lower end of the 95% Wilson interval of the success rate.
+        ci_high: upper end.
+        median_gap_pct: median gap to the reference over successful runs [%].
+        median_time_s: median planning time over all runs [s].
+        p90_time_s: 90th percentile planning time over all runs [s].
+        failures: failure reason -> count, over every run (problems without a path too).
+    """
+
+    planner: str
+    runs: int
+    successes: int
+    success_rate: float
+    ci_low: float
+    ci_high: float
+    median_gap_pct: float
+    median_time_s: float
+    p90_time_s: float
+    failures: dict[str, int]
+
+
+def _median(values: Sequence[float], q: float = 50.0) -> float:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    return float(np.percentile(v, q)) if v.size else math.nan
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> list[PlannerSummary]:
+    """The summary of each planner, in the order planners first appear."""
+    planners = list(dict.fromkeys(r["planner"] for r in rows))
+    out = []
+    for name in planners:
+        mine = [r for r in rows if r["planner"] == name]
+        solvable = [r for r in mine if r["path_exists"]]
+        wins = sum(1 for r in solvable if r["success"])
+        low, high = wilson_interval(wins, len(solvable))
+        times = [r["planning_time_s"] for r in mine]
+        out.append(
+            PlannerSummary(
+                planner=name,
+                runs=len(solvable),
+                successes=wins,
+                success_rate=wins / len(solvable) if solvable else math.nan,
+                ci_low=low,
+                ci_high=high,
+                median_gap_pct=_median([r["gap_pct"] for r in mine if r["success"]]),
+                median_time_s=_median(times),
+                p90_time_s=_median(times, 90.0),
+                failures=dict(Counter(r["failure_reason"] for r in mine if not r["success"])),
+            )
+        )
+    return out
+
+
+def _fmt(x: float, spec: str) -> str:
+    return "n/a" if not math.isfinite(x) else format(x, spec)
+
+
+def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int) -> str:
+    """The summary as a Markdown table."""
+    buf = io.StringIO()
+    buf.write(f"# Sweep {sweep}: {total:,} runs\n\n")
+    buf.write(
+        "Success rate over the runs on problems where the reference planner found a path, "
+        "with its 95% Wilson interval; gap to the reference over successful runs; planning "
+        "time over every run.\n\n"
+    )
+    buf.write(
+        "| planner | runs | success | 95% CI | median gap [%] | median time [ms] | "
+        "p90 time [ms] | failures |\n| --- | ---: | ---: | --- | ---: | ---: | ---: | --- |\n"
+    )
+    for s in summaries:
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(s.failures.items())) or "-"
+        buf.write(
+            f"| {s.planner} | {s.runs} | {_fmt(100 * s.success_rate, '.1f')}% | "
+            f"{_fmt(100 * s.ci_low, '.1f')}-{_fmt(100 * s.ci_high, '.1f')}% | "
+            f"{_fmt(s.median_gap_pct, '.3f')} | {_fmt(1e3 * s.median_time_s, '.2f')} | "
+            f"{_fmt(1e3 * s.p90_time_s, '.2f')} | {fails} |\n"
+        )
+    return buf.getvalue()
+
+
+def summary_csv(summaries: Sequence[PlannerSummary]) -> str:
+    """The summary as CSV, one line per planner."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "planner", "runs", "successes", "success_rate", "ci_low", "ci_high",
+            "median_gap_pct", "median_time_s", "p90_time_s", "failures",
+        ]
+    )  # fmt: skip
+    for s in summaries:
+        fails = ";".join(f"{k}={v}" for k, v in sorted(s.failures.items()))
+        w.writerow(
+            [
+                s.planner, s.runs, s.successes, repr(s.success_rate), repr(s.ci_low),
+                repr(s.ci_high), repr(s.median_gap_pct), repr(s.median_time_s),
+                repr(s.p90_time_s), fails,
+            ]
+        )  # fmt: skip
+    return buf.getvalue()
+
+
+def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figure:
+    """Success rate (with 95% intervals) against the clutter level, in quantile bins."""
+    solvable = [r for r in rows if r["path_exists"]]
+    clutter = np.array([r["clutter"] for r in solvable], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if clutter.size:
+        edges = np.unique(np.quantile(clutter, np.linspace(0, 1, bins + 1)))
+        for name in dict.fromkeys(r["planner"] for r in solvable):
+            xs, ys, lo, hi = [], [], [], []
+            for a, b in itertools.pairwise(edges):
+                last = b == edges[-1]
+                inb = [
+                    r for r in solvable
+                    if r["planner"] == name and a <= r["clutter"] and (r["clutter"] < b or last)
+                ]  # fmt: skip
+                if not inb:
+                    continue
+                k = sum(1 for r in inb if r["success"])
+                low, high = wilson_interval(k, len(inb))
+                xs.append(100 * (a + b) / 2)
+                ys.append(100 * k / len(inb))
+                lo.append(ys[-1] - 100 * low)
+                hi.append(100 * high - ys[-1])
+            ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
+    ax.set_xlabel("clutter: obstacle area / reachable area [%]")
+    ax.set_ylabel("success rate [%] (problems with a path)")
+    ax.set_ylim(-5, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Success against clutter (95% Wilson intervals)")
+    fig.tight_layout()
+    return fig
+
+
+def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
+    """Box plots of the gap to the reference of each planner's successful runs."""
+    names = list(dict.fromkeys(r["planner"] for r in rows))
+    data = [
+        [
+            r["gap_pct"]
+            for r in rows
+            if r["planner"] == n and r["success"] and math.isfinite(r["gap_pct"])
+        ]
+        for n in names
+    ]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.boxplot([d if d else [math.nan] for d in data], showfliers=True)
+    ax.set_xticks(
+        range(1, len(names) + 1), [f"{n}\n(n={len(d)})" for n, d in zip(names, data, strict=True)]
+    )
+    ax.set_ylabel("gap to the reference [%]")
+    ax.set_title("Tip path length over the shortest path's, successful runs")
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
+
+
+def performance_profile_figure(rows: Sequence[dict[str, Any]]) -> Figure:
+    """Share of problems solved within a planning time, per planner (a performance profile)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name in dict.fromkeys(r["planner"] for r in rows):
+        mine = [r for r in rows if r["planner"] == name and r["path_exists"]]
+        t = np.sort([r["planning_time_s"] for r in mine if r["success"]])
+        if not mine:
+            continue
+        share = 100.0 * np.arange(1, t.size + 1) / len(mine)
+        ax.step(
+            np.concatenate([[t[0] if t.size else 1e-6], t]),
+            np.concatenate([[0.0], share]),
+            where="post",
+            label=name,
+        )
+    ax.set_xscale("log")
+    ax.set_xlabel("planning time [s]")
+    ax.set_ylabel("problems solved [%]")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("Performance profile: share of problems (with a path) solved within a time")
+    fig.tight_layout()
+    return fig
+
+
+def worst_runs(
+    rows: Sequence[dict[str, Any]], per_planner: int = WORST_PER_PLANNER
+) -> list[dict[str, Any]]:
+    """Each planner's worst runs: failures where a path exists (most cluttered first), then
+    the largest gaps."""
+    out = []
+    for name in dict.fromkeys(r["planner"] for r in rows):
+        mine = [r for r in rows if r["planner"] == name]
+        failed = sorted(
+            (r for r in mine if r["path_exists"] and not r["success"]),
+            key=lambda r: (-r["clutter"], r["run_id"]),
+        )
+        gaps = sorted(
+            (r for r in mine if r["success"] and math.isfinite(r["gap_pct"])),
+            key=lambda r: (-r["gap_pct"], r["run_id"]),
+        )
+        out += (failed + gaps)[:per_planner]
+    return out
+
+
+def _replan(scenario: Any, planner: str, seed: int) -> np.ndarray | None:
+    from planners import PlanningError, build_planner
+
+    try:
+        p = build_planner(scenario, planner)
+        return p.solve(scenario, budget_s=p.budget_s, seed=seed).path.xy
+    except (PlanningError, ValueError):
+        return None
+
+
+def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
+    scenario = load_scenario(sweep_dir / "scenarios" / f"{row['scenario']}.toml")
+    wsmap = analyse_workspace(scenario, resolution=0.5)
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
+    h = wsmap.resolution_cm / 2
+    ax.imshow(
+        wsmap.classes, origin="lower", cmap=cmap, vmin=-0.5, vmax=len(PointClass) - 0.5,
+        extent=(wsmap.x[0] - h, wsmap.x[-1] + h, wsmap.y[0] - h, wsmap.y[-1] + h),
+        interpolation="nearest",
+    )  # fmt: skip
+    _draw_obstacles(ax, scenario.obstacles)
+    xy = _replan(scenario, row["planner"], row["seed"])
+    if xy is not None:
+        ax.plot(xy[:, 0], xy[:, 1], "-", color="#1f77b4", lw=1.5, zorder=5)
+    ax.plot(*scenario.start, "g^", ms=6, zorder=6)
+    ax.plot(*scenario.goal, "rs", ms=5, zorder=6)
+    what = f"gap {row['gap_pct']:.2f}%" if row["success"] else f"failed: {row['failure_reason']}"
+    ax.set_title(f"{row['planner']}: {row['scenario']} seed {row['seed']}\n{what}", fontsize=7)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=6)
+
+
+def worst_cases_figure(sweep_dir: Path, rows: Sequence[dict[str, Any]]) -> Figure:
+    """Each planner's worst runs drawn on their workspace maps (one row per planner)."""
+    worst = worst_runs(rows)
+    names = list(dict.fromkeys(r["planner"] for r in worst)) or ["(none)"]
+    fig, axes = plt.subplots(
+        len(names), WORST_PER_PLANNER, figsize=(3.6 * WORST_PER_PLANNER, 2.2 * len(names)),
+        squeeze=False,
+    )  # fmt: skip
+    for i, name in enumerate(names):
+        mine = [r for r in worst if r["planner"] == name]
+        for j in range(WORST_PER_PLANNER):
+            ax = axes[i][j]
+            if j < len(mine):
+                _draw_case(ax, sweep_dir, mine[j])
+            else:
+                ax.axis("off")
+    fig.suptitle("Worst cases per planner, on their workspace maps (path re-planned)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def write_report(sweep_dir: Path, out_dir: Path) -> list[Path]:
+    """Write the summary table and figures of a sweep folder to ``out_dir``.
+
+    Raises:
+        SweepError: ``sweep_dir`` holds no sweep.
+    """
+    rows = read_runs(sweep_dir).to_pylist()
+    summaries = summarise(rows)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = str(rows[0]["suite"]) if rows else sweep_dir.name
+    written = [
+        _write_text(
+            output_path(out_dir, "summary.md"), summary_markdown(summaries, name, len(rows))
+        ),
+        _write_text(output_path(out_dir, "summary.csv"), summary_csv(summaries)),
+    ]
+    for fname, fig in (
+        ("success_vs_clutter.png", success_vs_clutter_figure(rows)),
+        ("gap_boxplot.png", gap_boxplot_figure(rows)),
+        ("performance_profile.png", performance_profile_figure(rows)),
+        ("worst_cases.png", worst_cases_figure(sweep_dir, rows)),
+    ):
+        written.append(save_figure(fig, output_path(out_dir, fname)))
+    return written
+
+
+def _write_text(path: Path, text: str) -> Path:
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
