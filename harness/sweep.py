@@ -713,7 +713,7 @@ def _connect(scheduler: str | None, workers: int | None) -> _Cluster:
         n_workers=n,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        dashboard_address="127.0.0.1:0",  # loopback, a free port: never 8787 taken by another
         silence_logs=50,
         host="127.0.0.1",
     )
