@@ -15,8 +15,8 @@ from harness.sweep import run_planner
 
 
 def faulty(scenario: Scenario, planner: str, seed: int) -> dict[str, Any]:
-    """Seed 1 hangs, 2 exhausts memory, 3 crashes its process, 4 raises; others run."""
-    if seed == 1:
+    """Seed 1 hangs (on ``open_00000``), 2 exhausts memory, 3 crashes, 4 raises; others run."""
+    if seed == 1 and scenario.name == "open_00000":
         time.sleep(3600)
     if seed == 2:
         hog = np.ones(1 << 40, dtype=np.uint8)  # 1 TiB: beyond any memory limit

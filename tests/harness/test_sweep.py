@@ -7,6 +7,7 @@ import functools
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -65,6 +66,13 @@ def _same(a: list[dict], b: list[dict]) -> bool:
     return [{k: norm(v) for k, v in r.items()} for r in a] == [
         {k: norm(v) for k, v in r.items()} for r in b
     ]
+
+
+def _scenarios_of(reference: Path, out: Path) -> Path:
+    """A sweep folder holding the reference's manifest and scenarios but no runs yet."""
+    shutil.copytree(reference / "scenarios", out / "scenarios")
+    shutil.copy(reference / "sweep.json", out / "sweep.json")
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -160,21 +168,22 @@ def test_a_sweep_killed_at_any_point_resumes_without_running_a_run_twice(
     assert _same(_stable(out), _stable(reference))
 
 
-def test_runs_that_hang_exhaust_memory_crash_or_raise_are_failed_rows(tmp_path) -> None:
+def test_runs_that_hang_exhaust_memory_crash_or_raise_are_failed_rows(
+    reference, cluster, tmp_path
+) -> None:
     suite = _suite(tmp_path / "tiny.toml")
-    out = tmp_path / "sweep"
+    out = _scenarios_of(reference, tmp_path / "sweep")
     summary = run_sweep(
-        suite, out, workers=1, batch=RUNS, limits=Limits(timeout_s=2.0, memory_mb=256),
-        stream=None, run_fn=sweep_faults.faulty,
+        suite, out, scheduler=cluster, resume=True, batch=RUNS,
+        limits=Limits(timeout_s=2.0, memory_mb=256), stream=None, run_fn=sweep_faults.faulty,
     )  # fmt: skip
     assert summary.ran == RUNS
     rows = read_runs(out).to_pylist()
-    by_seed: dict[int, set[str]] = {}
-    for r in rows:
-        by_seed.setdefault(r["seed"], set()).add(r["failure_reason"])
-    assert by_seed[1] == {"timeout"}
-    assert by_seed[2] == {"memory"}
-    assert by_seed[0] <= {"", "path_rejected"}
+    reason = {r["run_id"]: r["failure_reason"] for r in rows}
+    assert reason.pop("open_00000/line/1") == "timeout"
+    for run_id, why in reason.items():
+        # The runs after the killed one ran on in a fresh child.
+        assert why == "memory" if run_id.endswith("/2") else why in ("", "path_rejected")
 
 
 def test_run_batch_records_a_crash_and_an_exception_and_goes_on(tmp_path) -> None:
@@ -221,8 +230,11 @@ def test_dask_cli_scheduler_and_two_workers_on_loopback(reference, tmp_path) -> 
         with distributed.Client(address, timeout=30) as client:
             client.wait_for_workers(2, timeout=60)
         suite = _suite(tmp_path / "tiny.toml")
-        out = tmp_path / "sweep"
-        code = main(["sweep", str(suite), "--out", str(out), "--scheduler", address, "--quiet"])
+        # The scenarios are the reference's (a fresh sweep would generate the same files).
+        out = _scenarios_of(reference, tmp_path / "sweep")
+        code = main(
+            ["sweep", str(suite), "--out", str(out), "--scheduler", address, "--resume", "--quiet"]
+        )
         assert code == 0
         assert _same(_stable(out), _stable(reference))
     finally:
