@@ -1,0 +1,158 @@
+"""Scale of the sweep engine (issue 9), printed side by side in one run:
+
+- throughput of a CPU-bound run with 2 workers against 1 (target >= 1.8x on 2 cores);
+- engine overhead per run with a planner that returns at once (target <= 5 ms);
+- worker memory over 10,000 runs, printed after every 2,000 with the peak (each batch runs in
+  a child the worker forks, so what could grow in a worker is the engine's own memory).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from benchmarks import sweep_runs
+from harness.families import generate_scenario, load_suite
+from harness.sweep import Limits, Progress, RunSpec, _execute
+
+distributed = pytest.importorskip("distributed")
+psutil = pytest.importorskip("psutil")
+
+SUITE = """format = 1
+name = "scale"
+seed = 1
+[families.open]
+count = 8
+[planners.line]
+kind = "line"
+samples = 101
+"""
+
+
+@pytest.fixture(scope="module")
+def problem(tmp_path_factory: pytest.TempPathFactory):
+    base = tmp_path_factory.mktemp("scale")
+    (base / "suite.toml").write_text(SUITE, encoding="utf-8")
+    suite = load_suite(base / "suite.toml")
+    texts = {}
+    for i in range(8):
+        g = generate_scenario(suite, "open", i, reference=False)
+        texts[g.name] = g.toml
+    return suite, texts, base
+
+
+def _cluster(n: int) -> distributed.LocalCluster:
+    return distributed.LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+        host="127.0.0.1", silence_logs=50,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def clients() -> Iterator[dict[int, distributed.Client]]:
+    one, two = _cluster(1), _cluster(2)
+    c1, c2 = distributed.Client(one), distributed.Client(two)
+    try:
+        yield {1: c1, 2: c2}
+    finally:
+        for c in (c1, c2):
+            c.close()
+        for lc in (one, two):
+            lc.close()
+
+
+def _runs(texts: dict[str, str], n: int) -> list[RunSpec]:
+    names = sorted(texts)
+    return [RunSpec(names[i % len(names)], "line", i) for i in range(n)]
+
+
+def _sweep(client, problem, runs, run_fn, out: Path, batch: int | None = None) -> float:
+    suite, texts, _ = problem
+    workers = len(client.scheduler_info()["workers"])
+    size = batch or max(1, min(64, -(-len(runs) // (4 * workers))))
+    t0 = time.perf_counter()
+    ran, _ = _execute(
+        client, suite, runs, texts, size, Limits(), run_fn, out, Progress(len(runs), None)
+    )
+    wall = time.perf_counter() - t0
+    assert ran == len(runs)
+    return wall
+
+
+def test_sweep_throughput_two_workers_vs_one(benchmark, problem, clients, tmp_path) -> None:
+    runs = _runs(problem[1], 80)
+    _sweep(clients[1], problem, runs[:8], sweep_runs.busy, tmp_path / "warm1")
+    _sweep(clients[2], problem, runs[:8], sweep_runs.busy, tmp_path / "warm2")
+    walls: dict[int, list[float]] = {1: [], 2: []}
+
+    def both() -> None:
+        for n in (1, 2):
+            walls[n].append(
+                _sweep(
+                    clients[n], problem, runs, sweep_runs.busy, tmp_path / f"r{n}{len(walls[n])}"
+                )
+            )
+
+    benchmark.pedantic(both, rounds=3, iterations=1)
+    one, two = (sorted(walls[n])[len(walls[n]) // 2] for n in (1, 2))
+    ratio = one / two
+    benchmark.extra_info.update(one_worker_s=one, two_workers_s=two, ratio=ratio)
+    print(
+        f"\nthroughput, {len(runs)} CPU-bound runs (median of 3): 1 worker {len(runs) / one:.1f} "
+        f"runs/s, 2 workers {len(runs) / two:.1f} runs/s: {ratio:.2f}x (target >= 1.8x)"
+    )
+
+
+def test_sweep_engine_overhead_per_run(benchmark, problem, clients, tmp_path) -> None:
+    runs = _runs(problem[1], 2000)
+    walls: list[float] = []
+
+    def once() -> None:
+        walls.append(
+            _sweep(clients[1], problem, runs, sweep_runs.instant, tmp_path / f"o{len(walls)}")
+        )
+
+    benchmark.pedantic(once, rounds=3, iterations=1)
+    per_run_ms = 1e3 * sorted(walls)[1] / len(runs)
+    benchmark.extra_info["per_run_ms"] = per_run_ms
+    print(
+        f"\nengine overhead: {len(runs)} instant runs on 1 worker, median {per_run_ms:.3f} ms "
+        "per run (target <= 5 ms; batches of 64 in a forked child, Parquet part per batch)"
+    )
+
+
+def test_sweep_worker_memory_over_10000_runs(benchmark, problem, clients, tmp_path) -> None:
+    client = clients[2]
+    rss: list[float] = []
+
+    def worker_rss_mb() -> float:
+        return max(
+            v / 2**20 for v in client.run(lambda: psutil.Process().memory_info().rss).values()
+        )
+
+    def sweep() -> None:
+        rss.append(worker_rss_mb())
+        for chunk in range(5):
+            runs = [
+                RunSpec(r.scenario, r.planner, r.seed + 2000 * chunk)
+                for r in _runs(problem[1], 2000)
+            ]
+            _sweep(
+                client,
+                problem,
+                runs,
+                __import__("harness.sweep", fromlist=["run_planner"]).run_planner,
+                tmp_path / f"m{chunk}",
+            )
+            rss.append(worker_rss_mb())
+
+    benchmark.pedantic(sweep, rounds=1, iterations=1)
+    benchmark.extra_info.update(rss_mb=rss, peak_mb=max(rss))
+    print(
+        "\nworker memory (largest worker RSS, MB) at 0, 2k, 4k, 6k, 8k, 10k runs: "
+        + ", ".join(f"{v:.0f}" for v in rss)
+        + f"; peak {max(rss):.0f} MB, growth after the first 2,000: {rss[-1] - rss[1]:+.1f} MB"
+    )
