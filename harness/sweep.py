@@ -750,12 +750,12 @@ def _manifest(suite: Suite) -> dict[str, Any]:
 def _check_folder(out: Path, suite: Suite, resume: bool) -> None:
     mpath = out / MANIFEST
     if not mpath.exists():
-        if resume:
-            raise SweepError(
-                f"--resume: {out} holds no sweep (no {MANIFEST}); run without --resume"
-            )
+        # Nothing stored yet: with or without --resume, every run is missing.
         if out.exists() and any(out.iterdir()):
-            raise SweepError(f"{out}: exists and is not empty; give a new or empty --out folder")
+            raise SweepError(
+                f"{out}: exists, is not empty and holds no sweep ({MANIFEST}); give a new or "
+                "empty --out folder"
+            )
         return
     if not resume:
         raise SweepError(
@@ -808,7 +808,8 @@ def run_sweep(
         out: the sweep folder: ``sweep.json``, ``scenarios/``, ``runs/part-*.parquet``.
         scheduler: address of an existing Dask scheduler; None starts a LocalCluster.
         workers: LocalCluster worker processes (default: one per core).
-        resume: finish the sweep in ``out`` (which must be of the same suite file).
+        resume: finish the sweep in ``out`` (which must be of the same suite file); a new or
+            empty ``out`` starts the sweep.
         batch: runs per Dask task (default: enough tasks to keep every worker busy, at most
             64 runs a task).
         limits: hard timeout and memory limit of a run.
