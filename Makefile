@@ -41,6 +41,11 @@ benchmark: firmware  ## plan and replay every case: Table 3, trajectories, figur
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
 		--benchmark-json=.benchmarks/speed.json -p no:cacheprovider -q
 
+.PHONY: sweep
+sweep: $(STAMP)  ## the large generated suite on Dask (resumes if cut), report in results/sweep_large
+	$(BIN)/python -m harness sweep suites/large.toml --out results/sweeps/large --resume
+	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/large --out results/sweep_large
+
 test: firmware  ## lint, type-check and run the test suite
 	$(BIN)/ruff check .
 	$(BIN)/mypy
