@@ -11,7 +11,7 @@ DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
 	libelf-dev xvfb xauth avrdude
 
 .DEFAULT_GOAL := help
-.PHONY: help setup system-packages firmware benchmark test check format clean
+.PHONY: help setup system-packages firmware benchmark test check format clean flash
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-10s %s\n", $$1, $$2}'
@@ -33,8 +33,12 @@ system-packages:  ## install the Debian packages the renderer needs, when missin
 firmware: $(STAMP) system-packages  ## build the firmware and the simulator; print flash and RAM use
 	$(BIN)/python -m hw.build
 
-benchmark: firmware  ## plan and replay every case: Table 3, trajectories, figures, videos
+flash: firmware  ## upload the firmware to an UNO through its bootloader, check it (PORT=...)
+	$(BIN)/python -m hw.flash $(if $(PORT),--port $(PORT))
+
+benchmark: firmware  ## plan and replay every case: Table 3, the planner table, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
+	MPLBACKEND=Agg $(BIN)/python -m harness planners --out results --quiet
 	$(BIN)/python -m hw.stress --out results/hw_stress.md
 	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \

@@ -94,14 +94,14 @@ class RunResult:
     planner: Planner | None = None
 
     @property
-    def min_clearance_cm(self) -> float:
-        """Certified smallest clearance of the written trajectory, between samples too [cm]."""
-        return self.motion.min_clearance_cm
-
-    @property
     def stats(self) -> PlanStats:
         """The statistics of the planning run whose path was kept."""
         return self.plan.stats
+
+    @property
+    def min_clearance_cm(self) -> float:
+        """Certified smallest clearance of the written trajectory, between samples too [cm]."""
+        return self.motion.min_clearance_cm
 
 
 class TrajectoryCollides(HarnessError):

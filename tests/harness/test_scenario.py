@@ -163,13 +163,13 @@ def _cases():
             id="unknown-planner-option",
         ),
         pytest.param(
-            (("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = -1.0"),),
+            (("min_clearance_cm = 0.0", "min_clearance_cm = -1.0"),),
             "task.min_clearance_cm",
             ">= 0",
             id="negative-clearance-margin",
         ),
         pytest.param(
-            (("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 40.0"),),
+            (("min_clearance_cm = 0.0", "min_clearance_cm = 40.0"),),
             "task.min_clearance_cm",
             "larger than the free space around the start",
             id="clearance-margin-too-large",

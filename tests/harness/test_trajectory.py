@@ -12,6 +12,7 @@ from harness.geometry import point_segment_distance
 from harness.kinematics import forward_kinematics
 from harness.pipeline import plan_scenario
 from harness.trajectory import load_trajectory, time_parameterise
+from tests.oracles import fk_loop
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +46,9 @@ def test_trajectory_starts_and_ends_at_rest_on_the_path(case2, runs) -> None:
     h = traj.time_s[1] - traj.time_s[0]
     assert np.all(np.abs(traj.q_rad[1] - traj.q_rad[0]) / h < 0.05)
     assert np.all(np.abs(traj.q_rad[-1] - traj.q_rad[-2]) / h < 0.05)
-    _, tip = forward_kinematics(case2.arm, traj.q_rad)
-    np.testing.assert_allclose(tip, traj.xy_cm)
+    # xy_cm is the tip of q_rad: the paper's Eq. (1)-(2) pose by pose, not the harness's FK.
+    tip = fk_loop(case2.arm.link_lengths, traj.q_rad)
+    np.testing.assert_allclose(traj.xy_cm, tip, atol=1e-9)
     # Every tip position lies on the planned polyline, to well under a millimetre.
     path = runs["bezier"].plan.path.xy
     d = point_segment_distance(tip[:, None, :], path[None, :-1], path[None, 1:]).min(axis=1)
@@ -120,6 +122,42 @@ def test_bad_trajectory_files_are_refused(runs, tmp_path, change, field, text) -
         load_trajectory(path)
     assert err.value.field == field
     assert str(path) in str(err.value)
+
+
+def _refused_version(runs, tmp_path, version) -> TrajectoryFileError:
+    arrays = _good(runs)
+    arrays["format_version"] = version
+    path = tmp_path / "bad.npz"
+    _write(path, **arrays)
+    with pytest.raises(TrajectoryFileError) as err:
+        load_trajectory(path)
+    assert str(path) in str(err.value)
+    return err.value
+
+
+@pytest.mark.parametrize(
+    "version", [np.array([1]), np.array([[1]]), np.array([1, 1]), np.zeros((0,), dtype=int)]
+)
+def test_a_format_version_that_is_not_a_scalar_is_refused(runs, tmp_path, version) -> None:
+    err = _refused_version(runs, tmp_path, version)
+    assert err.field == "format_version"
+
+
+@pytest.mark.parametrize(
+    "version",
+    [
+        pytest.param(np.array(1.5), id="1.5"),
+        pytest.param(np.array(1.0), id="1.0"),
+        pytest.param(np.array(True), id="True"),
+        pytest.param(np.array("1"), id="'1'"),
+        pytest.param(np.array("one"), id="'one'"),
+        pytest.param(np.array(1 + 0j), id="complex"),
+        pytest.param(np.array(2), id="2"),
+    ],
+)
+def test_a_format_version_that_is_not_the_integer_1_is_refused(runs, tmp_path, version) -> None:
+    err = _refused_version(runs, tmp_path, version)
+    assert err.field == "format_version"
 
 
 def test_a_file_that_is_not_an_npz_is_refused(tmp_path) -> None:

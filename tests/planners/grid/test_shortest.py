@@ -9,7 +9,7 @@ import pytest
 
 from harness.workspace import PointClass, classify_points
 from planners import NoPath, build_planner
-from planners.grid.shortest import shortest_path
+from planners.grid.shortest import resample, shortest_path
 
 
 def _dense(xy: np.ndarray, step: float = 0.005) -> np.ndarray:
@@ -73,7 +73,7 @@ def test_the_length_does_not_depend_on_the_grid(request, case: str) -> None:
 def test_a_clearance_margin_is_kept_and_costs_length(edited_case) -> None:
     from harness.scenario import load_scenario
 
-    edit = ("goal = [1.0, 45.0]", "goal = [1.0, 45.0]\nmin_clearance_cm = 0.5")
+    edit = ("min_clearance_cm = 0.0", "min_clearance_cm = 0.5")
     sc = load_scenario(edited_case(edit, name="margin.toml"))
     loose = load_scenario(edited_case(name="loose.toml"))
     found = shortest_path(sc)
@@ -107,3 +107,83 @@ def test_the_planner_returns_a_resampled_path_and_its_statistics(case1) -> None:
     assert np.diff(sol.path.u).max() <= 0.1 + 1e-9
     assert _length(xy) == pytest.approx(sol.stats.extra["taut_length_cm"], abs=1e-9)
     assert sol.stats.deterministic and sol.stats.collision_checks > 0
+
+
+def test_the_command_line_says_no_path_and_writes_nothing(make_scenario, tmp_path, capsys) -> None:
+    from harness.cli import main
+
+    wall = (
+        '[[obstacles]]\nshape = "rectangle"\ncenter = [17.5, 30.31]\nsize = [40.0, 1.0]\n'
+        f"angle = {math.pi / 3}\n"
+    )
+    sc = make_scenario((49.0, 2.0), (1.0, 45.0), wall, name="walled")
+    out = tmp_path / "out"
+    code = main(["plan", str(sc.source), "--planner", "shortest", "--out", str(out)])
+    assert code != 0
+    err = capsys.readouterr().err
+    assert "walled/shortest: no path: disconnected" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "field", "fragment"),
+    [
+        ("connectivity = 12", "planners.shortest.connectivity", "must be 8 or 16"),
+        ("resolution_cm = 0.0", "planners.shortest.resolution_cm", "must be positive"),
+        ("safety_cm = -0.1", "planners.shortest.safety_cm", ">= 0"),
+        ("budget_s = -1.0", "planners.shortest.budget_s", "must be positive"),
+        ("optimiser = 'pso'", "planners.shortest.optimiser", "unknown key"),
+    ],
+)
+def test_bad_options_name_the_file_and_field(make_scenario, option, field, fragment) -> None:
+    from harness.errors import ScenarioError
+
+    sc = make_scenario(
+        (45.0, 10.0), (20.0, 40.0), planners=f'[planners.shortest]\nkind = "shortest"\n{option}\n'
+    )
+    with pytest.raises(ScenarioError) as err:
+        build_planner(sc, "shortest")
+    assert err.value.field == field
+    assert fragment in str(err.value) and str(sc.source) in str(err.value)
+
+
+def test_a_budget_too_small_is_no_path_budget(case1) -> None:
+    with pytest.raises(NoPath) as err:
+        build_planner(case1, "shortest").solve(case1, budget_s=1e-9, seed=0)
+    assert err.value.reason == "budget"
+
+
+@pytest.mark.parametrize("case", ["case1", "case2"])
+def test_every_free_perturbation_of_the_path_is_longer(request, case: str) -> None:
+    from planners.grid._freespace import FreeSpace
+
+    sc = request.getfixturevalue(case)
+    found = shortest_path(sc)
+    u, xy = resample(found.xy, 0.25)
+    s = u / u[-1]
+    oracle = FreeSpace(sc, found.margin_cm, compiled=False)  # the numpy classifier
+    rng = np.random.default_rng(0)
+    tried = free = 0
+    for _ in range(60):
+        # A smooth bump, zero at both ends, of random place, width, height and direction.
+        centre, width = rng.uniform(0.1, 0.9), rng.uniform(0.02, 0.3)
+        bump = np.exp(-(((s - centre) / width) ** 2)) * np.sin(np.pi * s)
+        direction = rng.normal(size=2)
+        alt = xy + rng.uniform(0.02, 1.0) * bump[:, None] * direction / np.hypot(*direction)
+        tried += 1
+        if oracle.free(_dense(alt, 0.02)).all():
+            free += 1
+            assert _length(alt) > found.length_cm
+    assert free >= 5, f"only {free} of {tried} perturbations were free"
+
+
+def test_a_margin_that_closes_every_route_is_no_path_clearance(edited_case) -> None:
+    from harness.scenario import load_scenario
+
+    # Case 2's goal pose is 0.918 cm from obstacle 3: a 0.9 cm margin still admits the goal
+    # itself, but no route to it.
+    sc = load_scenario(edited_case(("min_clearance_cm = 0.0", "min_clearance_cm = 0.9")))
+    with pytest.raises(NoPath) as err:
+        build_planner(sc, "shortest").solve(sc, budget_s=10.0, seed=0)
+    assert err.value.reason == "clearance"
+    assert "min_clearance_cm = 0.9" in str(err.value)
