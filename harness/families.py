@@ -160,7 +160,8 @@ def load_suite(path: str | Path) -> Suite:
     Raises:
         SuiteError: naming the file, the field and the value: unreadable or not TOML, an
             unknown family (the known ones are listed), a count <= 0, a seed that is not a
-            whole number from 0 to 2**63 - 1, a planner name that is not a plain word.
+            whole number from 0 to 2**63 - 1, a planner name that is not a plain word, an
+            unknown planner kind.
     """
     path = Path(path)
     try:
@@ -173,6 +174,8 @@ def load_suite(path: str | Path) -> Suite:
         data = tomllib.loads(raw.decode("utf-8"))
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise SuiteError(path, "", f"not valid TOML: {e}") from None
+    from planners import planner_class
+
     top = Fields(data, file=path, error=SuiteError)
     if top.integer("format") != SUITE_FORMAT:
         top.fail("format", f"this planar2r reads suite format {SUITE_FORMAT}", data["format"])
@@ -201,7 +204,13 @@ def load_suite(path: str | Path) -> Suite:
     for pname in plan_f.data:
         if not is_plain_name(pname):
             plan_f.fail(pname, "a planner name must be a plain word", pname)
-        planners[pname] = dict(plan_f.table(pname).data)
+        pf = plan_f.table(pname)
+        kind = pf.data.get("kind", pname)
+        try:
+            planner_class(str(kind))
+        except KeyError as e:
+            pf.fail("kind", str(e.args[0]), kind)
+        planners[pname] = dict(pf.data)
     if not planners:
         top.fail("planners", "at least one [planners.NAME] table is needed")
     top.finish()

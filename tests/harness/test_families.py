@@ -107,6 +107,7 @@ def test_the_shipped_suites_hold_a_few_hundred_and_over_a_thousand_scenarios() -
         (("seed = 5", "seed = 1.5"), "seed", "(got 1.5)"),
         (("seed = 5", "seed = -1"), "seed", "(got -1)"),
         (("seed = 5", "seed = true"), "seed", "(got True)"),
+        (('kind = "line"', 'kind = "warp"'), "planners.line.kind", "known kinds:"),
     ],
     ids=[
         "unknown-family",
@@ -116,6 +117,7 @@ def test_the_shipped_suites_hold_a_few_hundred_and_over_a_thousand_scenarios() -
         "seed-float",
         "seed-negative",
         "seed-bool",
+        "planner-kind",
     ],
 )
 def test_bad_suite_files_are_refused_naming_file_field_and_value(
