@@ -569,7 +569,17 @@ def _table(rows: Sequence[Mapping[str, Any]]) -> pa.Table:
 
 def _write_part(runs_dir: Path, name: str, rows: Sequence[Mapping[str, Any]]) -> Path:
     table = _table(rows)
-    return write_atomic(runs_dir / name, lambda tmp: pq.write_table(table, tmp))
+
+    def write(tmp: str) -> None:
+        pq.write_table(table, tmp)
+        # On disk before the rename: a machine lost after it keeps the whole part.
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    return write_atomic(runs_dir / name, write)
 
 
 def read_runs(sweep_dir: str | Path) -> pa.Table:
@@ -589,10 +599,15 @@ def read_runs(sweep_dir: str | Path) -> pa.Table:
 
 
 def _stored_ids(sweep_dir: Path) -> set[str]:
+    """The run ids of every readable part; an unreadable part is renamed ``corrupt-*``, so
+    that its runs count as missing and run again."""
     parts = sorted((sweep_dir / "runs").glob("part-*.parquet"))
     ids: set[str] = set()
     for p in parts:
-        ids.update(pq.read_table(p, columns=["run_id"]).column(0).to_pylist())
+        try:
+            ids.update(pq.read_table(p, columns=["run_id"]).column(0).to_pylist())
+        except (pa.ArrowException, OSError):
+            p.rename(p.with_name("corrupt-" + p.name))
     return ids
 
 

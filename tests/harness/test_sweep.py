@@ -68,6 +68,17 @@ def _same(a: list[dict], b: list[dict]) -> bool:
     ]
 
 
+def _ids_without(out: Path, part: Path) -> set[str]:
+    """Run ids stored in every part of ``out`` but ``part``."""
+    import pyarrow.parquet as pq
+
+    ids: set[str] = set()
+    for p in (out / "runs").glob("part-*.parquet"):
+        if p != part:
+            ids.update(pq.read_table(p, columns=["run_id"]).column(0).to_pylist())
+    return ids
+
+
 def _scenarios_of(reference: Path, out: Path) -> Path:
     """A sweep folder holding the reference's manifest and scenarios but no runs yet."""
     shutil.copytree(reference / "scenarios", out / "scenarios")
@@ -161,7 +172,13 @@ def test_a_sweep_killed_at_any_point_resumes_without_running_a_run_twice(
     before = {r["run_id"] for r in read_runs(out).to_pylist()}
     assert 3 <= len(before) < RUNS
     assert all(i.split("/")[0] in free for i in before)
+    # A part cut short by a lost machine: its runs are missing, not an error.
+    part = sorted((out / "runs").glob("part-*.parquet"))[-1]
+    lost = set(read_runs(out).column("run_id").to_pylist()) - _ids_without(out, part)
+    part.write_bytes(part.read_bytes()[:20])
+    before -= lost
     summary = run_sweep(suite, out, scheduler=cluster, resume=True, stream=None)
+    assert (out / "runs" / f"corrupt-{part.name}").is_file()
     assert summary.skipped == len(before) and summary.ran == RUNS - len(before)
     after = read_runs(out).to_pylist()
     assert len(after) == len({r["run_id"] for r in after}) == RUNS
