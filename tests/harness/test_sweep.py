@@ -316,3 +316,19 @@ def test_tip_curvature_of_a_sampled_circle_is_its_inverse_radius() -> None:
     # The integral of k^2 over the arc length pi r is pi / r.
     assert integral == pytest.approx(np.pi / r, rel=1e-3)
     assert tip_curvature(np.array([[0.0, 0.0], [1.0, 1.0], [3.0, 3.0]])) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("option", "shown"),
+    [
+        (["--workers", "0"], "--workers must be at least 1 (got 0)"),
+        (["--batch", "0"], "--batch must be at least 1 (got 0)"),
+        (["--timeout", "-2"], "--timeout must be a positive number of seconds (got -2.0)"),
+        (["--memory-mb", "1"], "--memory-mb must be at least 16 (got 1)"),
+    ],
+)
+def test_bad_options_are_refused_before_anything_starts(option, shown, tmp_path, capsys) -> None:
+    out = tmp_path / "sweep"
+    code = main(["sweep", str(_suite(tmp_path / "tiny.toml")), "--out", str(out), *option])
+    assert shown in _refused(capsys, code)
+    assert not out.exists()
