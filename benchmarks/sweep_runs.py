@@ -16,9 +16,14 @@ def instant(scenario: Scenario, planner: str, seed: int) -> dict[str, Any]:
     return {"success": True, "length_cm": 1.0, "planning_time_s": 0.0}
 
 
-def busy(scenario: Scenario, planner: str, seed: int) -> dict[str, Any]:
-    """A fixed amount of CPU work (no I/O, no sleeping), so that throughput measures cores."""
+def busy_seed(seed: int) -> int:
+    """A fixed amount of CPU work (no I/O, no sleeping)."""
     acc = seed
     for i in range(BUSY_ITERATIONS):
         acc = (acc * 1103515245 + i) % 2147483648
-    return {"success": True, "states": acc}
+    return acc
+
+
+def busy(scenario: Scenario, planner: str, seed: int) -> dict[str, Any]:
+    """A run of :func:`busy_seed`'s work, so that throughput measures cores."""
+    return {"success": True, "states": busy_seed(seed)}

@@ -8,6 +8,9 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import statistics
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -87,8 +90,18 @@ def test_sweep_throughput_two_workers_vs_one(benchmark, problem, clients, tmp_pa
     _sweep(clients[1], problem, runs[:8], sweep_runs.busy, tmp_path / "warm1")
     _sweep(clients[2], problem, runs[:8], sweep_runs.busy, tmp_path / "warm2")
     walls: dict[int, list[float]] = {1: [], 2: []}
+    pool_walls: dict[int, list[float]] = {1: [], 2: []}
+    ctx = multiprocessing.get_context("spawn")
+    pools = {n: ctx.Pool(n) for n in (1, 2)}
+    for pool in pools.values():
+        pool.map(sweep_runs.busy_seed, range(4))
 
     def both() -> None:
+        # The same work on a plain process pool, beside the sweep: what the cores give.
+        for n in (1, 2):
+            t0 = time.perf_counter()
+            pools[n].map(sweep_runs.busy_seed, [r.seed for r in runs], chunksize=4)
+            pool_walls[n].append(time.perf_counter() - t0)
         for n in (1, 2):
             walls[n].append(
                 _sweep(
@@ -96,13 +109,25 @@ def test_sweep_throughput_two_workers_vs_one(benchmark, problem, clients, tmp_pa
                 )
             )
 
-    benchmark.pedantic(both, rounds=3, iterations=1)
-    one, two = (sorted(walls[n])[len(walls[n]) // 2] for n in (1, 2))
+    try:
+        benchmark.pedantic(both, rounds=5, iterations=1)
+    finally:
+        for pool in pools.values():
+            pool.terminate()
+            pool.join()
+    one, two = (statistics.median(walls[n]) for n in (1, 2))
+    pool_ratio = statistics.median(pool_walls[1]) / statistics.median(pool_walls[2])
     ratio = one / two
-    benchmark.extra_info.update(one_worker_s=one, two_workers_s=two, ratio=ratio)
+    rounds = ", ".join(f"{a / b:.2f}" for a, b in zip(walls[1], walls[2], strict=True))
+    benchmark.extra_info.update(
+        one_worker_s=one, two_workers_s=two, ratio=ratio, pool_ratio=pool_ratio
+    )
     print(
-        f"\nthroughput, {len(runs)} CPU-bound runs (median of 3): 1 worker {len(runs) / one:.1f} "
-        f"runs/s, 2 workers {len(runs) / two:.1f} runs/s: {ratio:.2f}x (target >= 1.8x)"
+        f"\nthroughput, {len(runs)} CPU-bound runs, median of 5 side by side: 1 worker "
+        f"{len(runs) / one:.1f} runs/s, 2 workers {len(runs) / two:.1f} runs/s: {ratio:.2f}x "
+        f"(target >= 1.8x; rounds {rounds}; load average {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores); a plain process pool, same work, same rounds: "
+        f"{pool_ratio:.2f}x"
     )
 
 
