@@ -2,8 +2,8 @@
 
 - throughput of a CPU-bound run with 2 workers against 1 (target >= 1.8x on 2 cores);
 - engine overhead per run with a planner that returns at once (target <= 5 ms);
-- worker memory over 10,000 runs, printed after every 2,000 with the peak (each batch runs in
-  a child the worker forks, so what could grow in a worker is the engine's own memory).
+- worker memory over 10,000 real runs (``line``: plan, checks, time law, certificate),
+  printed after every 2,000 with the peak.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 
 from benchmarks import sweep_runs
 from harness.families import generate_scenario, load_suite
-from harness.sweep import Limits, Progress, RunSpec, _execute
+from harness.sweep import Limits, Progress, RunSpec, _execute, run_planner
 
 distributed = pytest.importorskip("distributed")
 psutil = pytest.importorskip("psutil")
@@ -169,7 +169,7 @@ def test_sweep_worker_memory_over_10000_runs(benchmark, problem, clients, tmp_pa
                 client,
                 problem,
                 runs,
-                __import__("harness.sweep", fromlist=["run_planner"]).run_planner,
+                run_planner,
                 tmp_path / f"m{chunk}",
             )
             rss.append(worker_rss_mb())
@@ -177,7 +177,7 @@ def test_sweep_worker_memory_over_10000_runs(benchmark, problem, clients, tmp_pa
     benchmark.pedantic(sweep, rounds=1, iterations=1)
     benchmark.extra_info.update(rss_mb=rss, peak_mb=max(rss))
     print(
-        "\nworker memory (largest worker RSS, MB) at 0, 2k, 4k, 6k, 8k, 10k runs: "
+        "\nworker memory (largest worker RSS, MB) at 0, 2k, 4k, 6k, 8k, 10k real `line` runs: "
         + ", ".join(f"{v:.0f}" for v in rss)
         + f"; peak {max(rss):.0f} MB, growth after the first 2,000: {rss[-1] - rss[1]:+.1f} MB"
     )
