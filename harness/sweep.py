@@ -391,7 +391,11 @@ def _child(
     """Body of the forked child: run each run, send ``(position, outcome)``; never returns."""
     status = 0
     try:
+        import faulthandler
         import resource
+
+        # A crash is the run's row ("crashed", with the signal), not a dump over the bar.
+        faulthandler.disable()
 
         with open("/proc/self/statm") as fh:
             vsize = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
@@ -487,6 +491,11 @@ def run_batch(
     Returns:
         One row per run, in the order of ``specs``.
     """
+    from planners import known_kinds
+
+    # Import every planner module here, once per worker: the children inherit them, and
+    # a child's memory limit is not spent on loading libraries.
+    known_kinds()
     rows: list[dict[str, Any]] = []
     todo: list[tuple[int, RunSpec, Scenario]] = []
     timeouts: list[float] = []

@@ -46,7 +46,8 @@ def test_the_same_seed_gives_the_same_files_and_another_seed_other_files(tmp_pat
         generate_scenario(suite, fam, i, reference=False).toml for fam in FAMILIES for i in range(2)
     ]
     assert first == again
-    other = load_suite(_suite(tmp_path / "..", seed=6))
+    (tmp_path / "other").mkdir()
+    other = load_suite(_suite(tmp_path / "other", seed=6))
     assert generate_scenario(other, "sparse", 0, reference=False).toml != first[2]
 
 

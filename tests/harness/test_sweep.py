@@ -192,7 +192,7 @@ def test_runs_that_hang_exhaust_memory_crash_or_raise_are_failed_rows(
     out = _scenarios_of(reference, tmp_path / "sweep")
     summary = run_sweep(
         suite, out, scheduler=cluster, resume=True, batch=RUNS,
-        limits=Limits(timeout_s=2.0, memory_mb=256), stream=None, run_fn=sweep_faults.faulty,
+        limits=Limits(timeout_s=2.0, memory_mb=1024), stream=None, run_fn=sweep_faults.faulty,
     )  # fmt: skip
     assert summary.ran == RUNS
     rows = read_runs(out).to_pylist()
@@ -200,7 +200,8 @@ def test_runs_that_hang_exhaust_memory_crash_or_raise_are_failed_rows(
     assert reason.pop("open_00000/line/1") == "timeout"
     for run_id, why in reason.items():
         # The runs after the killed one ran on in a fresh child.
-        assert why == "memory" if run_id.endswith("/2") else why in ("", "path_rejected")
+        expected = ("memory",) if run_id.endswith("/2") else ("", "path_rejected")
+        assert why in expected, (run_id, why)
 
 
 def test_run_batch_records_a_crash_and_an_exception_and_goes_on(tmp_path) -> None:
