@@ -39,7 +39,11 @@ flash: firmware  ## upload the firmware to an UNO through its bootloader, check 
 benchmark: firmware  ## plan and replay every case: Table 3, the planner table, figures, videos
 	MPLBACKEND=Agg $(BIN)/python -m harness benchmark --out results
 	MPLBACKEND=Agg $(BIN)/python -m harness planners --out results --quiet --jobs 2
+	rm -rf results/sweeps/default
+	$(BIN)/python -m harness sweep suites/default.toml --out results/sweeps/default --quiet
+	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/default --out results/sweep
 	$(BIN)/python -m hw.stress --out results/hw_stress.md
+	MPLBACKEND=Agg $(BIN)/python -m hw.twin $(PAPER_TRAJECTORIES) --out results/twin.md
 	@mkdir -p .benchmarks
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
