@@ -10,6 +10,10 @@ DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
 	gcc libc6-dev pkg-config gcc-avr binutils-avr avr-libc arduino-core-avr simavr libsimavr-dev \
 	libelf-dev xvfb xauth avrdude
 
+# The paper's trajectories: make benchmark runs the firmware twin on these (each takes its
+# motion time in the simulator); make twin runs it on every planner's trajectory.
+PAPER_TRAJECTORIES := $(foreach c,case1 case2,$(foreach p,bezier nurbs nurbs_uniform,results/$(c)_$(p).npz))
+
 .DEFAULT_GOAL := help
 .PHONY: help setup system-packages firmware benchmark test check format clean flash
 
@@ -48,6 +52,10 @@ benchmark: firmware  ## plan and replay every case: Table 3, the planner table, 
 	$(BIN)/python -m pytest benchmarks --benchmark-enable --benchmark-only \
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
 		--benchmark-json=.benchmarks/speed.json -p no:cacheprovider -q
+
+.PHONY: twin
+twin: firmware  ## the firmware's pulses move the MuJoCo arm, for every planner's trajectory in results/
+	MPLBACKEND=Agg $(BIN)/python -m hw.twin $(filter-out %_workspace.npz,$(wildcard results/case*_*.npz)) --out results/twin_all.md
 
 .PHONY: sweep
 sweep: $(STAMP)  ## the large generated suite on Dask (resumes if cut), report in results/sweep_large
