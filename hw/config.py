@@ -14,12 +14,56 @@ from numpy.typing import NDArray
 from harness.fields import Fields
 from hw.errors import ConfigError
 
-__all__ = ["DEFAULT_CONFIG", "AxisConfig", "StepperConfig", "load_config", "radians_to_steps"]
+__all__ = [
+    "DEFAULT_CONFIG",
+    "AxisConfig",
+    "HomingConfig",
+    "StepperConfig",
+    "homing_intervals",
+    "load_config",
+    "radians_to_steps",
+    "step_limits",
+]
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "steppers.toml"
 AXES = ("shoulder", "elbow")
-BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 250000, 500000, 1000000)
+FIRMWARE_BAUD = 250000  # the firmware's UART is built for this rate only (P2R_BAUD)
 BOARD_MAX_STEP_RATE_HZ = 25000.0  # the firmware's shortest interval: 80 ticks of 0.5 us
+TICK_HZ = 2_000_000
+# Inputs the firmware can read an endstop on: D9-D12 and A0-A5 (Arduino numbers 14-19).
+ENDSTOP_PINS = {f"D{n}": n for n in range(9, 13)} | {f"A{n}": 14 + n for n in range(6)}
+
+
+@dataclass(frozen=True)
+class HomingConfig:
+    """One joint's endstop switch and how it is homed.
+
+    Attributes:
+        pin: the Arduino pin number of the switch input (D9 = 9, A0 = 14).
+        pin_name: the pin as written in the file ("D9").
+        normally_closed: the switch is closed (input low) until it trips; a broken wire then
+            reads as tripped.
+        direction: +1 or -1, the joint direction [sign of rad] in which the switch lies.
+        fast_rad_s: speed of the first approach [rad/s].
+        slow_rad_s: speed of the second, precise approach [rad/s].
+        backoff_rad: how far the joint backs off the switch between the approaches [rad].
+        offset_rad: the joint angle at which the switch trips [rad]; the position after homing.
+        park_rad: where ``python -m hw.home`` leaves the joint, inside the limits [rad].
+    """
+
+    pin: int
+    pin_name: str
+    normally_closed: bool
+    direction: int
+    fast_rad_s: float
+    slow_rad_s: float
+    backoff_rad: float
+    offset_rad: float
+    park_rad: float
+
+    def toward_dir_flag(self, axis: AxisConfig) -> int:
+        """The firmware's DIR flag (1: negative steps) of a step towards the switch."""
+        return 1 if self.direction * axis.steps_per_rad < 0 else 0
 
 
 @dataclass(frozen=True)
@@ -36,6 +80,7 @@ class AxisConfig:
         max_velocity_rad_s: joint speed limit [rad/s].
         max_acceleration_rad_s2: joint acceleration limit [rad/s^2].
         max_step_rate_hz: step pulse rate limit [steps/s].
+        homing: the endstop and homing settings; None without a switch.
     """
 
     name: str
@@ -47,6 +92,7 @@ class AxisConfig:
     max_velocity_rad_s: float
     max_acceleration_rad_s2: float
     max_step_rate_hz: float
+    homing: HomingConfig | None = None
 
     @property
     def steps_per_rad(self) -> float:
@@ -57,17 +103,22 @@ class AxisConfig:
 
 @dataclass(frozen=True)
 class StepperConfig:
-    """Both axes and the serial link.
+    """Both axes, the serial link and the board's safety times.
 
     Attributes:
         axes: (shoulder, elbow).
         baud: serial baud rate [bit/s].
         source: the file it was read from.
+        watchdog_ms: the board stops both axes and disables the drivers when no frame came
+            from the host for this long [ms].
+        idle_disable_ms: the board disables the drivers after this long without motion [ms].
     """
 
     axes: tuple[AxisConfig, AxisConfig]
     baud: int
     source: Path | None = None
+    watchdog_ms: int = 250
+    idle_disable_ms: int = 2000
 
 
 def radians_to_steps(
@@ -75,6 +126,58 @@ def radians_to_steps(
 ) -> NDArray[np.float64]:
     """Joint angle [rad] to motor position [micro-steps, not rounded], the only such conversion."""
     return np.asarray(angle_rad, dtype=float) * axis.steps_per_rad
+
+
+def step_limits(axis: AxisConfig) -> tuple[int, int]:
+    """The joint's angle limits as (lower, upper) motor positions [micro-steps].
+
+    Rounded as the planner rounds positions, so every planned position lies inside.
+    """
+    a, b = (round(float(radians_to_steps(axis, q))) for q in axis.angle_limits_rad)
+    return (min(a, b), max(a, b))
+
+
+def homing_intervals(axis: AxisConfig) -> tuple[int, int, int]:
+    """(fast, slow) step intervals [ticks] and the back-off [micro-steps] of an axis' homing."""
+    h = axis.homing
+    assert h is not None
+    spr = abs(axis.steps_per_rad)
+    return (
+        round(TICK_HZ / (h.fast_rad_s * spr)),
+        round(TICK_HZ / (h.slow_rad_s * spr)),
+        max(round(h.backoff_rad * spr), 1),
+    )
+
+
+def _homing(f: Fields, spr: float, limits: tuple[float, float]) -> HomingConfig | None:
+    if not f.has("endstop_pin"):
+        for key in ("endstop_normally_closed", "home_direction", "home_offset_rad"):
+            if f.has(key):
+                f.fail(key, "needs endstop_pin (the switch input) in the same table", f.raw(key))
+        return None
+    name = f.string("endstop_pin")
+    if name not in ENDSTOP_PINS:
+        f.fail("endstop_pin", f"must be one of {', '.join(ENDSTOP_PINS)}", name)
+    nc = f.boolean("endstop_normally_closed", True)
+    direction = f.integer("home_direction")
+    if direction not in (-1, 1):
+        f.fail("home_direction", "must be -1 or 1 (the joint direction of the switch)", direction)
+    speeds = []
+    for key, default in (("home_fast_rad_s", 0.3), ("home_slow_rad_s", 0.03)):
+        v = f.number(key, default, positive=True)
+        interval = TICK_HZ / (v * abs(spr))
+        if not 80 <= interval <= 65535:
+            f.fail(key, "gives a step interval outside the firmware's 80 to 65535 ticks", v)
+        speeds.append(v)
+    backoff = f.number("home_backoff_rad", 0.05, positive=True)
+    offset = f.number("home_offset_rad")
+    park = f.number("park_rad")
+    lo, hi = limits
+    if not lo <= park <= hi:
+        f.fail("park_rad", f"must lie inside angle_limits_rad [{lo:.4f}, {hi:.4f}]", park)
+    return HomingConfig(
+        ENDSTOP_PINS[name], name, nc, direction, speeds[0], speeds[1], backoff, offset, park
+    )
 
 
 def _axis(f: Fields, name: str) -> AxisConfig:
@@ -96,8 +199,10 @@ def _axis(f: Fields, name: str) -> AxisConfig:
             f"the firmware steps at most {BOARD_MAX_STEP_RATE_HZ:g} Hz per axis",
             rate,
         )
+    spr = (-1.0 if invert else 1.0) * full * micro * gear / (2.0 * math.pi)
+    homing = _homing(f, spr, (lo, hi))
     f.finish()
-    return AxisConfig(name, full, micro, gear, invert, (lo, hi), vmax, amax, rate)
+    return AxisConfig(name, full, micro, gear, invert, (lo, hi), vmax, amax, rate, homing)
 
 
 def load_config(path: str | Path = DEFAULT_CONFIG) -> StepperConfig:
@@ -116,10 +221,19 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> StepperConfig:
     top = Fields(data, file=path, error=ConfigError)
     if top.integer("format") != 1:
         top.fail("format", "this planar2r reads stepper configuration format 1", data["format"])
-    baud = top.integer("baud", 250000)
-    if baud not in BAUD_RATES:
-        top.fail("baud", f"must be one of {', '.join(map(str, BAUD_RATES))}", baud)
+    baud = top.integer("baud", FIRMWARE_BAUD)
+    if baud != FIRMWARE_BAUD:
+        top.fail("baud", f"the firmware talks at {FIRMWARE_BAUD} baud only (P2R_BAUD)", baud)
+    watchdog = top.integer("watchdog_ms", 250, minimum=20)
+    if watchdog > 5000:
+        top.fail("watchdog_ms", "must be at most 5000 ms: a lost host must stop the arm", watchdog)
+    idle = top.integer("idle_disable_ms", 2000, minimum=0)
+    if idle > 65535:
+        top.fail("idle_disable_ms", "must be at most 65535 ms", idle)
     shoulder = _axis(top.table("shoulder"), "shoulder")
     elbow = _axis(top.table("elbow"), "elbow")
+    pins = [ax.homing.pin_name for ax in (shoulder, elbow) if ax.homing]
+    if len(pins) == 2 and pins[0] == pins[1]:
+        top.fail("elbow.endstop_pin", "the shoulder's switch uses that pin already", pins[1])
     top.finish()
-    return StepperConfig((shoulder, elbow), baud, path)
+    return StepperConfig((shoulder, elbow), baud, path, watchdog, idle)

@@ -1,9 +1,13 @@
 """A reliable link to the board over any byte stream (a serial port, a simulator's pty).
 
-Frames carry sequence numbers; the board acknowledges each good frame with the next sequence
-number it expects and its free queue space, and rejects a corrupt or out-of-order one. The
-host keeps at most WINDOW frames in flight and goes back to the first unacknowledged frame
-on a rejection or a time-out (go-back-N); the board executes a resent duplicate once.
+Frames carry sequence numbers. The board executes them in order, keeps frames that arrive
+ahead of a lost one, and acknowledges each good frame with the next sequence number it
+expects, the frame it just got, which later frames it holds, and its free queue space.
+The host keeps at most a window of frames in flight and resends only what was lost
+(selective repeat): a frame sent before one the board got, and not held, is lost on a serial
+line, which keeps order; anything else is resent after an adaptive time-out (the smoothed
+round trip plus four deviations, doubled after each time-out). A silent host is stopped by
+the board's watchdog, so :meth:`Link.poll` sends a heartbeat when nothing went out lately.
 """
 
 from __future__ import annotations
@@ -11,7 +15,6 @@ from __future__ import annotations
 import random
 import struct
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -20,9 +23,11 @@ from hw.errors import BoardResetError, NoAnswerError, ProtocolError
 
 __all__ = ["BoardInfo", "Link", "Status", "Stream"]
 
-WINDOW = 8
-RESEND_AFTER_S = 0.02  # a round trip at 250000 baud takes 2 to 3 ms
-GIVE_UP_AFTER_S = 2.0
+RTO_INITIAL_S = 0.02
+RTO_MIN_S = 0.004
+RTO_MAX_S = 0.05  # a serial line does not congest: losses are noise, not a reason to wait
+GIVE_UP_AFTER_S = 3.0
+HEARTBEAT_S = 0.02
 
 
 class Stream(Protocol):
@@ -38,11 +43,12 @@ class Stream(Protocol):
 
 @dataclass(frozen=True)
 class BoardInfo:
-    """The IDENTIFY reply."""
+    """The IDENTIFY reply (later firmware may append fields; they are ignored here)."""
 
     protocol_version: int
     firmware_version: int
     queue_length: int
+    window: int
     tick_hz: int
 
 
@@ -51,16 +57,18 @@ class Status:
     """The STATUS reply.
 
     Attributes:
-        state: "idle", "running" or "error".
-        errors: error flags (p.ERR_UNDERRUN, p.ERR_STOPPED).
+        state: "idle", "running", "error" or "homing".
+        errors: error flags (p.ERR_*).
         position_steps: (shoulder, elbow) [micro-steps].
         queue_depth: moves waiting on the board, both axes together.
+        flags: p.STATUS_* bits (homed, set, drivers enabled, e-stop input, configured).
     """
 
     state: str
     errors: int
     position_steps: tuple[int, int]
     queue_depth: int
+    flags: int = 0
 
     @property
     def underrun(self) -> bool:
@@ -72,12 +80,38 @@ class Status:
         """The board was stopped by a STOP command."""
         return bool(self.errors & p.ERR_STOPPED)
 
+    @property
+    def position_known(self) -> bool:
+        """Both axes are homed, or the host set the position."""
+        homed = p.STATUS_HOMED0 | p.STATUS_HOMED1
+        return bool(self.flags & p.STATUS_SET) or (self.flags & homed) == homed
+
+    @property
+    def drivers_enabled(self) -> bool:
+        """The drivers' ENABLE output is on."""
+        return bool(self.flags & p.STATUS_ENABLED)
+
+    def describe(self) -> str:
+        """The state, the errors and how the position is known, in words."""
+        errors = [text for bit, text in p.ERROR_NAMES.items() if self.errors & bit]
+        if self.flags & p.STATUS_SET:
+            known = "position set by the host"
+        elif self.position_known:
+            known = "homed"
+        else:
+            homed = [n for n, b in (("shoulder", 1), ("elbow", 2)) if self.flags & b]
+            known = "position unknown" + (f" ({', '.join(homed)} homed)" if homed else "")
+        return f"{self.state}, {known}" + (f", errors: {'; '.join(errors)}" if errors else "")
+
 
 @dataclass
 class _Pending:
     seq: int
     payload: bytes
+    first_sent: float
     sent_at: float
+    sends: int = 1
+    held: bool = False  # the board holds it, ahead of a lost frame
 
 
 @dataclass
@@ -86,44 +120,53 @@ class Link:
 
     Attributes:
         stream: the byte stream to the board.
-        resend_after_s: time-out before the unacknowledged frames are sent again [s].
         give_up_after_s: how long a frame may stay unacknowledged before the board is
             declared silent [s].
+        heartbeat_s: a PING goes out when nothing was sent for this long [s].
     """
 
     stream: Stream
-    resend_after_s: float = RESEND_AFTER_S
     give_up_after_s: float = GIVE_UP_AFTER_S
+    heartbeat_s: float = HEARTBEAT_S
     session: int = 0
     next_seq: int = 0
+    window: int = 8
     free: list[int] = field(default_factory=lambda: [0, 0])
     resends: int = 0
+    rto_s: float = RTO_INITIAL_S
+    _srtt: float | None = None
+    _rttvar: float = 0.0
     _parser: p.FrameParser = field(default_factory=p.FrameParser)
-    _pending: deque[_Pending] = field(default_factory=deque)
-    _replies: deque[p.Frame] = field(default_factory=deque)
-    _oldest_since: float = 0.0
-    _in_flight_moves: dict[int, int] = field(default_factory=dict)
-    _last_resend: float = 0.0
+    _pending: dict[int, _Pending] = field(default_factory=dict)  # in sending order
+    _replies: list[p.Frame] = field(default_factory=list)
+    _last_sent: float = 0.0
+    _refused_seen: int = 0
+    _probe_seq: int = -1  # the last heartbeat: its answer shows what was lost before it
+    _probe_sent: float = 0.0
     _identified: bool = False
 
     # -- sending --------------------------------------------------------------------------
 
-    def _write(self, seq: int, payload: bytes) -> None:
-        self.stream.write(p.encode_frame(seq, payload))
+    def _write(self, item: _Pending, now: float) -> None:
+        item.sent_at = now
+        self._last_sent = now
+        self.stream.write(p.encode_frame(item.seq, item.payload))
 
     def send(self, payload: bytes) -> int:
         """Send a command once the window allows; returns its sequence number."""
-        while len(self._pending) >= WINDOW:
-            self.poll(0.005)
+        while len(self._pending) >= self.window:
+            self.poll(0.001)
         seq = self.next_seq
         self.next_seq = (self.next_seq + 1) & 0xFF
-        if not self._pending:
-            self._oldest_since = time.monotonic()
-        self._pending.append(_Pending(seq, payload, time.monotonic()))
-        if payload[0] == p.Cmd.QUEUE_MOVE:
-            self._in_flight_moves[seq] = payload[1]
-        self._write(seq, payload)
+        now = time.monotonic()
+        item = _Pending(seq, payload, now, now)
+        self._pending[seq] = item
+        self._write(item, now)
         return seq
+
+    def send_stop_bytes(self) -> None:
+        """The out-of-band emergency stop: the board halts in its receive interrupt."""
+        self.stream.write(p.stop_bytes())
 
     def flush(self, timeout_s: float | None = None) -> None:
         """Wait until every sent command is acknowledged."""
@@ -131,49 +174,44 @@ class Link:
         while self._pending:
             if time.monotonic() > deadline:
                 raise NoAnswerError("the board did not acknowledge in time")
-            self.poll(0.005)
+            self.poll(0.002)
 
     @property
     def busy(self) -> bool:
         """Some sent command is not acknowledged yet."""
         return bool(self._pending)
 
-    def request_status(self) -> None:
-        """Ask for a STATUS without waiting; :meth:`take_status` returns it when it arrives.
+    def free_slots(self, axis: int) -> int:
+        """Queue slots of `axis` known free on the board, less the moves still in flight."""
+        in_flight = sum(
+            1
+            for item in self._pending.values()
+            if item.payload[0] == p.Cmd.QUEUE_MOVE and item.payload[1] == axis
+        )
+        return self.free[axis] - in_flight
 
-        Every acknowledgement also brings fresh queue space, so this is how a host that has
-        nothing else to send learns that the board has room again.
-        """
-        self.send(p.cmd_status())
+    def request_status(self) -> int:
+        """Ask for a STATUS without waiting; :meth:`take_status` returns it when it arrives."""
+        return self.send(p.cmd_status())
 
     def take_status(self) -> Status | None:
         """The newest STATUS reply received since the last call, if any."""
-        newest = None
-        kept: deque[p.Frame] = deque()
-        for frame in self._replies:
-            if frame.payload[0] == p.Rsp.STATUS:
-                newest = frame
-            else:
-                kept.append(frame)
-        self._replies = kept
-        return self._parse_status(newest) if newest is not None else None
+        statuses = [f for f in self._replies if f.payload[0] == p.Rsp.STATUS]
+        self._replies = [f for f in self._replies if f.payload[0] != p.Rsp.STATUS]
+        return self._parse_status(statuses[-1]) if statuses else None
 
     def _parse_status(self, frame: p.Frame) -> Status:
         payload = frame.payload
         self._check_session(payload[1])
-        state, errors = payload[2], payload[3]
-        pos0, pos1 = struct.unpack_from("<ii", payload, 4)
-        return Status(p.STATE_NAMES.get(state, f"?{state}"), errors, (pos0, pos1), payload[12])
-
-    def free_slots(self, axis: int) -> int:
-        """Queue slots of `axis` known free on the board, less the moves still in flight."""
-        in_flight = sum(1 for a in self._in_flight_moves.values() if a == axis)
-        return self.free[axis] - in_flight
+        state, errors = payload[3], payload[4]
+        pos0, pos1 = struct.unpack_from("<ii", payload, 5)
+        name = p.STATE_NAMES.get(state, f"?{state}")
+        return Status(name, errors, (pos0, pos1), payload[13], payload[14])
 
     # -- receiving ------------------------------------------------------------------------
 
     def poll(self, wait_s: float = 0.0) -> None:
-        """Read what the board sent, handle acknowledgements, resend on time-out."""
+        """Read what the board sent, handle acknowledgements, resend what is lost."""
         deadline = time.monotonic() + wait_s
         while True:
             n = self.stream.in_waiting
@@ -181,148 +219,194 @@ class Link:
                 for frame in self._parser.feed(self.stream.read(n)):
                     self._handle(frame)
             now = time.monotonic()
-            if self._pending:
-                if now - self._oldest_since > self.give_up_after_s:
-                    raise NoAnswerError(
-                        f"the board has not acknowledged frame {self._pending[0].seq} for "
-                        f"{self.give_up_after_s:g} s"
-                    )
-                if now - self._pending[0].sent_at > self.resend_after_s:
-                    self._resend_all(now)
+            self._resend_timed_out(now)
+            # A heartbeat when the line was quiet; while frames wait, also a probe every
+            # half round trip, whose answer shows the ones lost.
+            quiet = self.heartbeat_s if not self._pending else min(self.heartbeat_s, self.rto_s / 2)
+            if self._identified and now - self._last_sent > quiet:
+                self._heartbeat(now)
             if now >= deadline:
                 return
             if not n:
-                time.sleep(0.0005)
+                time.sleep(0.0003)
 
-    def _resend_all(self, now: float) -> None:
-        self._last_resend = now
-        for item in self._pending:
-            item.sent_at = now
-            self._write(item.seq, item.payload)
-            self.resends += 1
+    def _heartbeat(self, now: float) -> None:
+        """A PING numbered as the frame before the oldest unacknowledged one: the board takes
+        it for a resend of something done, so it keeps no window slot, is never executed,
+        and is answered with a fresh acknowledgement (the current queue space)."""
+        oldest = next(iter(self._pending), self.next_seq)
+        self._last_sent = now
+        self._probe_seq, self._probe_sent = (oldest - 1) & 0xFF, now
+        self.stream.write(p.encode_frame(self._probe_seq, p.cmd_ping()))
 
-    def _acknowledge(self, expected: int, free: tuple[int, int] | None = None) -> None:
-        """Everything before `expected` (mod 256, within the window) is done on the board.
+    def _resend_timed_out(self, now: float) -> None:
+        for item in self._pending.values():
+            if now - item.first_sent > self.give_up_after_s:
+                raise NoAnswerError(
+                    f"the board has not acknowledged frame {item.seq} for "
+                    f"{self.give_up_after_s:g} s"
+                )
+        timed_out = [
+            i for i in self._pending.values() if not i.held and now - i.sent_at > self.rto_s
+        ]
+        if timed_out:
+            # Karn: back off until a clean sample, but only so far; losses here are noise.
+            self.rto_s = min(self.rto_s * 2.0, 4.0 * self._base_rto(), RTO_MAX_S)
+            for item in timed_out:
+                self._resend(item, now)
 
-        An ACK brings the queue space left after it; a NAK does not, so the moves it confirms
-        are taken off the last known space here, or the host would count them twice.
-        """
-        while self._pending and ((expected - self._pending[0].seq) & 0xFF) in range(1, WINDOW + 1):
-            done = self._pending.popleft()
-            axis = self._in_flight_moves.pop(done.seq, None)
-            if axis is not None and free is None:
-                self.free[axis] -= 1
-            self._oldest_since = time.monotonic()
-        if free is not None:
-            self.free = list(free)
+    def _resend(self, item: _Pending, now: float) -> None:
+        item.sends += 1
+        self.resends += 1
+        self._write(item, now)
+
+    def _base_rto(self) -> float:
+        if self._srtt is None:
+            return RTO_INITIAL_S
+        return max(self._srtt + 4.0 * self._rttvar, RTO_MIN_S)
+
+    def _rtt_sample(self, rtt: float) -> None:
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt, rtt / 2.0
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt
+        self.rto_s = min(self._base_rto(), RTO_MAX_S)
+
+    def _on_ack(self, expected: int, got: int, early: int, free: tuple[int, int]) -> None:
+        now = time.monotonic()
+        item = self._pending.get(got)
+        if item is not None and item.sends == 1:
+            self._rtt_sample(now - item.sent_at)
+        got_sent = item.first_sent if item is not None else None
+        if item is None and got == self._probe_seq:
+            got_sent, self._probe_seq = self._probe_sent, -1
+        # Everything before `expected` (within the window) is done on the board.
+        for seq in list(self._pending):
+            if 1 <= ((expected - seq) & 0xFF) <= self.window:
+                del self._pending[seq]
+        for i in range(self.window - 1):
+            held = self._pending.get((expected + 1 + i) & 0xFF)
+            if held is not None and early >> i & 1:
+                held.held = True
+        self.free = list(free)
+        if got_sent is None:
+            return  # an answer to a resend of something already done
+        # The line keeps order: what was sent before the frame the board just got, and is
+        # neither done nor held, was lost. Resend it now rather than after a time-out.
+        for pending in self._pending.values():
+            if not pending.held and pending.seq != got and pending.sent_at < got_sent:
+                self._resend(pending, now)
 
     def _check_session(self, session: int) -> None:
         if session != self.session:
             raise BoardResetError(
                 "the board was reset during the run (its session is gone); the arm stopped "
-                "where it was: check it before running again"
+                "where it was and its position is unknown: home it before running again"
             )
 
     def _handle(self, frame: p.Frame) -> None:
-        code = frame.payload[0]
+        payload = frame.payload
+        code = payload[0]
         if code == p.Rsp.BOOT:
             if self._identified:
                 raise BoardResetError(
                     "the board was reset during the run (it sent a boot message); the arm "
-                    "stopped where it was: check it before running again"
+                    "stopped where it was and its position is unknown: home it before "
+                    "running again"
                 )
             return
-        if len(frame.payload) < 2:
+        if len(payload) < 2:
             return
-        if code in (p.Rsp.ACK, p.Rsp.NAK) and self._identified:
-            self._check_session(frame.payload[1])
-        if code == p.Rsp.ACK and len(frame.payload) == 5:
-            _, _, expected, free0, free1 = frame.payload
-            self._acknowledge(expected, (free0, free1))
-        elif code == p.Rsp.NAK and len(frame.payload) == 4:
-            _, _, expected, reason = frame.payload
-            self._acknowledge(expected)
-            if reason in (3, 4) and self._pending and self._pending[0].seq == expected:
-                refused = self._pending[0].payload
-                raise ProtocolError(
-                    f"the board refused command 0x{refused[0]:02x}: {p.NAK_REASONS[reason]}"
-                )
-            # One loss makes the board reject every frame after it: go back once for all.
-            now = time.monotonic()
-            if self._pending and now - self._last_resend > self.resend_after_s / 4:
-                self._resend_all(now)
+        if code in (p.Rsp.ACK, p.Rsp.REFUSED) and self._identified:
+            self._check_session(payload[1])
+        if code == p.Rsp.ACK and len(payload) == 9:
+            _, _, expected, got, early0, early1, free0, free1, refused = payload
+            self._on_ack(expected, got, early0 | early1 << 8, (free0, free1))
+            if refused != self._refused_seen:
+                self._refused_seen = refused
+                raise ProtocolError("the board refused a command (its reason was lost)")
+        elif code == p.Rsp.REFUSED and len(payload) == 5:
+            _, _, seq, command, reason = payload
+            self._refused_seen = (self._refused_seen + 1) & 0xFF
+            self._pending.pop(seq, None)
+            raise ProtocolError(
+                f"the board refused command 0x{command:02x}: "
+                f"{p.REFUSAL_REASONS.get(reason, f'reason {reason}')}"
+            )
         else:
             self._replies.append(frame)
 
-    def _reply(self, code: int, timeout_s: float) -> p.Frame:
+    def _reply(self, code: int, timeout_s: float, seq: int | None = None) -> p.Frame | None:
         deadline = time.monotonic() + timeout_s
         while True:
-            while self._replies:
-                frame = self._replies.popleft()
-                if frame.payload[0] == code:
+            for k, frame in enumerate(self._replies):
+                if frame.payload[0] == code and (seq is None or frame.payload[2] == seq):
+                    del self._replies[k]
                     return frame
             if time.monotonic() > deadline:
-                raise NoAnswerError(f"no reply 0x{code:02x} from the board in {timeout_s:g} s")
-            self.poll(0.005)
+                return None
+            self.poll(0.001)
 
     # -- commands -------------------------------------------------------------------------
 
-    def identify(self, timeout_s: float = 1.0) -> BoardInfo:
+    def identify(self, timeout_s: float = 2.0) -> BoardInfo:
         """Open a session and read the board's versions.
 
         Raises:
             NoAnswerError: nothing, or nothing of our protocol, came back.
             ProtocolError: the board speaks another protocol version.
         """
-        self.session = random.randint(1, 255)
+        old = self.session
+        self.session = random.choice([s for s in range(1, 256) if s != old])
         self._identified = False
+        self._pending.clear()
+        self._replies.clear()
+        self._refused_seen = 0
+        seq = self.next_seq
         deadline = time.monotonic() + timeout_s
-        while True:
-            self._pending.clear()
-            self._in_flight_moves.clear()
-            self._write(self.next_seq, p.cmd_identify(self.session))
-            try:
-                frame = self._reply(
-                    p.Rsp.IDENTIFY, min(0.3, max(deadline - time.monotonic(), 0.01))
+        frame = None
+        while frame is None:
+            self.stream.write(p.encode_frame(seq, p.cmd_identify(self.session)))
+            self._last_sent = time.monotonic()
+            frame = self._reply(p.Rsp.IDENTIFY, 0.03)
+            if frame is not None and frame.payload[1] != self.session:
+                frame = None  # an answer to an earlier session's IDENTIFY
+            if frame is None and time.monotonic() > deadline:
+                raise NoAnswerError(
+                    f"no answer in the planar2r protocol within {timeout_s:g} s "
+                    f"(garbled bytes seen: {self._parser.corrupt})"
                 )
-                break
-            except NoAnswerError:
-                if time.monotonic() > deadline:
-                    raise NoAnswerError(
-                        f"no answer in the planar2r protocol within {timeout_s:g} s "
-                        f"(garbled bytes seen: {self._parser.corrupt})"
-                    ) from None
-        self.next_seq = (self.next_seq + 1) & 0xFF
-        session, version, firmware, queue_len = frame.payload[1:5]
-        (tick_hz,) = struct.unpack_from("<I", frame.payload, 5)
-        if session != self.session:
-            raise NoAnswerError("the board answered for another session")
+        self.next_seq = (seq + 1) & 0xFF
+        version, firmware, queue_len = frame.payload[2:5]
         if version != p.PROTOCOL_VERSION:
             raise ProtocolError(
                 f"the board speaks protocol version {version}, this host speaks "
                 f"{p.PROTOCOL_VERSION}: flash hw/firmware/planar2r again"
             )
+        window = frame.payload[5]
+        (tick_hz,) = struct.unpack_from("<I", frame.payload, 6)
+        self.window = min(window, 16)
         self.free = [queue_len, queue_len]
         self._identified = True
-        return BoardInfo(version, firmware, queue_len, tick_hz)
+        return BoardInfo(version, firmware, queue_len, window, tick_hz)
 
     def recover(self) -> BoardInfo:
         """Drop what is in flight and open a new session (after a refused command)."""
-        self._pending.clear()
-        self._in_flight_moves.clear()
-        self._replies.clear()
         return self.identify()
 
-    def status(self, timeout_s: float = 1.0) -> Status:
-        """Ask for and return the board's state and step counters."""
+    def status(self, timeout_s: float = 3.0) -> Status:
+        """Ask for and return the board's state and step counters, retrying lost replies."""
         deadline = time.monotonic() + timeout_s
         while True:
-            self._replies.clear()
-            self.send(p.cmd_status())
-            try:
-                frame = self._reply(p.Rsp.STATUS, 0.3)
-                break
-            except NoAnswerError:
-                if time.monotonic() > deadline:
-                    raise
-        return self._parse_status(frame)
+            seq = self.send(p.cmd_status())
+            frame = self._reply(p.Rsp.STATUS, max(3.0 * self.rto_s, 0.02), seq)
+            if frame is not None:
+                return self._parse_status(frame)
+            if time.monotonic() > deadline:
+                raise NoAnswerError(f"no STATUS reply from the board in {timeout_s:g} s")
+
+    def call(self, payload: bytes, timeout_s: float = 3.0) -> None:
+        """Send one command and wait until it is acknowledged."""
+        self.send(payload)
+        self.flush(timeout_s)

@@ -1,30 +1,40 @@
-"""The planar2r wire protocol on the host: frames, CRC-16, commands and replies.
+"""The planar2r wire protocol on the host: frames, byte stuffing, CRC-32, commands, replies.
 
-Mirrors ``hw/firmware/planar2r/protocol.h``; the CRC is CRC-16/CCITT-FALSE, which Python's
-``binascii.crc_hqx`` computes with an initial value of 0xFFFF.
+Mirrors ``hw/firmware/planar2r/protocol.h``. A frame is SYNC, then LEN, SEQ, PAYLOAD and the
+CRC-32 of LEN, SEQ and PAYLOAD (zlib's, little-endian), with SYNC, ESC and STOP_BYTE escaped
+inside it (ESC, byte ^ 0x20): SYNC always starts a frame, and STOP_BYTE, which never occurs
+in one, is the out-of-band emergency stop the board handles in its receive interrupt.
 """
 
 from __future__ import annotations
 
-import binascii
 import struct
+import zlib
 from dataclasses import dataclass
 from enum import IntEnum
 
 __all__ = [
+    "ESC",
     "MAX_PAYLOAD",
     "PROTOCOL_VERSION",
+    "STOP_BYTE",
     "SYNC",
     "Cmd",
+    "Frame",
     "FrameParser",
     "Rsp",
-    "crc16",
+    "crc32",
     "encode_frame",
+    "stop_bytes",
 ]
 
 SYNC = 0x7E
+ESC = 0x7D
+STOP_BYTE = 0xA5
+STOP_RUN = 2  # that many STOP_BYTEs in a row stop the board
 MAX_PAYLOAD = 24
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
+_SPECIAL = frozenset((SYNC, ESC, STOP_BYTE))
 
 
 class Cmd(IntEnum):
@@ -38,39 +48,71 @@ class Cmd(IntEnum):
     STATUS = 0x06
     STOP = 0x07
     CLEAR = 0x08
+    CONFIGURE = 0x09
+    ENDSTOP = 0x0A
+    HOME = 0x0B
+    PING = 0x0C
 
 
 class Rsp(IntEnum):
     """Board-to-host reply codes."""
 
     ACK = 0x80
-    NAK = 0x81
+    REFUSED = 0x81
     IDENTIFY = 0x82
     STATUS = 0x83
     BOOT = 0x84
 
 
-NAK_REASONS = {
-    1: "corrupt frame",
-    2: "out of sequence",
+REFUSAL_REASONS = {
     3: "bad command",
     4: "refused in this state",
+    5: "no session (the board was reset)",
+    6: "the move would cross the axis' step limits",
+    7: "the position is unknown: home the arm (python -m hw.home) or use --set-start",
 }
-STATE_NAMES = {0: "idle", 1: "running", 2: "error"}
-ERR_UNDERRUN, ERR_STOPPED = 0x01, 0x02
+STATE_NAMES = {0: "idle", 1: "running", 2: "error", 3: "homing"}
+ERR_UNDERRUN, ERR_STOPPED, ERR_WATCHDOG = 0x01, 0x02, 0x04
+ERR_ENDSTOP, ERR_HOMING, ERR_ESTOP = 0x08, 0x10, 0x20
+ERROR_NAMES = {
+    ERR_UNDERRUN: "underrun (the host did not keep up)",
+    ERR_STOPPED: "stopped by the host",
+    ERR_WATCHDOG: "watchdog (no frame from the host in time)",
+    ERR_ENDSTOP: "an axis met its endstop",
+    ERR_HOMING: "homing failed",
+    ERR_ESTOP: "emergency stop",
+}
+STATUS_HOMED0, STATUS_HOMED1, STATUS_SET = 0x01, 0x02, 0x04
+STATUS_ENABLED, STATUS_ESTOP_IN, STATUS_CONFIGURED = 0x08, 0x10, 0x20
+FLAG_DIR, FLAG_DWELL, FLAG_LAST = 0x01, 0x02, 0x04  # QUEUE_MOVE flags
 
 
-def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE of ``data``."""
-    return binascii.crc_hqx(data, 0xFFFF)
+def crc32(data: bytes) -> int:
+    """CRC-32 (IEEE 802.3, as zlib computes it) of ``data``."""
+    return zlib.crc32(data) & 0xFFFFFFFF
+
+
+def _stuff(data: bytes) -> bytes:
+    out = bytearray()
+    for b in data:
+        if b in _SPECIAL:
+            out += bytes((ESC, b ^ 0x20))
+        else:
+            out.append(b)
+    return bytes(out)
 
 
 def encode_frame(seq: int, payload: bytes) -> bytes:
-    """One frame: SYNC, LEN, SEQ, PAYLOAD, CRC (little-endian)."""
+    """One frame on the wire: SYNC, then LEN, SEQ, PAYLOAD, CRC-32 stuffed."""
     if not 1 <= len(payload) <= MAX_PAYLOAD:
         raise ValueError(f"payload must be 1 to {MAX_PAYLOAD} bytes (got {len(payload)})")
     body = bytes([len(payload), seq & 0xFF]) + payload
-    return bytes([SYNC]) + body + struct.pack("<H", crc16(body))
+    return bytes([SYNC]) + _stuff(body + struct.pack("<I", crc32(body)))
+
+
+def stop_bytes(count: int = 8) -> bytes:
+    """The out-of-band emergency stop: STOP_BYTE repeated (STOP_RUN in a row suffice)."""
+    return bytes([STOP_BYTE]) * count
 
 
 @dataclass(frozen=True)
@@ -82,44 +124,54 @@ class Frame:
 
 
 class FrameParser:
-    """Incremental frame parser: feed bytes, collect whole frames; corrupt ones are counted."""
+    """Incremental frame parser: feed bytes, collect whole frames; damaged ones are counted."""
 
     def __init__(self) -> None:
-        self.buffer = bytearray()
+        self.body: bytearray | None = None  # unstuffed bytes of the frame in progress
+        self.escaped = False
         self.corrupt = 0
+
+    def _abort(self) -> None:
+        self.body = None
+        self.corrupt += 1
 
     def feed(self, data: bytes) -> list[Frame]:
         """Add received bytes; return the frames completed by them."""
-        self.buffer += data
         frames: list[Frame] = []
-        while True:
-            start = self.buffer.find(SYNC)
-            if start < 0:
-                self.buffer.clear()
-                return frames
-            del self.buffer[:start]
-            if len(self.buffer) < 2:
-                return frames
-            length = self.buffer[1]
-            if not 1 <= length <= MAX_PAYLOAD:
-                self.corrupt += 1
-                del self.buffer[:1]
+        for b in data:
+            if b == SYNC:
+                if self.body is not None:
+                    self.corrupt += 1
+                self.body, self.escaped = bytearray(), False
                 continue
-            total = length + 5
-            if len(self.buffer) < total:
-                return frames
-            body = bytes(self.buffer[1 : 3 + length])
-            (crc,) = struct.unpack_from("<H", self.buffer, 3 + length)
-            if crc == crc16(body):
-                frames.append(Frame(body[1], body[2:]))
-                del self.buffer[:total]
-            else:
-                self.corrupt += 1
-                del self.buffer[:1]  # resynchronise on the next SYNC byte
+            body = self.body
+            if body is None:
+                continue
+            if b == STOP_BYTE or (self.escaped and (b ^ 0x20) not in _SPECIAL):
+                self._abort()
+                continue
+            if b == ESC and not self.escaped:
+                self.escaped = True
+                continue
+            if self.escaped:
+                b ^= 0x20
+                self.escaped = False
+            body.append(b)
+            if not 1 <= body[0] <= MAX_PAYLOAD:
+                self._abort()
+                continue
+            if len(body) == body[0] + 6:
+                (crc,) = struct.unpack_from("<I", body, len(body) - 4)
+                if crc == crc32(bytes(body[:-4])):
+                    frames.append(Frame(body[1], bytes(body[2:-4])))
+                else:
+                    self.corrupt += 1
+                self.body = None
+        return frames
 
 
 def cmd_identify(session: int) -> bytes:
-    """IDENTIFY: opens a session."""
+    """IDENTIFY: opens a session (1 to 255)."""
     return bytes([Cmd.IDENTIFY, session])
 
 
@@ -129,7 +181,7 @@ def cmd_enable(on: bool) -> bytes:
 
 
 def cmd_set_position(shoulder: int, elbow: int) -> bytes:
-    """SET_POSITION [steps]."""
+    """SET_POSITION [steps]: the host vouches that the arm stands there."""
     return struct.pack("<Bii", Cmd.SET_POSITION, shoulder, elbow)
 
 
@@ -149,10 +201,44 @@ def cmd_status() -> bytes:
 
 
 def cmd_stop() -> bytes:
-    """STOP: emergency stop."""
+    """STOP: halt both axes, flush, drivers off (sequenced; see :func:`stop_bytes`)."""
     return bytes([Cmd.STOP])
 
 
 def cmd_clear() -> bytes:
     """CLEAR: leave the error state."""
     return bytes([Cmd.CLEAR])
+
+
+def cmd_ping() -> bytes:
+    """PING: a heartbeat, only acknowledged."""
+    return bytes([Cmd.PING])
+
+
+def cmd_limits(axis: int, lower_steps: int, upper_steps: int) -> bytes:
+    """CONFIGURE an axis' step limits [steps]; motion needs both axes' in the session."""
+    return struct.pack("<BBii", Cmd.CONFIGURE, axis, lower_steps, upper_steps)
+
+
+def cmd_times(watchdog_ms: int, idle_ms: int) -> bytes:
+    """CONFIGURE the watchdog and the idle time after which the drivers go off [ms]."""
+    return struct.pack("<BBHH", Cmd.CONFIGURE, 2, watchdog_ms, idle_ms)
+
+
+def cmd_endstop(axis: int, pin: int, triggered_level: int, toward_dir_flag: int) -> bytes:
+    """ENDSTOP: the axis' switch input (Arduino pin number, 0: none) and its polarity."""
+    return struct.pack("<BBBBB", Cmd.ENDSTOP, axis, pin, triggered_level, toward_dir_flag)
+
+
+def cmd_home(
+    axis: int,
+    fast_ticks: int,
+    slow_ticks: int,
+    backoff_steps: int,
+    travel_steps: int,
+    home_steps: int,
+) -> bytes:
+    """HOME: find the axis' switch (fast, back off, slow) and set the position there."""
+    return struct.pack(
+        "<BBHHHIi", Cmd.HOME, axis, fast_ticks, slow_ticks, backoff_steps, travel_steps, home_steps
+    )

@@ -11,6 +11,7 @@ says it is, collision-checked against the scenario before it runs).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import threading
 import time
@@ -24,15 +25,16 @@ from harness.trajectory import Trajectory, load_trajectory
 from hw import protocol as p
 from hw.config import DEFAULT_CONFIG, StepperConfig, load_config
 from hw.errors import HardwareError, PortError
-from hw.link import Link
+from hw.link import Link, Status
 from hw.plan import StepPlan, plan_steps
-from hw.runner import RunReport, run_plan
+from hw.runner import RunReport, commanded_steps, configure_board, run_plan
 
 __all__ = ["approach_trajectory", "find_board", "main", "open_board"]
 
 # USB vendor ids of UNOs and their clones: Arduino, Arduino.org, WCH CH340, FTDI.
 BOARD_VIDS = {0x2341, 0x2A03, 0x1A86, 0x0403}
 BOOT_WAIT_S = 2.5
+SIM_BOOT_WAIT_S = 0.5  # a simulated board boots at once; its BOOT frame may be lost
 
 
 def find_board() -> str:
@@ -79,7 +81,7 @@ def open_board(port: str, baud: int, reset: Callable[[], None] | None = None):  
         stream.reset_input_buffer()
         reset()
     # An UNO's bootloader listens for about a second after the reset before the sketch runs.
-    deadline = time.monotonic() + BOOT_WAIT_S
+    deadline = time.monotonic() + (SIM_BOOT_WAIT_S if reset is not None else BOOT_WAIT_S)
     parser = p.FrameParser()
     while time.monotonic() < deadline:
         data = stream.read(stream.in_waiting or 1)
@@ -183,6 +185,23 @@ def _progress_bar(fraction: float) -> None:
     sys.stderr.flush()
 
 
+def _live_view(plan: StepPlan) -> Callable[[float, Status], None]:
+    """A status line: commanded against reported position of both joints, in steps."""
+
+    def show(elapsed_s: float, status: Status) -> None:
+        parts = []
+        for ax, reported in zip(plan.axes, status.position_steps, strict=True):
+            commanded = commanded_steps(ax, elapsed_s)
+            parts.append(
+                f"{ax.config.name} {commanded:+6d} cmd {reported:+6d} board "
+                f"({reported - commanded:+d})"
+            )
+        sys.stderr.write(f"\r{elapsed_s:6.2f} s  " + "  ".join(parts) + "   ")
+        sys.stderr.flush()
+
+    return show
+
+
 def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
     stop, done = threading.Event(), threading.Event()
     result: dict[str, object] = {}
@@ -190,7 +209,7 @@ def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
     def work() -> None:
         try:
             result["report"] = run_plan(
-                link, plan, progress=_progress_bar if show else None, stop=stop
+                link, plan, live=_live_view(plan) if show else None, stop=stop
             )
         except BaseException as e:  # handed to the main thread
             result["error"] = e
@@ -242,11 +261,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="first move to the start along a collision-checked joint path",
     )
     parser.add_argument(
+        "--home",
+        action="store_true",
+        help="home the arm first in this connection (opening an UNO's port resets it, and "
+        "with it the homing), then --approach",
+    )
+    parser.add_argument(
         "--unchecked",
         action="store_true",
         help="run even when the trajectory's scenario is missing and it cannot be checked",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser.add_argument(
+        "--faults",
+        type=float,
+        default=0.0,
+        metavar="RATE",
+        help="with --sim: corrupt, drop and duplicate this share of the bytes both ways",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no live position display")
     return parser
 
 
@@ -270,27 +302,49 @@ def run(
     if args.dry_run:
         return 0
     show = not args.quiet and sys.stderr.isatty()
+    if args.faults and not args.sim:
+        raise HardwareError("--faults needs --sim: faults are injected between host and simulator")
+    if not 0.0 <= args.faults < 0.5:
+        raise HardwareError(f"--faults must be a share of bytes in [0, 0.5) (got {args.faults})")
     with ExitStack() as stack:
         if args.sim and port is None:
             from hw.sim import SimulatedUno
 
-            sim = stack.enter_context(SimulatedUno())
+            sim = stack.enter_context(SimulatedUno(config=config))
             port, reset = sim.port, sim.reset
-            print(f"simulated UNO on {port}")
+            print(f"simulated UNO on {port} (pid {sim.pid})")
+            if args.faults:
+                from hw.faultproxy import FaultyProxy
+
+                proxy = FaultyProxy(sim.port, rate=args.faults, seed=1)
+                stack.callback(proxy.close)
+                port = proxy.port
+                print(f"fault proxy: {100 * args.faults:g}% of the bytes both ways on {port}")
         elif port is None:
             port = args.port or find_board()
         stream = open_board(port, config.baud, reset)
         stack.callback(stream.close)
         link = Link(stream)
-        info = link.identify(timeout_s=2.0)
+        info = link.identify(timeout_s=3.0)
         print(f"board: planar2r firmware {info.firmware_version}, protocol {info.protocol_version}")
+        configure_board(link, config)
+        if args.home:
+            from hw.home import home_all
+
+            home_all(link, config)
+            args.approach = True
         status = link.status()
         start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
-        if status.state == "running":
-            raise HardwareError("the board is still running a move; wait or power-cycle it")
-        if args.set_start or args.sim:
-            link.send(p.cmd_set_position(*start))
-            link.flush(1.0)
+        if status.state in ("running", "homing"):
+            raise HardwareError(f"the board is {status.state}; wait or power-cycle it")
+        if args.set_start or (args.sim and not args.approach):
+            link.call(p.cmd_set_position(*start))
+        elif not status.position_known:
+            raise HardwareError(
+                f"the board does not know where the arm is ({status.describe()}): home it "
+                "with python -m hw.home, or place the arm at the start pose by hand and use "
+                "--set-start"
+            )
         elif status.position_steps != start:
             if not args.approach:
                 raise HardwareError(
@@ -304,9 +358,12 @@ def run(
             report = _execute(link, approach, "approach", show)
             if not report.exact or report.stopped:
                 raise HardwareError(f"the approach move ended at {report.final.position_steps}")
-        report = _execute(link, plan, "trajectory", show)
-        link.send(p.cmd_enable(False) if report.stopped else p.cmd_status())
-        link.flush(1.0)
+        try:
+            report = _execute(link, plan, "trajectory", show)
+        finally:
+            # Drivers off after the run, whatever happened (the board also does it when idle).
+            with contextlib.suppress(HarnessError):
+                link.call(p.cmd_enable(False))
     counted = report.final.position_steps
     print(
         f"commanded end {report.expected_steps} steps, board counted {counted} "

@@ -6,7 +6,7 @@ import os
 import signal
 import subprocess
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 
@@ -14,14 +14,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hw.build import ELF, SIMULATOR, build_all
+from hw.config import StepperConfig, load_config, radians_to_steps
 from hw.errors import HardwareError
 
-__all__ = ["PinLog", "SimulatedUno", "read_pin_log"]
+__all__ = ["PinLog", "SimulatedUno", "read_pin_log", "switch_steps"]
 
 F_CPU = 16_000_000
 PIN_STEP = (4, 6)
 PIN_DIR = (5, 7)
 PIN_ENABLE = 8
+PIN_ESTOP = 2
+PIN_UART_RX = 254
+PIN_PARENT_GONE = 253
 PIN_RESET = 255
 RECORD = np.dtype([("cycle", "<u8"), ("pin", "u1"), ("level", "u1")])
 
@@ -34,11 +38,22 @@ class PinLog:
         step_us: time of each STEP rising edge, per axis [us of simulated time].
         step_dirs: +1, or -1 where DIR was high at that edge, per axis.
         resets: times of MCU resets [us].
+        enable_us: times of the ENABLE pin's edges [us]; enable_levels their levels (0: on).
+        estop_us: times the simulator switched the e-stop input; estop_levels (1: pressed).
+        rx_us: times bytes were handed to the board's UART [us]; rx_bytes those bytes.
+        parent_gone_us: when the simulator found its parent gone [us], or None.
     """
 
     step_us: tuple[NDArray[np.float64], NDArray[np.float64]]
     step_dirs: tuple[NDArray[np.int64], NDArray[np.int64]]
     resets: NDArray[np.float64]
+    enable_us: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    enable_levels: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    estop_us: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    estop_levels: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    rx_us: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    rx_bytes: bytes = b""
+    parent_gone_us: float | None = None
 
     def net_steps(self, axis: int) -> int:
         """Signed step count of an axis [micro-steps]."""
@@ -64,24 +79,75 @@ def read_pin_log(path: Path) -> PinLog:
                 dirs.append(-1 if dir_level else 1)
         step_us.append(np.asarray(times, dtype=float))
         step_dirs.append(np.asarray(dirs, dtype=np.int64))
-    resets = rec["cycle"][rec["pin"] == PIN_RESET] / (F_CPU / 1e6)
-    return PinLog((step_us[0], step_us[1]), (step_dirs[0], step_dirs[1]), resets.astype(float))
+    us = rec["cycle"] / (F_CPU / 1e6)
+
+    def pick(pin: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        sel = rec["pin"] == pin
+        return us[sel].astype(float), rec["level"][sel].astype(np.int64)
+
+    gone = us[rec["pin"] == PIN_PARENT_GONE]
+    en_us, en_levels = pick(PIN_ENABLE)
+    es_us, es_levels = pick(PIN_ESTOP)
+    rx_us, rx_levels = pick(PIN_UART_RX)
+    return PinLog(
+        (step_us[0], step_us[1]),
+        (step_dirs[0], step_dirs[1]),
+        us[rec["pin"] == PIN_RESET].astype(float),
+        en_us,
+        en_levels,
+        es_us,
+        es_levels,
+        rx_us,
+        bytes(rx_levels.astype(np.uint8)),
+        float(gone[0]) if gone.size else None,
+    )
+
+
+def switch_steps(config: StepperConfig) -> list[tuple[int, int, int, int]]:
+    """The simulated switches of a configuration: (axis, pin, trip position [steps], side).
+
+    The simulated arm's position is the joint angle in steps; each switch trips where the
+    configuration says (its home offset), on the side of its home direction.
+    """
+    out = []
+    for a, ax in enumerate(config.axes):
+        h = ax.homing
+        if h is not None:
+            trip = round(float(radians_to_steps(ax, h.offset_rad)))
+            side = 1 if h.direction * ax.steps_per_rad > 0 else -1
+            out.append((a, h.pin, trip, side))
+    return out
 
 
 class SimulatedUno:
     """Start the firmware in simavr; ``port`` is the pty a host opens like a serial port.
 
     Use as a context manager; :meth:`pins` reads the pin log once the simulator stopped.
+    The simulated arm stands at ``start_steps`` (the joint angles in steps, kept across
+    resets) and has the endstop switches of ``config`` (the default configuration's).
+    ``log_dir`` (or the PLANAR2R_SIM_LOG_DIR variable) keeps the pin log there.
     """
 
     def __init__(
-        self, *, firmware: Path = ELF, fast: bool = False, log_dir: Path | None = None
+        self,
+        *,
+        firmware: Path = ELF,
+        fast: bool = False,
+        log_dir: Path | None = None,
+        start_steps: tuple[int, int] = (0, 0),
+        config: StepperConfig | None = None,
     ) -> None:
         build_all(quiet=True)
+        env_dir = os.environ.get("PLANAR2R_SIM_LOG_DIR")
+        log_dir = log_dir or (Path(env_dir) if env_dir else None)
         self._tmp = None if log_dir else tempfile.TemporaryDirectory(prefix="planar2r-sim-")
         folder = log_dir or Path(self._tmp.name)  # type: ignore[union-attr]
         self.pin_log = folder / "pins.bin"
         cmd = [str(SIMULATOR), str(firmware), str(self.pin_log)] + (["--fast"] if fast else [])
+        for axis, steps in enumerate(start_steps):
+            cmd += ["--start", f"{axis}:{steps}"]
+        for axis, pin, trip, side in switch_steps(config or load_config()):
+            cmd += ["--endstop", f"{axis}:{pin}:{trip}:{side}"]
         # Its own session: a Ctrl-C meant for the host must not end the simulated board.
         self.process = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
@@ -94,6 +160,15 @@ class SimulatedUno:
         else:
             err = self.process.stderr.read() if self.process.stderr else ""
             raise HardwareError(f"the simulator did not start: {err.strip()}")
+
+    @property
+    def pid(self) -> int:
+        """The simulator's process id."""
+        return self.process.pid
+
+    def toggle_estop(self) -> None:
+        """Press the e-stop button, or release it if pressed."""
+        self.process.send_signal(signal.SIGUSR2)
 
     def reset(self) -> None:
         """Reset the simulated MCU, as a press on the UNO's reset button would."""

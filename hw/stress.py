@@ -8,6 +8,7 @@ its planned time. Written to results/hw_stress.md by ``make benchmark``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,8 @@ import numpy as np
 from hw.config import load_config
 from hw.link import Link
 from hw.plan import TICK_HZ, AxisPlan, StepPlan, _compress
-from hw.runner import RunReport, run_plan
+from hw.protocol import cmd_set_position
+from hw.runner import RunReport, configure_board, run_plan
 from hw.sim import PinLog, SimulatedUno
 
 __all__ = ["StressResult", "ramp_plan", "run_stress", "timing_errors_us"]
@@ -83,6 +85,13 @@ def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: i
         try:
             link = Link(stream)
             link.identify()
+            # The ramp runs thousands of steps one way: limits wide enough for it.
+            config = load_config()
+            wide = tuple(
+                dataclasses.replace(ax, angle_limits_rad=(-1e3, 1e3)) for ax in config.axes
+            )
+            configure_board(link, dataclasses.replace(config, axes=wide))
+            link.call(cmd_set_position(0, 0))
             report = run_plan(link, plan)
         finally:
             stream.close()

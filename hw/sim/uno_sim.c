@@ -3,15 +3,25 @@
  * part stalls after a few hundred unanswered bytes), and every edge of the STEP, DIR and
  * ENABLE pins is logged with its cycle count.
  *
- *   uno_sim FIRMWARE.elf PIN_LOG [--fast]
+ *   uno_sim FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... [--endstop AXIS:PIN:TRIP:SIDE]...
  *
- * Prints "PTY <path>" on a line of stdout, then runs until SIGTERM or SIGINT.
- * SIGUSR1 resets the MCU (a firmware reset mid-run). Without --fast the simulation is paced
- * to the wall clock, so that host time-outs mean what they mean with a real board.
+ * Prints "PTY <path>" on a line of stdout, then runs until SIGTERM or SIGINT, or until 2 s of
+ * simulated time after its parent died (a host killed with SIGKILL): the board goes on as a
+ * real one would, the log shows what it did, and nothing is left orphaned.
+ * SIGUSR1 resets the MCU (a firmware reset mid-run); SIGUSR2 toggles the e-stop button on D2
+ * (pressed: high, as a normally-closed button to GND with the pull-up reads). Without --fast
+ * the simulation is paced to the wall clock, so that host time-outs mean what they mean.
+ *
+ * The simulated arm: each axis' physical position [steps] starts at --start (0) and follows
+ * the STEP pulses and the DIR level; it does not change on a reset. An endstop switch on
+ * Arduino pin PIN (9-12, 14-19) trips (reads high) while the position is <= TRIP (SIDE -1) or
+ * >= TRIP (SIDE 1), otherwise it reads low (closed).
  *
  * The pin log is a sequence of 10-byte little-endian records: cycle u64, pin u8, level u8.
- * Pins 4-7 are PORTD 4-7 (STEP0, DIR0, STEP1, DIR1), 8 is PORTB 0 (ENABLE, active low);
- * pin 255 marks a reset. */
+ * Pins 4-7 are PORTD 4-7 (STEP0, DIR0, STEP1, DIR1), 8 is PORTB 0 (ENABLE, active low),
+ * 2 the e-stop input and 9-19 the endstop inputs as driven by the simulator; pin 254 is a byte
+ * handed to the UART receiver (level: the byte), 253 the moment the parent was found gone,
+ * 255 a reset. */
 #define _GNU_SOURCE
 #include <errno.h>
 #include <fcntl.h>
@@ -34,7 +44,7 @@
 #define F_CPU 16000000UL
 #define POLL_CYCLES 800 /* 50 us of simulated time between pty polls */
 
-static volatile sig_atomic_t stop_requested, reset_requested;
+static volatile sig_atomic_t stop_requested, reset_requested, estop_toggles;
 static FILE *pin_log;
 static avr_t *avr;
 static int pty_master = -1;
@@ -44,6 +54,8 @@ static void on_signal(int sig)
 {
     if (sig == SIGUSR1)
         reset_requested = 1;
+    else if (sig == SIGUSR2)
+        estop_toggles++;
     else
         stop_requested = 1;
 }
@@ -59,10 +71,71 @@ static void log_edge(uint8_t pin, uint8_t level)
     fwrite(rec, sizeof rec, 1, pin_log);
 }
 
+#define MAX_ENDSTOPS 2
+static int64_t phys[2];
+static uint8_t dir_level[2];
+static struct {
+    int axis, pin, side, level;
+    int64_t trip;
+    avr_irq_t *irq;
+} endstops[MAX_ENDSTOPS];
+static int n_endstops;
+
+static avr_irq_t *input_irq(int pin)
+{
+    if (pin == 2)
+        return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 2);
+    if (pin >= 9 && pin <= 12)
+        return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), pin - 8);
+    if (pin >= 14 && pin <= 19)
+        return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), pin - 14);
+    return NULL;
+}
+
+/* Drive an input from outside. The level is also made the port's "external" default, or
+ * simavr would replace it with the pull-up's level whenever the firmware writes the port. */
+static void drive_input(avr_irq_t *irq, int pin, int level)
+{
+    static uint8_t ext_mask[3], ext_value[3];
+    char port = pin == 2 ? 'D' : pin <= 12 ? 'B' : 'C';
+    int bit = pin == 2 ? 2 : pin <= 12 ? pin - 8 : pin - 14;
+    int k = port - 'B';
+    ext_mask[k] |= (uint8_t)(1u << bit);
+    if (level)
+        ext_value[k] |= (uint8_t)(1u << bit);
+    else
+        ext_value[k] &= (uint8_t)~(1u << bit);
+    avr_ioport_external_t ext = {.name = (unsigned long)port, .mask = ext_mask[k],
+                                 .value = ext_value[k]};
+    avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL(port), &ext);
+    log_edge((uint8_t)pin, (uint8_t)level);
+    avr_raise_irq(irq, (uint32_t)level);
+}
+
+static void update_endstops(int force)
+{
+    for (int i = 0; i < n_endstops; i++) {
+        int64_t p = phys[endstops[i].axis];
+        int level = endstops[i].side < 0 ? p <= endstops[i].trip : p >= endstops[i].trip;
+        if (force || level != endstops[i].level) {
+            endstops[i].level = level;
+            drive_input(endstops[i].irq, endstops[i].pin, level);
+        }
+    }
+}
+
 static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq;
-    log_edge((uint8_t)(uintptr_t)param, (uint8_t)(value & 1));
+    uint8_t pin = (uint8_t)(uintptr_t)param, level = (uint8_t)(value & 1);
+    log_edge(pin, level);
+    if (pin == 5 || pin == 7) {
+        dir_level[(pin - 5) / 2] = level;
+    } else if ((pin == 4 || pin == 6) && level) {
+        int a = (pin - 4) / 2;
+        phys[a] += dir_level[a] ? -1 : 1;
+        update_endstops(0);
+    }
 }
 
 static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -100,10 +173,38 @@ static double wall_seconds(void)
 int main(int argc, char **argv)
 {
     if (argc < 3) {
-        fprintf(stderr, "usage: %s FIRMWARE.elf PIN_LOG [--fast]\n", argv[0]);
+        fprintf(stderr,
+                "usage: %s FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... "
+                "[--endstop AXIS:PIN:TRIP:SIDE]...\n",
+                argv[0]);
         return 2;
     }
-    int fast = argc > 3 && strcmp(argv[3], "--fast") == 0;
+    int fast = 0;
+    for (int i = 3; i < argc; i++) {
+        int axis, pin, side;
+        long long v;
+        if (strcmp(argv[i], "--fast") == 0) {
+            fast = 1;
+        } else if (strcmp(argv[i], "--start") == 0 && i + 1 < argc &&
+                   sscanf(argv[i + 1], "%d:%lld", &axis, &v) == 2 && axis >= 0 && axis < 2) {
+            phys[axis] = v;
+            i++;
+        } else if (strcmp(argv[i], "--endstop") == 0 && i + 1 < argc &&
+                   n_endstops < MAX_ENDSTOPS &&
+                   sscanf(argv[i + 1], "%d:%d:%lld:%d", &axis, &pin, &v, &side) == 4 &&
+                   axis >= 0 && axis < 2 && (side == 1 || side == -1) &&
+                   ((pin >= 9 && pin <= 12) || (pin >= 14 && pin <= 19))) {
+            endstops[n_endstops].axis = axis;
+            endstops[n_endstops].pin = pin;
+            endstops[n_endstops].trip = v;
+            endstops[n_endstops].side = side;
+            n_endstops++;
+            i++;
+        } else {
+            fprintf(stderr, "uno_sim: bad argument %s\n", argv[i]);
+            return 2;
+        }
+    }
 
     elf_firmware_t fw;
     memset(&fw, 0, sizeof fw);
@@ -152,6 +253,14 @@ int main(int argc, char **argv)
                                 on_pin, (void *)pin);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 0), on_pin,
                             (void *)(uintptr_t)8);
+    for (int i = 0; i < n_endstops; i++)
+        endstops[i].irq = input_irq(endstops[i].pin);
+    update_endstops(1);
+    avr_irq_t *estop_irq = input_irq(2);
+    int estop_level = 0;
+    drive_input(estop_irq, 2, 0);
+    pid_t parent = getppid();
+    uint64_t parent_gone_at = 0;
 
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -159,6 +268,7 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGUSR1, &sa, NULL);
+    sigaction(SIGUSR2, &sa, NULL);
 
     printf("PTY %s\n", name);
     fflush(stdout);
@@ -178,6 +288,20 @@ int main(int argc, char **argv)
         if (avr->cycle < next_poll)
             continue;
         next_poll = avr->cycle + POLL_CYCLES;
+        if (avr->cycle / (F_CPU / 50) != (avr->cycle - POLL_CYCLES) / (F_CPU / 50)) {
+            fflush(pin_log); /* every 20 ms: the log can be watched while the run goes on */
+            if (!parent_gone_at && getppid() != parent) {
+                parent_gone_at = avr->cycle;
+                log_edge(253, 0);
+            }
+        }
+        if (parent_gone_at && avr->cycle - parent_gone_at > 2 * F_CPU)
+            break;
+        while (estop_toggles > 0) {
+            estop_toggles--;
+            estop_level = !estop_level;
+            drive_input(estop_irq, 2, estop_level);
+        }
         if (reset_requested) {
             reset_requested = 0;
             log_edge(255, 0);
@@ -189,8 +313,10 @@ int main(int argc, char **argv)
             in_pos = 0;
             in_len = n > 0 ? (size_t)n : 0;
         }
-        while (uart_xon && in_pos < in_len)
+        while (uart_xon && in_pos < in_len) {
+            log_edge(254, inbuf[in_pos]);
             avr_raise_irq(uart_in, inbuf[in_pos++]);
+        }
         if (!fast) {
             double ahead = (double)(avr->cycle - cycle0) / F_CPU - (wall_seconds() - t0);
             if (ahead > 0.002)

@@ -1,7 +1,6 @@
 """The firmware's frame parser, built natively and fuzzed: no crash, no corrupt frame accepted.
 
-The oracle for the CRC is Python's binascii.crc_hqx (CRC-16/CCITT with init 0xFFFF), and
-for framing the host's own encoder.
+The oracle for the CRC is zlib's CRC-32, and for framing the host's own encoder.
 """
 
 from __future__ import annotations
@@ -27,6 +26,8 @@ def native():
         ctypes.c_size_t,
         ctypes.POINTER(ctypes.c_int),
     ]
+    lib.p2r_native_fuzz.restype = ctypes.c_long
+    lib.p2r_native_fuzz.argtypes = [ctypes.c_uint64, ctypes.c_long, ctypes.POINTER(ctypes.c_long)]
     lib.p2r_native_frame.restype = ctypes.c_size_t
     lib.p2r_native_frame.argtypes = [
         ctypes.c_char_p,
@@ -54,7 +55,7 @@ payloads = st.binary(min_size=1, max_size=p.MAX_PAYLOAD)
 
 @given(seq=st.integers(0, 255), payload=payloads)
 def test_firmware_frames_equal_host_frames_and_parse_back(native, seq, payload) -> None:
-    out = ctypes.create_string_buffer(p.MAX_PAYLOAD + 5)
+    out = ctypes.create_string_buffer(2 * (p.MAX_PAYLOAD + 6) + 1)
     n = native.p2r_native_frame(out, seq, payload, len(payload))
     assert out.raw[:n] == p.encode_frame(seq, payload)
     assert parse(native, out.raw[:n]) == ([(seq, payload)], 0)
@@ -81,9 +82,10 @@ def test_a_burst_error_of_up_to_16_bits_is_never_accepted(
 ) -> None:
     frames = [(i, pl) for i, pl in enumerate(payloads_)]  # distinct seqs: each frame unique
     hit = which % len(frames)
-    stream = bytearray(b"".join(p.encode_frame(s, pl) for s, pl in frames))
-    start = sum(len(pl) + 5 for _, pl in frames[:hit]) + 1  # LEN of the frame hit
-    bits = (len(frames[hit][1]) + 4) * 8  # LEN, SEQ, PAYLOAD, CRC
+    encoded = [p.encode_frame(s, pl) for s, pl in frames]
+    stream = bytearray(b"".join(encoded))
+    start = sum(len(e) for e in encoded[:hit]) + 1  # the first byte after the hit frame's SYNC
+    bits = (len(encoded[hit]) - 1) * 8
     first = start * 8 + offset % (bits - 15)
     pattern = (burst << 1) | 1 | (1 << 15) if burst else 1  # a burst: first and last bit set
     for k in range(16):
@@ -108,3 +110,37 @@ def test_both_parsers_accept_exactly_the_untouched_frames_of_a_clean_stream(nati
         firmware, corrupt = parse(native, data)
         assert host == firmware == frames
         assert corrupt == 0
+
+
+def test_crc_is_zlibs_crc32_and_the_wire_never_carries_a_stop_byte_in_a_frame(native) -> None:
+    import random
+    import struct
+    import zlib
+
+    rng = random.Random(3)
+    specials = [p.SYNC, p.ESC, p.STOP_BYTE]
+    for _ in range(200):
+        payload = bytes(rng.choice([*specials, rng.randrange(256)]) for _ in range(8))
+        seq = rng.randrange(256)
+        wire = p.encode_frame(seq, payload)
+        out = ctypes.create_string_buffer(2 * (p.MAX_PAYLOAD + 6) + 1)
+        n = native.p2r_native_frame(out, seq, payload, len(payload))
+        assert out.raw[:n] == wire
+        assert p.STOP_BYTE not in wire and wire.count(p.SYNC) == 1
+        body, k = bytearray(), 1  # unstuffed by hand: ESC, byte ^ 0x20
+        while k < len(wire):
+            if wire[k] == p.ESC:
+                body.append(wire[k + 1] ^ 0x20)
+                k += 2
+            else:
+                body.append(wire[k])
+                k += 1
+        assert bytes(body[:-4]) == bytes([len(payload), seq]) + payload
+        assert struct.unpack("<I", bytes(body[-4:]))[0] == zlib.crc32(bytes(body[:-4]))
+
+
+def test_damaged_frames_are_never_accepted_by_the_native_parser(native) -> None:
+    damaged = ctypes.c_long(0)
+    false_accepts = native.p2r_native_fuzz(7, 200_000, ctypes.byref(damaged))
+    assert damaged.value > 190_000
+    assert false_accepts == 0

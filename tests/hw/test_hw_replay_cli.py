@@ -111,7 +111,7 @@ def _fake_board(reply_version: int | None):
                 return
             for frame in parser.feed(data):
                 if reply_version is not None and frame.payload[0] == p.Cmd.IDENTIFY:
-                    info = bytes([p.Rsp.IDENTIFY, frame.payload[1], reply_version, 1, 47])
+                    info = bytes([p.Rsp.IDENTIFY, frame.payload[1], reply_version, 1, 39, 16])
                     os.write(master, p.encode_frame(0, info + struct.pack("<I", 2_000_000)))
 
     threading.Thread(target=serve, daemon=True).start()
@@ -119,7 +119,7 @@ def _fake_board(reply_version: int | None):
 
 
 @pytest.mark.parametrize(
-    ("version", "fragment"), [(2, "speaks protocol version 2"), (None, "no answer")]
+    ("version", "fragment"), [(3, "speaks protocol version 3"), (None, "no answer")]
 )
 def test_a_board_of_another_protocol_or_none_is_refused(version, fragment, capsys) -> None:
     port, close = _fake_board(version)
@@ -131,24 +131,64 @@ def test_a_board_of_another_protocol_or_none_is_refused(version, fragment, capsy
         close()
 
 
-def test_the_run_refuses_when_the_board_is_not_at_the_start(capsys) -> None:
+def test_the_run_refuses_while_the_board_does_not_know_where_the_arm_is(capsys) -> None:
     from hw.sim import SimulatedUno
 
     with SimulatedUno() as sim:
-        args = replay.build_parser().parse_args([str(TRAJ)])
-        with pytest.raises(Exception, match="use --approach"):
-            replay.run(args, port=sim.port)
+        for extra in ([], ["--approach"]):
+            args = replay.build_parser().parse_args([str(TRAJ), "--quiet", *extra])
+            with pytest.raises(Exception, match="does not know where the arm is"):
+                replay.run(args, port=sim.port, reset=sim.reset)
+        sim.close()
+        pins = sim.pins()
+    assert pins.step_us[0].size == pins.step_us[1].size == 0
 
 
-def test_approach_moves_to_the_start_along_a_checked_path_then_runs(capsys) -> None:
+def test_a_new_user_run_reconnect_approach_home_run_sequence(tmp_path, capsys) -> None:
+    """Run, reconnect (the UNO resets), --approach: refused until homed; home; run: exact."""
+    from hw.config import load_config
     from hw.sim import SimulatedUno
 
-    with SimulatedUno() as sim:
-        args = replay.build_parser().parse_args([str(TRAJ), "--approach", "--quiet"])
-        # The simulated board starts at (0, 0) steps: the arm stretched along +x.
-        assert replay.run(args, port=sim.port) == 0
+    fast = tmp_path / "fast.toml"  # faster homing, so the test is short
+    fast.write_text(
+        (ROOT / "hw" / "steppers.toml")
+        .read_text()
+        .replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
+        .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
+        .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
+    )
+    config = load_config(fast)
+    cfg = ["--config", str(fast), "--quiet"]
+    with SimulatedUno(config=config, start_steps=(102, -204)) as sim:
+        first = replay.build_parser().parse_args([str(TRAJ), "--set-start", *cfg])
+        assert replay.run(first, port=sim.port, reset=sim.reset) == 0
+        again = replay.build_parser().parse_args([str(TRAJ), "--approach", *cfg])
+        with pytest.raises(Exception, match="does not know where the arm is"):
+            replay.run(again, port=sim.port, reset=sim.reset)
+        sim.close()
+        first_pins = sim.pins()
+    # The arm stands where the first run left it. (A fresh simulator: simavr 1.6 was seen to
+    # stop answering in a third connection after two resets and a run; see hw/README.md.)
+    after = tuple(s + first_pins.net_steps(a) for a, s in enumerate((102, -204)))
+    with SimulatedUno(config=config, start_steps=after) as sim:
+        # Homing survives only within one connection (opening an UNO's port resets it):
+        # replay --home homes and parks, then approaches the start and runs.
+        homed = replay.build_parser().parse_args([str(TRAJ), "--home", *cfg])
+        assert replay.run(homed, port=sim.port, reset=sim.reset) == 0
+        sim.close()
+        pins = sim.pins()
     out = capsys.readouterr().out
-    assert "approach:" in out and "collision-checked" in out and "step counts exact" in out
+    assert out.count("step counts exact") == 2 and "approach:" in out
+    # The simulated arm's own position (the pin log, not the board's counters) ends at the
+    # trajectory's end: the homed frame is the arm's true one.
+    from harness.trajectory import load_trajectory
+    from hw.plan import plan_steps
+
+    traj = load_trajectory(TRAJ)
+    plan = plan_steps(config, traj.time_s, traj.q_rad)
+    for a in (0, 1):
+        assert after[a] == plan.axes[a].end_steps  # the first run, on the pin log
+        assert after[a] + pins.net_steps(a) == plan.axes[a].end_steps
 
 
 def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path, capsys) -> None:

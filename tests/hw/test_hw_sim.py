@@ -17,7 +17,7 @@ from hw.faultproxy import FaultyProxy
 from hw.link import Link
 from hw.plan import plan_steps
 from hw.replay import run
-from hw.runner import run_plan
+from hw.runner import configure_board, run_plan
 from hw.sim import SimulatedUno
 from hw.stress import ramp_plan, run_stress, timing_errors_us
 from tests.conftest import ROOT
@@ -25,8 +25,9 @@ from tests.conftest import ROOT
 SHIPPED = sorted(p for p in (ROOT / "results").glob("case*_*.npz") if "workspace" not in p.name)
 CONFIG = load_config()
 # Each pulse within this of its planned time: the plan's 4 us compression tolerance, plus
-# the step interrupt's latency (about 8 us measured) and margin.
-TIMING_TOLERANCE_US = 20.0
+# the step interrupt's latency (about 8 us measured; up to 21 us seen since the ISR checks
+# the endstops and a queued move is published with interrupts off) and margin.
+TIMING_TOLERANCE_US = 25.0
 
 
 def _args(path, **extra) -> argparse.Namespace:
@@ -40,6 +41,8 @@ def _args(path, **extra) -> argparse.Namespace:
         "approach": False,
         "unchecked": False,
         "quiet": True,
+        "faults": 0.0,
+        "home": False,
     }
     values.update(extra)
     return argparse.Namespace(**values)
@@ -89,13 +92,20 @@ def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(cap
     _check_pulses(plan, pins)
 
 
-def _start_run(sim: SimulatedUno, plan):
+def _session(sim: SimulatedUno, config=CONFIG):
+    """A link with an open, configured session."""
     stream = serial.Serial(sim.port, 250000, timeout=0)
     link = Link(stream)
     link.identify()
+    configure_board(link, config)
+    return stream, link
+
+
+def _start_run(sim: SimulatedUno, plan):
     from hw import protocol as p
 
-    link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+    stream, link = _session(sim)
+    link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
     stop = threading.Event()
     box: dict = {}
 
@@ -124,7 +134,9 @@ def test_an_emergency_stop_halts_both_axes_at_once() -> None:
         sim.close()
         pins = sim.pins()
     report = box["report"]
-    assert report.stopped and report.final.stopped and report.final.state == "error"
+    assert report.stopped and report.final.state == "error"
+    assert report.final.errors & 0x22  # the stop bytes (e-stop) and the STOP frame
+    assert not report.final.position_known  # an abrupt stop may have lost steps
     assert report.final.queue_depth == 0
     for a in (0, 1):
         counted = plan.axes[a].start_steps + pins.net_steps(a)
@@ -162,9 +174,8 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
     from hw import protocol as p
 
     with SimulatedUno() as sim:
-        stream = serial.Serial(sim.port, 250000, timeout=0)
-        link = Link(stream)
-        link.identify()
+        stream, link = _session(sim)
+        link.call(p.cmd_set_position(0, 0))
         # 50 steps per axis at 1 kHz, and no LAST flag: the queue runs dry mid-motion.
         for axis in (0, 1):
             link.send(p.cmd_queue_move(axis, 2000, 50, 0, 0))
@@ -172,9 +183,8 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
         link.flush(1.0)
         time.sleep(0.3)
         status = link.status()
-        link.send(p.cmd_queue_move(0, 2000, 5, 0, 0))  # refused in the error state
         with pytest.raises(Exception, match="refused"):
-            link.flush(1.0)
+            link.call(p.cmd_queue_move(0, 2000, 5, 0, 0))  # refused in the error state
         stream.close()
         sim.close()
         pins = sim.pins()
@@ -217,30 +227,35 @@ def test_ctrl_c_sends_a_stop_and_reads_the_counters_back() -> None:
     assert "stopped on request" in out and "board counted" in out
 
 
-def test_a_duplicate_frame_runs_once_and_an_out_of_order_one_is_rejected() -> None:
+def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> None:
     from hw import protocol as p
 
-    def replies(stream, parser, wait=0.15):
-        time.sleep(wait)
-        return [f.payload for f in parser.feed(stream.read(stream.in_waiting))]
+    def replies(stream, parser, want):
+        got: list[bytes] = []
+        while len(got) < want:  # each frame sent is answered: wait for those answers
+            got += [f.payload for f in parser.feed(stream.read(stream.in_waiting or 1))]
+        return got
 
     with SimulatedUno() as sim:
-        stream = serial.Serial(sim.port, 250000, timeout=0)
+        stream, link = _session(sim)
+        link.call(p.cmd_set_position(0, 0))
+        seq = link.next_seq
         parser = p.FrameParser()
-        time.sleep(0.1)
-        stream.read(stream.in_waiting)  # the BOOT frame
-        stream.write(p.encode_frame(0, p.cmd_identify(9)))
-        replies(stream, parser)
-        move = p.encode_frame(1, p.cmd_queue_move(0, 2000, 10, 0, 0x04))
+        move = p.encode_frame(seq, p.cmd_queue_move(0, 2000, 10, 0, 0x04))
         stream.write(move + move)  # the same frame twice: a resend the board already has
-        acks = [r for r in replies(stream, parser) if r[0] == p.Rsp.ACK]
-        assert [(r[2], r[3]) for r in acks] == [(2, 46), (2, 46)]  # both acknowledged, one queued
-        stream.write(p.encode_frame(5, p.cmd_start(1000)))  # seq 5 while 2 is expected
-        naks = [r for r in replies(stream, parser) if r[0] == p.Rsp.NAK]
-        assert naks and naks[0][2] == 2 and naks[0][3] == 2  # expected 2, out of sequence
-        stream.write(p.encode_frame(2, p.cmd_start(1000)))
+        acks = [r for r in replies(stream, parser, 2) if r[0] == p.Rsp.ACK]
+        # Both acknowledged, expecting the next; one move queued (38 of 39 slots left).
+        assert [(r[2], r[6]) for r in acks] == [((seq + 1) & 0xFF, 38)] * 2
+        start = p.encode_frame((seq + 2) & 0xFF, p.cmd_start(1000))
+        stream.write(start)  # one ahead of the expected: held, not run
+        (ack,) = replies(stream, parser, 1)
+        assert ack[2] == (seq + 1) & 0xFF and ack[4] & 1  # still expects seq+1; holds seq+2
+        stream.write(p.encode_frame((seq + 1) & 0xFF, p.cmd_queue_move(1, 2000, 4, 0, 0x05)))
+        (ack,) = replies(stream, parser, 1)
+        assert ack[2] == (seq + 3) & 0xFF  # the gap filled: both run, in order
         time.sleep(0.3)
         stream.close()
         sim.close()
         pins = sim.pins()
     assert pins.step_us[0].size == 10  # the duplicated move ran once
+    assert pins.net_steps(1) == -4

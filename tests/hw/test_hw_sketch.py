@@ -13,7 +13,7 @@ from hw.build import build_sketch
 from hw.config import load_config
 from hw.link import Link
 from hw.plan import plan_steps
-from hw.runner import run_plan
+from hw.runner import configure_board, run_plan
 from hw.sim import SimulatedUno
 from tests.conftest import ROOT
 
@@ -41,7 +41,8 @@ def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path) -> None:
         link = Link(stream)
         info = link.identify()
         assert info.protocol_version == p.PROTOCOL_VERSION
-        link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+        configure_board(link, load_config())
+        link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         report = run_plan(link, plan)
         stream.close()
         sim.close()

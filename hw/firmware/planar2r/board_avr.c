@@ -1,6 +1,7 @@
 /* ATmega328P (Arduino UNO, 16 MHz): pins, UART0 and Timer1; wiring in hw/README.md.
- * STEP/DIR on D4-D7 (PORTD 4-7), ENABLE on D8 (PB0, active low). D2/D3 (INT0/INT1) stay
- * free. Timer1 runs free at 2 MHz; compare A times the shoulder, compare B the elbow. */
+ * STEP/DIR on D4-D7 (PORTD 4-7), ENABLE on D8 (PB0, active low), the e-stop button on D2
+ * (INT0, normally closed to GND, pull-up: pressed or a broken wire reads high), endstops on
+ * D9-D12 or A0-A5. Timer1 runs free at 2 MHz; compare A times the shoulder, B the elbow. */
 #ifdef __AVR__
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -13,18 +14,31 @@
 #define STEP1 (1 << PD6)
 #define DIR1 (1 << PD7)
 #define ENABLE_N (1 << PB0)
+#define ESTOP_IN (1 << PD2)
 
 #define RX_SIZE 128 /* power of two */
 static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint8_t rx_head, rx_tail;
+volatile uint8_t g_estop;
+
+static inline __attribute__((always_inline)) void emergency_stop(void)
+{
+    TIMSK1 &= (uint8_t) ~((1 << OCIE1A) | (1 << OCIE1B));
+    PORTB |= ENABLE_N;
+    stepgen_stop_all(&g_stepgen, P2R_ERR_ESTOP);
+    g_estop = 1;
+}
 
 void board_init(void)
 {
     cli();
-    DDRD |= STEP0 | DIR0 | STEP1 | DIR1;
-    PORTD &= (uint8_t) ~(STEP0 | DIR0 | STEP1 | DIR1);
+    /* The level before the direction: ENABLE must never be driven low (on) at boot. */
+    PORTB |= ENABLE_N;
     DDRB |= ENABLE_N;
-    PORTB |= ENABLE_N; /* drivers off until ENABLE */
+    PORTD &= (uint8_t) ~(STEP0 | DIR0 | STEP1 | DIR1);
+    DDRD |= STEP0 | DIR0 | STEP1 | DIR1;
+    DDRD &= (uint8_t)~ESTOP_IN;
+    PORTD |= ESTOP_IN; /* pull-up */
     /* UART0: 250000 baud, 8N1, receive interrupt. */
     UCSR0A &= (uint8_t) ~((1 << U2X0) | (1 << MPCM0)); /* UDRE0 is the hardware's: leave it */
     UBRR0H = 0;
@@ -37,12 +51,28 @@ void board_init(void)
     TCCR1C = 0;
     TIMSK1 = 0;
     TIFR1 = (1 << OCF1A) | (1 << OCF1B) | (1 << TOV1);
+    /* INT0 on the rising edge: the e-stop pressed. Its vector outranks the step timer's. */
+    EICRA = (uint8_t)((EICRA & ~((1 << ISC01) | (1 << ISC00))) | (1 << ISC01) | (1 << ISC00));
+    EIFR = (1 << INTF0);
+    EIMSK |= (1 << INT0);
     sei();
 }
 
+ISR(INT0_vect) { emergency_stop(); }
+
 ISR(USART_RX_vect)
 {
+    static uint8_t stop_run;
     uint8_t b = UDR0;
+    /* The stop byte never occurs inside a frame (it is escaped there), so two in a row are
+     * the host's e-stop, handled here without waiting behind queued frames. One alone is
+     * taken for a corrupted byte and dropped. */
+    if (b == P2R_STOP_BYTE) {
+        if (++stop_run >= P2R_STOP_RUN)
+            emergency_stop();
+        return;
+    }
+    stop_run = 0;
     uint8_t next = (uint8_t)((rx_head + 1) & (RX_SIZE - 1));
     if (next != rx_tail) { /* a full buffer drops the byte; the CRC and resend recover */
         rx_buf[rx_head] = b;
@@ -88,19 +118,53 @@ void board_enable_drivers(uint8_t on)
         PORTB |= ENABLE_N;
 }
 
-void board_start_axes(uint8_t mask, uint16_t delay, const uint16_t first_interval[P2R_AXES])
+uint8_t board_drivers_enabled(void) { return !(PORTB & ENABLE_N); }
+
+uint32_t board_clock(void)
+{
+    static uint16_t last;
+    static uint32_t total;
+    uint8_t s = board_irq_save(); /* a 16-bit read shares TEMP with the ISRs' OCR writes */
+    uint16_t now = TCNT1;
+    board_irq_restore(s);
+    total += (uint16_t)(now - last);
+    last = now;
+    return total;
+}
+
+uint8_t board_input(uint8_t pin, volatile uint8_t **reg, uint8_t *mask)
+{
+    if (pin >= 9 && pin <= 12) {
+        *mask = (uint8_t)(1u << (pin - 8));
+        DDRB &= (uint8_t)~*mask;
+        PORTB |= *mask;
+        *reg = &PINB;
+    } else if (pin >= 14 && pin <= 19) {
+        *mask = (uint8_t)(1u << (pin - 14));
+        DDRC &= (uint8_t)~*mask;
+        PORTC |= *mask;
+        *reg = &PINC;
+    } else {
+        return 0;
+    }
+    return 1;
+}
+
+uint8_t board_estop_input(void) { return (PIND & ESTOP_IN) != 0; }
+
+void board_start_axes(uint8_t mask, uint16_t delay)
 {
     uint8_t s = board_irq_save();
-    uint16_t now = TCNT1;
+    uint16_t at = (uint16_t)(TCNT1 + delay);
     if (mask & 1) {
         if (g_stepgen.axis[0].flags & P2R_FLAG_DIR) PORTD |= DIR0; else PORTD &= (uint8_t)~DIR0;
-        OCR1A = (uint16_t)(now + delay + first_interval[0]);
+        OCR1A = at;
         TIFR1 = (1 << OCF1A);
         TIMSK1 |= (1 << OCIE1A);
     }
     if (mask & 2) {
         if (g_stepgen.axis[1].flags & P2R_FLAG_DIR) PORTD |= DIR1; else PORTD &= (uint8_t)~DIR1;
-        OCR1B = (uint16_t)(now + delay + first_interval[1]);
+        OCR1B = at;
         TIFR1 = (1 << OCF1B);
         TIMSK1 |= (1 << OCIE1B);
     }
@@ -118,7 +182,7 @@ void board_stop_axes(void)
  * handler of one also serves the other when its compare flag is already up: both STEP edges
  * rise in one port write, and the second axis does not wait for the first one's
  * bookkeeping. The bookkeeping also keeps the pulses high for the drivers' minimum width
- * (about 2 us). */
+ * (about 2 us). A step towards a triggered endstop is not made. */
 static inline __attribute__((always_inline)) void axis_done(uint8_t axis, p2r_step_action act)
 {
     if (act.stop) {
@@ -133,33 +197,46 @@ static inline __attribute__((always_inline)) void axis_done(uint8_t axis, p2r_st
 static inline __attribute__((always_inline)) uint8_t wants_pulse(uint8_t axis)
 {
     const p2r_axis *x = &g_stepgen.axis[axis];
-    return x->active && !(x->flags & P2R_FLAG_DWELL);
+    return x->active && !x->starting && !(x->flags & P2R_FLAG_DWELL);
 }
 
 static inline __attribute__((always_inline)) void service(uint8_t a_due, uint8_t b_due)
 {
-    uint8_t rise = 0;
-    if (a_due && wants_pulse(0))
-        rise |= STEP0;
-    if (b_due && wants_pulse(1))
-        rise |= STEP1;
+    uint8_t rise = 0, hit = 0;
+    if (a_due && wants_pulse(0)) {
+        if (stepgen_blocked(&g_stepgen.axis[0])) hit |= 1; else rise |= STEP0;
+    }
+    if (b_due && wants_pulse(1)) {
+        if (stepgen_blocked(&g_stepgen.axis[1])) hit |= 2; else rise |= STEP1;
+    }
     PORTD |= rise;
-    uint8_t dir_set = 0, dir_clear = 0, underrun = 0;
+    uint8_t dir_set = 0, dir_clear = 0, stop_both = 0;
     if (a_due) {
-        p2r_step_action act = stepgen_event(&g_stepgen, 0);
-        axis_done(0, act);
-        underrun |= act.stop_all;
-        if (act.dir) dir_set |= DIR0; else dir_clear |= DIR0;
+        if (hit & 1) {
+            TIMSK1 &= (uint8_t)~(1 << OCIE1A);
+            stop_both |= stepgen_endstop(&g_stepgen, 0);
+        } else {
+            p2r_step_action act = stepgen_event(&g_stepgen, 0);
+            axis_done(0, act);
+            stop_both |= act.stop_all;
+            if (act.dir) dir_set |= DIR0; else dir_clear |= DIR0;
+        }
     }
     if (b_due) {
-        p2r_step_action act = stepgen_event(&g_stepgen, 1);
-        axis_done(1, act);
-        underrun |= act.stop_all;
-        if (act.dir) dir_set |= DIR1; else dir_clear |= DIR1;
+        if (hit & 2) {
+            TIMSK1 &= (uint8_t)~(1 << OCIE1B);
+            stop_both |= stepgen_endstop(&g_stepgen, 1);
+        } else {
+            p2r_step_action act = stepgen_event(&g_stepgen, 1);
+            axis_done(1, act);
+            stop_both |= act.stop_all;
+            if (act.dir) dir_set |= DIR1; else dir_clear |= DIR1;
+        }
     }
-    if (underrun) {
+    if (stop_both) {
         /* Both pulses of this tick are counted; nothing after it. */
-        stepgen_underrun(&g_stepgen);
+        if (g_stepgen.state != P2R_STATE_ERROR)
+            stepgen_underrun(&g_stepgen);
         TIMSK1 &= (uint8_t) ~((1 << OCIE1A) | (1 << OCIE1B));
     }
     PORTD &= (uint8_t)~rise;

@@ -1,35 +1,63 @@
-/* Command handling: sequence numbers, acknowledgements, and the commands themselves. */
+/* Command handling: sessions, selective acknowledgements, the watchdog, homing, commands. */
 #include "fw.h"
 
 #include "board.h"
 #include "protocol.h"
 #include "stepgen.h"
 
-#define DUPLICATE_WINDOW 16 /* seqs this far behind the expected one are re-acknowledged */
+#define TICKS_PER_MS (P2R_TICK_HZ / 1000UL)
+#define DEFAULT_WATCHDOG_MS 500 /* until CONFIGURE sets the host's */
+#define DEFAULT_IDLE_MS 2000
+#define HOME_START_DELAY 400 /* ticks between a homing segment's command and its first step */
 
 p2r_stepgen g_stepgen;
 static p2r_parser parser;
 static uint8_t expected_seq;
 static uint8_t session; /* set by IDENTIFY; 0 after a reset, so the host sees the reset */
 static uint8_t tx_seq;
+static uint8_t refused;      /* commands refused in this session */
+static uint8_t configured;   /* bit per axis: its limits are set in this session */
+static uint8_t known;        /* P2R_STATUS_HOMED0 | HOMED1 | SET */
+static uint32_t watchdog_ticks = DEFAULT_WATCHDOG_MS * TICKS_PER_MS;
+static uint32_t idle_ticks = DEFAULT_IDLE_MS * TICKS_PER_MS;
+static uint32_t now, last_heard, idle_since;
+static uint8_t estop_handled;
+
+/* Frames that arrived ahead of a lost one, kept until the gap is filled (short ones only:
+ * moves and the like; a longer one is resent by the host). */
+#define EARLY_PAYLOAD 12
+static struct {
+    uint8_t len;
+    uint8_t payload[EARLY_PAYLOAD];
+} early[P2R_WINDOW];
+static uint16_t early_mask; /* bit i: early[(expected + 1 + i) % WINDOW] holds seq expected+1+i */
+
+enum { H_NONE, H_CLEAR, H_FAST, H_BACK, H_SLOW };
+static struct {
+    uint8_t phase, axis, toward, tries;
+    uint16_t fast, slow, backoff;
+    uint32_t travel;
+    int32_t home;
+} homing;
 
 static void send(const uint8_t *payload, uint8_t len)
 {
-    uint8_t frame[P2R_MAX_PAYLOAD + P2R_OVERHEAD];
+    uint8_t frame[P2R_MAX_FRAME];
     size_t n = p2r_frame(frame, tx_seq++, payload, len);
     board_uart_write(frame, n);
 }
 
-static void send_ack(void)
+static void send_ack(uint8_t got)
 {
-    uint8_t p[5] = {P2R_RSP_ACK, session, expected_seq, stepgen_free(&g_stepgen, 0),
-                    stepgen_free(&g_stepgen, 1)};
-    send(p, sizeof p);
-}
-
-static void send_nak(uint8_t reason)
-{
-    uint8_t p[4] = {P2R_RSP_NAK, session, expected_seq, reason};
+    uint8_t p[9] = {P2R_RSP_ACK,
+                    session,
+                    expected_seq,
+                    got,
+                    (uint8_t)early_mask,
+                    (uint8_t)(early_mask >> 8),
+                    stepgen_free(&g_stepgen, 0),
+                    stepgen_free(&g_stepgen, 1),
+                    refused};
     send(p, sizeof p);
 }
 
@@ -49,126 +77,388 @@ static uint32_t get32(const uint8_t *p)
 
 static uint16_t get16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
 
-static void send_status(void)
+static uint8_t state(void) { return homing.phase ? P2R_STATE_HOMING : g_stepgen.state; }
+
+static void send_status(uint8_t seq)
 {
-    uint8_t p[13];
+    uint8_t p[15];
     uint8_t s = board_irq_save();
     int32_t pos0 = g_stepgen.axis[0].position, pos1 = g_stepgen.axis[1].position;
-    uint8_t state = g_stepgen.state, errors = g_stepgen.errors;
+    uint8_t errors = g_stepgen.errors;
     board_irq_restore(s);
     p[0] = P2R_RSP_STATUS;
     p[1] = session;
-    p[2] = state;
-    p[3] = errors;
-    put32(p + 4, (uint32_t)pos0);
-    put32(p + 8, (uint32_t)pos1);
-    p[12] = (uint8_t)(stepgen_depth(&g_stepgen, 0) + stepgen_depth(&g_stepgen, 1));
+    p[2] = seq;
+    p[3] = state();
+    p[4] = errors;
+    put32(p + 5, (uint32_t)pos0);
+    put32(p + 9, (uint32_t)pos1);
+    p[13] = (uint8_t)(stepgen_depth(&g_stepgen, 0) + stepgen_depth(&g_stepgen, 1));
+    p[14] = (uint8_t)(known | (board_drivers_enabled() ? P2R_STATUS_ENABLED : 0) |
+                      (board_estop_input() ? P2R_STATUS_ESTOP_IN : 0) |
+                      (configured == 3 ? P2R_STATUS_CONFIGURED : 0));
     send(p, sizeof p);
 }
 
 static void send_identify(void)
 {
-    uint8_t p[9] = {P2R_RSP_IDENTIFY, session, P2R_PROTOCOL_VERSION, P2R_FIRMWARE_VERSION,
-                    P2R_QUEUE_LEN - 1};
-    put32(p + 5, P2R_TICK_HZ);
+    uint8_t p[10] = {P2R_RSP_IDENTIFY, session,       P2R_PROTOCOL_VERSION, P2R_FIRMWARE_VERSION,
+                     P2R_QUEUE_LEN - 1, P2R_WINDOW};
+    put32(p + 6, P2R_TICK_HZ);
     send(p, sizeof p);
 }
 
-/* Execute a command; returns 0 or a NAK reason. */
+/* Stop both axes at once, flush, drivers off; an abrupt stop may lose steps on a real arm,
+ * so the position is unknown afterwards. */
+static void halt(uint8_t error)
+{
+    board_stop_axes();
+    uint8_t s = board_irq_save();
+    stepgen_halt(&g_stepgen, error);
+    board_irq_restore(s);
+    board_enable_drivers(0);
+    homing.phase = H_NONE;
+    if (error)
+        known = 0;
+}
+
+static uint8_t axis_known(uint8_t axis)
+{
+    return (known & P2R_STATUS_SET) || (known & (axis ? P2R_STATUS_HOMED1 : P2R_STATUS_HOMED0));
+}
+
+static uint8_t motion_allowed(void)
+{
+    if (configured != 3)
+        return P2R_NAK_LIMIT;
+    if (!axis_known(0) || !axis_known(1))
+        return P2R_NAK_UNKNOWN;
+    if (g_stepgen.state == P2R_STATE_ERROR || homing.phase || g_estop)
+        return P2R_NAK_STATE;
+    return 0;
+}
+
+static void start_axes(uint16_t delay)
+{
+    uint8_t s = board_irq_save();
+    uint8_t mask = stepgen_start(&g_stepgen);
+    if (mask) {
+        board_enable_drivers(1);
+        board_start_axes(mask, delay);
+    }
+    board_irq_restore(s);
+}
+
+/* One homing segment: `count` steps of the homing axis at `interval`, towards the switch
+ * (ended by it) or away from it. */
+static void home_segment(uint8_t toward, uint16_t interval, uint32_t count)
+{
+    uint8_t a = homing.axis;
+    uint8_t flags = (uint8_t)(toward ? homing.toward : !homing.toward);
+    uint8_t s = board_irq_save();
+    g_stepgen.homing_mask = toward ? (uint8_t)(1u << a) : 0;
+    while (count) {
+        uint16_t n = count > 60000UL ? 60000U : (uint16_t)count;
+        count -= n;
+        p2r_move m = {interval, n, 0, (uint8_t)(flags | (count ? 0 : P2R_FLAG_LAST))};
+        if (stepgen_push(&g_stepgen, a, &m, 0))
+            break; /* the queue holds 39 * 60000 steps: more than any travel */
+    }
+    board_irq_restore(s);
+    start_axes(HOME_START_DELAY);
+}
+
+static uint8_t switch_triggered(void)
+{
+    const p2r_axis *x = &g_stepgen.axis[homing.axis];
+    return ((*x->es_pin & x->es_mask) != 0) == x->es_level;
+}
+
+static void homing_failed(void) { halt(P2R_ERR_HOMING); }
+
+/* The homing state machine, advanced whenever a segment has ended. */
+static void homing_poll(void)
+{
+    if (!homing.phase || g_stepgen.state == P2R_STATE_RUNNING)
+        return;
+    uint8_t bit = (uint8_t)(1u << homing.axis);
+    uint8_t hit = g_stepgen.hit_mask & bit;
+    switch (homing.phase) {
+    case H_CLEAR: /* started on the switch: back off until it releases */
+        if (!switch_triggered()) {
+            homing.phase = H_FAST;
+            home_segment(1, homing.fast, homing.travel);
+        } else if (++homing.tries > 8) {
+            homing_failed();
+        } else {
+            home_segment(0, homing.fast, homing.backoff);
+        }
+        break;
+    case H_FAST:
+        if (!hit)
+            return homing_failed(); /* no switch within the travel */
+        homing.phase = H_BACK;
+        home_segment(0, homing.fast, homing.backoff);
+        break;
+    case H_BACK:
+        if (switch_triggered())
+            return homing_failed(); /* the back-off did not release it */
+        homing.phase = H_SLOW;
+        home_segment(1, homing.slow, 2UL * homing.backoff + 16);
+        break;
+    default: { /* H_SLOW */
+        if (!hit)
+            return homing_failed();
+        uint8_t s = board_irq_save();
+        stepgen_set_position(&g_stepgen, homing.axis, homing.home);
+        g_stepgen.homing_mask = 0;
+        board_irq_restore(s);
+        known = (uint8_t)((known & ~P2R_STATUS_SET) | (homing.axis ? P2R_STATUS_HOMED1
+                                                                    : P2R_STATUS_HOMED0));
+        /* The other axis keeps its position only if it was homed itself. */
+        homing.phase = H_NONE;
+        idle_since = now;
+    }
+    }
+}
+
+static uint8_t cmd_home(const uint8_t *p)
+{
+    uint8_t a = p[1];
+    if (a >= P2R_AXES || !g_stepgen.axis[a].es_pin)
+        return P2R_NAK_COMMAND;
+    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase || g_estop)
+        return P2R_NAK_STATE;
+    homing.axis = a;
+    homing.toward = g_stepgen.axis[a].es_toward;
+    homing.fast = get16(p + 2);
+    homing.slow = get16(p + 4);
+    homing.backoff = get16(p + 6);
+    homing.travel = get32(p + 8);
+    homing.home = (int32_t)get32(p + 12);
+    homing.tries = 0;
+    if (homing.fast < P2R_MIN_INTERVAL || homing.slow < P2R_MIN_INTERVAL || !homing.backoff ||
+        !homing.travel)
+        return P2R_NAK_COMMAND;
+    uint8_t s = board_irq_save();
+    stepgen_halt(&g_stepgen, 0);
+    g_stepgen.errors = 0;
+    board_irq_restore(s);
+    if (known & P2R_STATUS_SET)
+        known = 0; /* a host-set position is not kept for the other axis */
+    known &= (uint8_t)~(a ? P2R_STATUS_HOMED1 : P2R_STATUS_HOMED0);
+    homing.phase = switch_triggered() ? H_CLEAR : H_FAST;
+    if (homing.phase == H_CLEAR)
+        home_segment(0, homing.fast, homing.backoff);
+    else
+        home_segment(1, homing.fast, homing.travel);
+    return 0;
+}
+
+static uint8_t cmd_configure(const uint8_t *p, uint8_t len)
+{
+    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
+        return P2R_NAK_STATE;
+    uint8_t a = p[1];
+    if (a == P2R_AXES && len == 6) {
+        uint16_t wd = get16(p + 2), idle = get16(p + 4);
+        if (!wd)
+            return P2R_NAK_COMMAND;
+        watchdog_ticks = wd * TICKS_PER_MS;
+        idle_ticks = idle * TICKS_PER_MS;
+        return 0;
+    }
+    if (a >= P2R_AXES || len != 10)
+        return P2R_NAK_COMMAND;
+    int32_t lo = (int32_t)get32(p + 2), hi = (int32_t)get32(p + 6);
+    if (lo > hi)
+        return P2R_NAK_COMMAND;
+    uint8_t s = board_irq_save();
+    p2r_axis *x = &g_stepgen.axis[a];
+    x->lower = lo;
+    x->upper = hi;
+    x->limited = 1;
+    board_irq_restore(s);
+    configured |= (uint8_t)(1u << a);
+    return 0;
+}
+
+static uint8_t cmd_endstop(const uint8_t *p)
+{
+    uint8_t a = p[1];
+    if (a >= P2R_AXES || p[3] > 1 || p[4] > 1)
+        return P2R_NAK_COMMAND;
+    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
+        return P2R_NAK_STATE;
+    volatile uint8_t *reg = 0;
+    uint8_t mask = 0;
+    if (p[2] && !board_input(p[2], &reg, &mask))
+        return P2R_NAK_COMMAND;
+    uint8_t s = board_irq_save();
+    p2r_axis *x = &g_stepgen.axis[a];
+    x->es_pin = reg;
+    x->es_mask = mask;
+    x->es_level = p[3];
+    x->es_toward = p[4];
+    board_irq_restore(s);
+    return 0;
+}
+
+/* Execute a command; returns 0 or a refusal reason. */
 static uint8_t execute(const uint8_t *p, uint8_t len)
 {
     switch (p[0]) {
     case P2R_CMD_ENABLE:
         if (len != 2)
             return P2R_NAK_COMMAND;
-        if (!p[1] && g_stepgen.state == P2R_STATE_RUNNING) {
-            board_stop_axes();
-            stepgen_halt(&g_stepgen, P2R_ERR_STOPPED);
+        if (!p[1]) {
+            if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
+                halt(P2R_ERR_STOPPED);
+            board_enable_drivers(0);
+            return 0;
         }
-        board_enable_drivers(p[1]);
+        if (g_estop)
+            return P2R_NAK_STATE;
+        board_enable_drivers(1);
+        idle_since = now;
         return 0;
     case P2R_CMD_SET_POSITION: {
         if (len != 9)
             return P2R_NAK_COMMAND;
-        if (g_stepgen.state == P2R_STATE_RUNNING)
+        if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
             return P2R_NAK_STATE;
+        int32_t pos[P2R_AXES] = {(int32_t)get32(p + 1), (int32_t)get32(p + 5)};
+        if (configured != 3)
+            return P2R_NAK_LIMIT;
+        for (uint8_t a = 0; a < P2R_AXES; a++)
+            if (pos[a] < g_stepgen.axis[a].lower || pos[a] > g_stepgen.axis[a].upper)
+                return P2R_NAK_LIMIT;
         uint8_t s = board_irq_save();
-        g_stepgen.axis[0].position = (int32_t)get32(p + 1);
-        g_stepgen.axis[1].position = (int32_t)get32(p + 5);
+        for (uint8_t a = 0; a < P2R_AXES; a++)
+            stepgen_set_position(&g_stepgen, a, pos[a]);
         board_irq_restore(s);
+        known = P2R_STATUS_SET;
         return 0;
     }
     case P2R_CMD_QUEUE_MOVE: {
         if (len != 9)
             return P2R_NAK_COMMAND;
-        if (g_stepgen.state == P2R_STATE_ERROR)
-            return P2R_NAK_STATE;
+        uint8_t why = motion_allowed();
+        if (why)
+            return why;
         p2r_move m = {get16(p + 2), get16(p + 4), (int16_t)get16(p + 6), p[8]};
-        return stepgen_push(&g_stepgen, p[1], &m) == 0 ? 0 : P2R_NAK_STATE;
+        /* Interrupts stay on: the step ISR only rewrites queued_end when it stops the run in
+         * an error, and CLEAR (stepgen_halt) sets it again before any more motion. */
+        int r = stepgen_push(&g_stepgen, p[1], &m, 1);
+        if (r == -2) {
+            /* Refused before a single pulse of it; a run it belongs to cannot go on. */
+            if (g_stepgen.state == P2R_STATE_RUNNING)
+                halt(P2R_ERR_STOPPED);
+            return P2R_NAK_LIMIT;
+        }
+        return r == 0 ? 0 : P2R_NAK_STATE;
     }
     case P2R_CMD_START: {
         if (len != 3)
             return P2R_NAK_COMMAND;
+        uint8_t why = motion_allowed();
+        if (why)
+            return why;
         if (g_stepgen.state != P2R_STATE_IDLE)
             return P2R_NAK_STATE;
-        uint16_t first[P2R_AXES] = {0, 0};
-        uint8_t s = board_irq_save();
-        uint8_t mask = stepgen_start(&g_stepgen, first);
-        if (mask)
-            board_start_axes(mask, get16(p + 1), first);
-        board_irq_restore(s);
+        uint16_t delay = get16(p + 1);
+        start_axes(delay < 100 ? 100 : delay);
         return 0;
     }
     case P2R_CMD_STATUS:
+    case P2R_CMD_PING:
         return len == 1 ? 0 : P2R_NAK_COMMAND;
-    case P2R_CMD_STOP: {
-        board_stop_axes();
-        uint8_t s = board_irq_save();
-        stepgen_halt(&g_stepgen, P2R_ERR_STOPPED);
-        board_irq_restore(s);
+    case P2R_CMD_STOP:
+        halt(P2R_ERR_STOPPED);
         return 0;
-    }
     case P2R_CMD_CLEAR: {
-        if (g_stepgen.state == P2R_STATE_RUNNING)
+        if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
             return P2R_NAK_STATE;
+        if (board_estop_input())
+            return P2R_NAK_STATE; /* the button is still pressed */
         uint8_t s = board_irq_save();
         stepgen_halt(&g_stepgen, 0);
         g_stepgen.errors = 0;
+        g_estop = 0;
         board_irq_restore(s);
+        estop_handled = 0;
         return 0;
     }
+    case P2R_CMD_CONFIGURE:
+        return len >= 2 ? cmd_configure(p, len) : P2R_NAK_COMMAND;
+    case P2R_CMD_ENDSTOP:
+        return len == 5 ? cmd_endstop(p) : P2R_NAK_COMMAND;
+    case P2R_CMD_HOME:
+        return len == 16 ? cmd_home(p) : P2R_NAK_COMMAND;
     default:
         return P2R_NAK_COMMAND;
     }
 }
 
+static void run_command(uint8_t seq, const uint8_t *payload, uint8_t len)
+{
+    uint8_t reason = execute(payload, len);
+    if (reason) {
+        refused++;
+        uint8_t r[5] = {P2R_RSP_REFUSED, session, seq, payload[0], reason};
+        send(r, sizeof r);
+    } else if (payload[0] == P2R_CMD_STATUS) {
+        send_status(seq);
+    }
+}
+
 void fw_handle(uint8_t seq, const uint8_t *payload, uint8_t len)
 {
-    if (payload[0] == P2R_CMD_IDENTIFY && len == 2) {
-        /* IDENTIFY opens a session at whatever seq the host starts from. */
-        session = payload[1];
-        expected_seq = (uint8_t)(seq + 1);
-        send_ack();
+    if (payload[0] == P2R_CMD_IDENTIFY && len == 2 && payload[1]) {
+        /* IDENTIFY opens a session at whatever seq the host starts from; a repeat of the
+         * current session's IDENTIFY (a resend) is only answered again. */
+        if (payload[1] != session) {
+            session = payload[1];
+            expected_seq = (uint8_t)(seq + 1);
+            early_mask = 0;
+            refused = 0;
+            configured = 0;
+        }
+        last_heard = now;
+        send_ack(seq);
         send_identify();
         return;
     }
-    if (seq != expected_seq) {
-        uint8_t behind = (uint8_t)(expected_seq - seq);
-        if (behind >= 1 && behind <= DUPLICATE_WINDOW)
-            send_ack(); /* a resend of something already done: done once, acknowledged again */
-        else
-            send_nak(P2R_NAK_SEQUENCE);
+    if (!session) {
+        uint8_t r[5] = {P2R_RSP_REFUSED, 0, seq, payload[0], P2R_NAK_SESSION};
+        send(r, sizeof r);
         return;
     }
-    uint8_t reason = execute(payload, len);
-    if (reason) {
-        send_nak(reason);
-        return;
+    last_heard = now;
+    uint8_t ahead = (uint8_t)(seq - expected_seq);
+    if (ahead == 0) {
+        run_command(seq, payload, len);
+        expected_seq++;
+        /* Then whatever had arrived early, in order. */
+        while (early_mask & 1) {
+            uint8_t slot = expected_seq % P2R_WINDOW;
+            early_mask >>= 1;
+            run_command(expected_seq, early[slot].payload, early[slot].len);
+            expected_seq++;
+        }
+        early_mask >>= 1;
+    } else if (ahead < P2R_WINDOW && len <= EARLY_PAYLOAD) {
+        uint16_t bit = (uint16_t)(1u << (ahead - 1));
+        if (!(early_mask & bit)) {
+            uint8_t slot = seq % P2R_WINDOW;
+            early[slot].len = len;
+            for (uint8_t i = 0; i < len; i++)
+                early[slot].payload[i] = payload[i];
+            early_mask |= bit;
+        }
     }
-    expected_seq++;
-    send_ack();
-    if (payload[0] == P2R_CMD_STATUS)
-        send_status();
+    /* Behind (a resend of something done) or far ahead: acknowledged, not executed. */
+    send_ack(seq);
 }
 
 void fw_init(void)
@@ -176,18 +466,41 @@ void fw_init(void)
     stepgen_init(&g_stepgen);
     p2r_parser_init(&parser);
     board_init();
+    now = last_heard = idle_since = board_clock();
     uint8_t boot[2] = {P2R_RSP_BOOT, P2R_PROTOCOL_VERSION};
     send(boot, sizeof boot);
+}
+
+/* Lost host: stop and disable; idle: disable. */
+static void supervise(void)
+{
+    uint8_t moving = g_stepgen.state == P2R_STATE_RUNNING || homing.phase;
+    if (board_estop_input())
+        g_estop = 1; /* held since boot, or an edge the interrupt could not see */
+    if (g_estop && !estop_handled) {
+        halt(P2R_ERR_ESTOP); /* the interrupt stopped the axes; this ends homing too */
+        estop_handled = 1;
+        return;
+    }
+    if ((moving || board_drivers_enabled()) && now - last_heard > watchdog_ticks) {
+        halt(P2R_ERR_WATCHDOG);
+        return;
+    }
+    if (moving)
+        idle_since = now;
+    else if (board_drivers_enabled() && now - idle_since > idle_ticks)
+        board_enable_drivers(0);
 }
 
 void fw_poll(void)
 {
     uint8_t b;
+    now = board_clock();
     while (board_uart_read(&b)) {
-        int r = p2r_parser_feed(&parser, b);
-        if (r == P2R_PARSE_FRAME)
+        if (p2r_parser_feed(&parser, b) == P2R_PARSE_FRAME)
             fw_handle(parser.seq, parser.payload, parser.len);
-        else if (r == P2R_PARSE_CORRUPT)
-            send_nak(P2R_NAK_CRC);
+        now = board_clock();
     }
+    homing_poll();
+    supervise();
 }

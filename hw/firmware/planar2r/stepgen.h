@@ -10,8 +10,12 @@ extern "C" {
 #endif
 
 #define P2R_AXES 2
-#define P2R_QUEUE_LEN 48 /* moves per axis; 7 bytes each */
+#define P2R_QUEUE_LEN 40 /* moves per axis; 7 bytes each */
 #define P2R_MIN_INTERVAL 80 /* ticks (40 us at 2 MHz): the shortest interval the step ISR keeps */
+
+/* Keeps the compiler from moving memory accesses across it: a move is written into its
+ * queue slot before the index that hands it to the step interrupt. */
+#define P2R_BARRIER() __asm__ __volatile__("" ::: "memory")
 
 /* A move: count events, the first `interval` ticks after the previous one, each next one
  * `add` ticks longer than the one before (Klipper's interval/count/add). */
@@ -29,15 +33,34 @@ typedef struct {
     uint16_t left;
     int16_t add;
     uint8_t flags;
+    uint8_t starting;          /* the first event after START only times the first interval */
     volatile int32_t position; /* [steps] */
     volatile uint8_t active;
+    int32_t queued_end;        /* position once every queued move ran [steps] */
+    int32_t lower, upper;      /* step limits, checked when a move is queued */
+    uint8_t limited;           /* the limits are set */
+    /* Endstop: the input register and bit, the level that means "triggered", and the DIR
+     * flag value of a step towards the switch; es_pin NULL: no switch. */
+    volatile uint8_t *es_pin;
+    uint8_t es_mask, es_level, es_toward;
 } p2r_axis;
 
 typedef struct {
     p2r_axis axis[P2R_AXES];
     volatile uint8_t state;
     volatile uint8_t errors;
+    volatile uint8_t homing_mask; /* axes for which the switch ends the move (no error) */
+    volatile uint8_t hit_mask;    /* axes stopped by their switch while homing */
 } p2r_stepgen;
+
+/* Values shared with protocol.h (the ISR side avoids including it). */
+#define P2R_SG_FLAG_DIR 0x01
+#define P2R_SG_FLAG_DWELL 0x02
+#define P2R_SG_FLAG_LAST 0x04
+#define P2R_SG_ERR_UNDERRUN 0x01
+#define P2R_SG_ERR_ENDSTOP 0x08
+#define P2R_SG_STATE_IDLE 0
+#define P2R_SG_STATE_ERROR 2
 
 /* What the ISR must do after stepgen_event(). */
 typedef struct {
@@ -51,23 +74,60 @@ typedef struct {
 void stepgen_init(p2r_stepgen *g);
 uint8_t stepgen_free(const p2r_stepgen *g, uint8_t axis);
 uint8_t stepgen_depth(const p2r_stepgen *g, uint8_t axis);
-/* Main-loop side: 0 on success, -1 if the queue is full or the move is invalid. */
-int stepgen_push(p2r_stepgen *g, uint8_t axis, const p2r_move *m);
-/* Load the first move of each axis that has one; returns a bit mask of the started axes,
- * and the first interval of each in first_interval. */
-uint8_t stepgen_start(p2r_stepgen *g, uint16_t first_interval[P2R_AXES]);
+/* Main-loop side: 0 on success, -1 if the queue is full or the move is
+ * invalid, -2 if it would end outside the axis' limits (checked when `check_limits`). */
+int stepgen_push(p2r_stepgen *g, uint8_t axis, const p2r_move *m, uint8_t check_limits);
+/* Load the first move of each axis that has one; returns a bit mask of the started axes.
+ * Each started axis' first event only times its first interval (no pulse), so the board
+ * schedules it `delay` ticks after now and no 16-bit sum can wrap. */
+uint8_t stepgen_start(p2r_stepgen *g);
 /* Halt both axes, flush the queues and record `error` (0: a normal end). */
 void stepgen_halt(p2r_stepgen *g, uint8_t error);
+/* Set an axis' position [steps] (nothing queued). */
+void stepgen_set_position(p2r_stepgen *g, uint8_t axis, int32_t position);
 
-/* ISR side: stop both axes after an underrun, flush the queues, record the error. */
+static inline __attribute__((always_inline)) void stepgen_flush_axis(p2r_axis *x)
+{
+    x->active = 0;
+    x->head = x->tail;
+    x->queued_end = x->position;
+}
+
+/* ISR side: stop both axes after an underrun or an endstop, flush the queues. */
+static inline __attribute__((always_inline)) void stepgen_stop_all(p2r_stepgen *g, uint8_t error)
+{
+    for (uint8_t a = 0; a < P2R_AXES; a++)
+        stepgen_flush_axis(&g->axis[a]);
+    g->errors |= error;
+    g->state = P2R_SG_STATE_ERROR;
+}
+
 static inline __attribute__((always_inline)) void stepgen_underrun(p2r_stepgen *g)
 {
-    for (uint8_t a = 0; a < P2R_AXES; a++) {
-        g->axis[a].active = 0;
-        g->axis[a].head = g->axis[a].tail;
+    stepgen_stop_all(g, P2R_SG_ERR_UNDERRUN);
+}
+
+/* ISR side: a step of this axis is due and goes towards its switch, which is triggered. */
+static inline __attribute__((always_inline)) uint8_t stepgen_blocked(const p2r_axis *x)
+{
+    return x->es_pin && (x->flags & P2R_SG_FLAG_DIR) == x->es_toward &&
+           (((*x->es_pin & x->es_mask) != 0) == x->es_level);
+}
+
+/* ISR side: the axis met its switch. Homing: that axis stops, no error; returns 0. Outside
+ * homing: both axes stop with the endstop error; returns 1 (the caller stops both timers). */
+static inline __attribute__((always_inline)) uint8_t stepgen_endstop(p2r_stepgen *g, uint8_t axis)
+{
+    uint8_t bit = (uint8_t)(1u << axis);
+    if (g->homing_mask & bit) {
+        stepgen_flush_axis(&g->axis[axis]);
+        g->hit_mask |= bit;
+        if (!g->axis[0].active && !g->axis[1].active)
+            g->state = P2R_SG_STATE_IDLE;
+        return 0;
     }
-    g->errors |= 0x01; /* P2R_ERR_UNDERRUN */
-    g->state = 2;      /* P2R_STATE_ERROR */
+    stepgen_stop_all(g, P2R_SG_ERR_ENDSTOP);
+    return 1;
 }
 
 /* ISR side: the event of `axis` is due now. Inline and call-free, because it runs inside
@@ -82,9 +142,15 @@ static inline __attribute__((always_inline)) p2r_step_action stepgen_event(p2r_s
         return act;
     }
     uint8_t flags = x->flags;
-    if (!(flags & 0x02 /* P2R_FLAG_DWELL */)) {
+    if (x->starting) {
+        x->starting = 0;
+        act.dir = (uint8_t)(flags & P2R_SG_FLAG_DIR);
+        act.interval = x->interval;
+        return act;
+    }
+    if (!(flags & P2R_SG_FLAG_DWELL)) {
         act.pulse = 1;
-        if (flags & 0x01 /* P2R_FLAG_DIR */)
+        if (flags & P2R_SG_FLAG_DIR)
             x->position--;
         else
             x->position++;
@@ -101,15 +167,15 @@ static inline __attribute__((always_inline)) p2r_step_action stepgen_event(p2r_s
     } else {
         x->active = 0;
         act.stop = 1;
-        if (!(flags & 0x04 /* P2R_FLAG_LAST */)) {
+        if (!(flags & P2R_SG_FLAG_LAST)) {
             /* Underrun: the host did not keep up. The caller stops both axes together with
              * stepgen_underrun(), after the other axis' event of this same tick, if any. */
             act.stop_all = 1;
         } else if (!g->axis[0].active && !g->axis[1].active) {
-            g->state = 0; /* P2R_STATE_IDLE */
+            g->state = P2R_SG_STATE_IDLE;
         }
     }
-    act.dir = (uint8_t)(flags & 0x01);
+    act.dir = (uint8_t)(flags & P2R_SG_FLAG_DIR);
     act.interval = x->interval;
     return act;
 }
