@@ -87,10 +87,10 @@ def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: i
             link.identify()
             # The ramp runs thousands of steps one way: limits wide enough for it.
             config = load_config()
-            wide = tuple(
-                dataclasses.replace(ax, angle_limits_rad=(-1e3, 1e3)) for ax in config.axes
-            )
-            configure_board(link, dataclasses.replace(config, axes=wide))
+            wide = (-1e3, 1e3)
+            s = dataclasses.replace(config.axes[0], angle_limits_rad=wide)
+            e = dataclasses.replace(config.axes[1], angle_limits_rad=wide)
+            configure_board(link, dataclasses.replace(config, axes=(s, e)))
             link.call(cmd_set_position(0, 0))
             report = run_plan(link, plan)
         finally:
