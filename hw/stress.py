@@ -78,19 +78,20 @@ def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: i
     """Stream ``plan`` into a fresh simulated UNO and measure every pulse."""
     import serial
 
-    with SimulatedUno() as sim:
+    # The ramp runs thousands of steps one way: wide limits, no switches in the way.
+    config = load_config()
+    wide = (-1e3, 1e3)
+    s = dataclasses.replace(config.axes[0], angle_limits_rad=wide, homing=None)
+    e = dataclasses.replace(config.axes[1], angle_limits_rad=wide, homing=None)
+    config = dataclasses.replace(config, axes=(s, e))
+    with SimulatedUno(config=config) as sim:
         port = sim.port
         proxy = port_wrapper(port) if port_wrapper else None
         stream = serial.Serial(proxy.port if proxy else port, 250000, timeout=0)
         try:
             link = Link(stream)
             link.identify()
-            # The ramp runs thousands of steps one way: limits wide enough for it.
-            config = load_config()
-            wide = (-1e3, 1e3)
-            s = dataclasses.replace(config.axes[0], angle_limits_rad=wide)
-            e = dataclasses.replace(config.axes[1], angle_limits_rad=wide)
-            configure_board(link, dataclasses.replace(config, axes=(s, e)))
+            configure_board(link, config)
             link.call(cmd_set_position(0, 0))
             report = run_plan(link, plan)
         finally:

@@ -25,9 +25,8 @@ from tests.conftest import ROOT
 SHIPPED = sorted(p for p in (ROOT / "results").glob("case*_*.npz") if "workspace" not in p.name)
 CONFIG = load_config()
 # Each pulse within this of its planned time: the plan's 4 us compression tolerance, plus
-# the step interrupt's latency (about 8 us measured; up to 21 us seen since the ISR checks
-# the endstops and a queued move is published with interrupts off) and margin.
-TIMING_TOLERANCE_US = 25.0
+# the step interrupt's latency (about 8 us measured) and margin.
+TIMING_TOLERANCE_US = 20.0
 
 
 def _args(path, **extra) -> argparse.Namespace:
