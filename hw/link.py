@@ -318,7 +318,11 @@ class Link:
             return
         if len(payload) < 2:
             return
-        if code in (p.Rsp.ACK, p.Rsp.REFUSED) and self._identified:
+        if not self._identified:
+            if code == p.Rsp.IDENTIFY:  # anything else belongs to an earlier session
+                self._replies.append(frame)
+            return
+        if code in (p.Rsp.ACK, p.Rsp.REFUSED):
             self._check_session(payload[1])
         if code == p.Rsp.ACK and len(payload) == 9:
             _, _, expected, got, early0, early1, free0, free1, refused = payload

@@ -178,7 +178,10 @@ def _fit(gaps: IntArray, planned: IntArray, t0: int, n: int) -> tuple[int, int] 
     closest to its plan wins, so that no offset is handed on to the next move.
     """
     if n == 1:
-        return (int(gaps[0]), 0) if MIN_INTERVAL <= gaps[0] <= MAX_INTERVAL else None
+        # The previous move may have ended up to the tolerance late, leaving a gap below the
+        # shortest interval although the planned steps are far enough apart: clamp it.
+        interval = min(max(int(gaps[0]), MIN_INTERVAL), MAX_INTERVAL)
+        return (interval, 0) if abs(t0 + interval - int(planned[0])) <= TOLERANCE_TICKS else None
     k = np.arange(1, n + 1)
     target = (planned[:n] - t0).astype(float)
     tri = k * (k - 1) / 2.0
@@ -244,7 +247,12 @@ def _compress(ticks: IntArray, dirs: IntArray) -> IntArray:
             else:
                 hi = mid - 1
         n = lo
-        assert best is not None
+        if best is None:
+            raise LimitError(
+                f"{ticks.size} steps: step {i} at tick {int(ticks[i])} cannot be timed within "
+                f"{TOLERANCE_TICKS} ticks by the firmware's {MIN_INTERVAL} to {MAX_INTERVAL}"
+                "-tick intervals"
+            )
         interval, add = best
         moves.append((interval, n, add, flags))
         now = int(now + n * interval + add * n * (n - 1) // 2)

@@ -110,3 +110,24 @@ def test_step_rate_and_acceleration_limits_are_named() -> None:
         config = dataclasses.replace(CONFIG, axes=tuple(axes))
         with pytest.raises(LimitError, match=fragment):
             plan_steps(config, fast, traj.q_rad)
+
+
+def test_a_constant_rate_near_the_firmware_limit_plans_within_tolerance() -> None:
+    # 24.4 kHz (82 ticks) is inside the 25 kHz limit; a move that ended a few ticks late
+    # used to leave a gap below the 80-tick minimum and an AssertionError.
+    axes = [
+        dataclasses.replace(
+            a, max_velocity_rad_s=100.0, max_acceleration_rad_s2=1e9, max_step_rate_hz=25_000.0
+        )
+        for a in CONFIG.axes
+    ]
+    config = dataclasses.replace(CONFIG, axes=(axes[0], axes[1]))
+    for rate in (24_000.0, 24_400.0, 24_900.0):
+        w = rate / config.axes[0].steps_per_rad
+        t = np.linspace(0.0, 0.05, 37)
+        q = np.column_stack([0.1 + w * t, np.zeros_like(t)])
+        ax = plan_steps(config, t, q).axes[0]
+        ticks, dirs = expand_moves(ax.moves)
+        np.testing.assert_array_equal(dirs, ax.step_dirs)
+        assert np.abs(ticks - ax.step_ticks).max() <= TOLERANCE_TICKS
+        assert ax.moves[:, 0].min() >= MIN_INTERVAL
