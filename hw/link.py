@@ -128,6 +128,7 @@ class Link:
     stream: Stream
     give_up_after_s: float = GIVE_UP_AFTER_S
     heartbeat_s: float = HEARTBEAT_S
+    copies: int = 1  # each frame written this often in a row
     session: int = 0
     next_seq: int = 0
     window: int = 8
@@ -150,7 +151,20 @@ class Link:
     def _write(self, item: _Pending, now: float) -> None:
         item.sent_at = now
         self._last_sent = now
-        self.stream.write(p.encode_frame(item.seq, item.payload))
+        self.stream.write(p.encode_frame(item.seq, item.payload) * self.copies)
+
+    @property
+    def frame_error_rate(self) -> float:
+        """The share of frames from the board that arrived damaged, so far."""
+        good, bad = self._parser.good, self._parser.corrupt
+        return bad / (good + bad) if good + bad >= 20 else 0.0
+
+    def suggested_copies(self) -> int:
+        """How often each frame should be sent on this line: once on a clean one, up to three
+        times when most frames arrive damaged (repeats cost bandwidth, which a serial line at
+        250000 baud has to spare; they save round trips, which it has not)."""
+        fer = self.frame_error_rate
+        return 1 if fer < 0.15 else 2 if fer < 0.4 else 3
 
     def send(self, payload: bytes) -> int:
         """Send a command once the window allows; returns its sequence number."""

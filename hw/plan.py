@@ -33,6 +33,7 @@ __all__ = [
     "check_limits",
     "expand_moves",
     "plan_steps",
+    "rest_to_rest",
 ]
 
 TICK_HZ = 2_000_000
@@ -308,3 +309,24 @@ def plan_steps(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> 
             )
         )
     return StepPlan((axes[0], axes[1]), float(time_s[-1]))
+
+
+def rest_to_rest(
+    config: StepperConfig, q0_rad: FloatArray, q1_rad: FloatArray, share: float = 0.4
+) -> tuple[FloatArray, FloatArray]:
+    """A smooth joint-space move from rest to rest, at ``share`` of the speed limits.
+
+    Each joint follows s(u) = 3u^2 - 2u^3 (peak speed 1.5 dq/T, peak acceleration 6 dq/T^2).
+
+    Returns:
+        (time_s, q_rad): sample times, shape (N,) [s], and joint angles, shape (N, 2) [rad].
+    """
+    q0, q1 = np.asarray(q0_rad, dtype=float), np.asarray(q1_rad, dtype=float)
+    dq = np.abs(q1 - q0)
+    vmax = share * np.array([ax.max_velocity_rad_s for ax in config.axes])
+    amax = share * np.array([ax.max_acceleration_rad_s2 for ax in config.axes])
+    duration = float(max((1.5 * dq / vmax).max(), np.sqrt((6 * dq / amax).max()), 0.1))
+    t = np.linspace(0.0, duration, max(int(duration / 0.01), 2) + 1)
+    u = t / duration
+    shape = 3 * u**2 - 2 * u**3
+    return t, q0 + shape[:, None] * (q1 - q0)

@@ -130,6 +130,7 @@ class FrameParser:
         self.body: bytearray | None = None  # unstuffed bytes of the frame in progress
         self.escaped = False
         self.corrupt = 0
+        self.good = 0
 
     def _abort(self) -> None:
         self.body = None
@@ -164,6 +165,7 @@ class FrameParser:
                 (crc,) = struct.unpack_from("<I", body, len(body) - 4)
                 if crc == crc32(bytes(body[:-4])):
                     frames.append(Frame(body[1], bytes(body[2:-4])))
+                    self.good += 1
                 else:
                     self.corrupt += 1
                 self.body = None
@@ -220,9 +222,10 @@ def cmd_limits(axis: int, lower_steps: int, upper_steps: int) -> bytes:
     return struct.pack("<BBii", Cmd.CONFIGURE, axis, lower_steps, upper_steps)
 
 
-def cmd_times(watchdog_ms: int, idle_ms: int) -> bytes:
-    """CONFIGURE the watchdog and the idle time after which the drivers go off [ms]."""
-    return struct.pack("<BBHH", Cmd.CONFIGURE, 2, watchdog_ms, idle_ms)
+def cmd_times(watchdog_ms: int, idle_ms: int, copies: int = 1) -> bytes:
+    """CONFIGURE the watchdog and the idle time after which the drivers go off [ms], and how
+    often the board sends each reply (more copies on a lossy line)."""
+    return struct.pack("<BBHHB", Cmd.CONFIGURE, 2, watchdog_ms, idle_ms, copies)
 
 
 def cmd_endstop(axis: int, pin: int, triggered_level: int, toward_dir_flag: int) -> bytes:

@@ -26,7 +26,7 @@ from hw import protocol as p
 from hw.config import DEFAULT_CONFIG, StepperConfig, load_config
 from hw.errors import HardwareError, PortError
 from hw.link import Link, Status
-from hw.plan import StepPlan, plan_steps
+from hw.plan import StepPlan, plan_steps, rest_to_rest
 from hw.runner import RunReport, commanded_steps, configure_board, run_plan
 
 __all__ = ["approach_trajectory", "find_board", "main", "open_board"]
@@ -109,16 +109,7 @@ def approach_trajectory(
     from harness.scenario import load_scenario
 
     q0 = np.array([s / ax.steps_per_rad for s, ax in zip(current_steps, config.axes, strict=True)])
-    q1 = trajectory.q_rad[0]
-    dq = np.abs(q1 - q0)
-    vmax = 0.4 * np.array([ax.max_velocity_rad_s for ax in config.axes])
-    amax = 0.4 * np.array([ax.max_acceleration_rad_s2 for ax in config.axes])
-    # Cubic s(t) = 3u^2 - 2u^3: peak speed 1.5 dq/T, peak acceleration 6 dq/T^2.
-    duration = float(max((1.5 * dq / vmax).max(), np.sqrt((6 * dq / amax).max()), 0.1))
-    t = np.linspace(0.0, duration, max(int(duration / 0.01), 2) + 1)
-    u = t / duration
-    shape = 3 * u**2 - 2 * u**3
-    q = q0 + shape[:, None] * (q1 - q0)
+    t, q = rest_to_rest(config, q0, trajectory.q_rad[0])
     source = trajectory.scenario_file
     if source is None or not source.is_file():
         raise HardwareError("cannot check the approach move: the trajectory's scenario is missing")
@@ -202,14 +193,16 @@ def _live_view(plan: StepPlan) -> Callable[[float, Status], None]:
     return show
 
 
-def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
+def _execute(
+    link: Link, plan: StepPlan, label: str, show: bool, config: StepperConfig | None = None
+) -> RunReport:
     stop, done = threading.Event(), threading.Event()
     result: dict[str, object] = {}
 
     def work() -> None:
         try:
             result["report"] = run_plan(
-                link, plan, live=_live_view(plan) if show else None, stop=stop
+                link, plan, live=_live_view(plan) if show else None, stop=stop, config=config
             )
         except BaseException as e:  # handed to the main thread
             result["error"] = e
@@ -355,11 +348,11 @@ def run(
             move = approach_trajectory(trajectory, config, status.position_steps)
             approach = plan_steps(config, move.time_s, move.q_rad)
             print(f"approach: {approach.summary().splitlines()[0]}, collision-checked")
-            report = _execute(link, approach, "approach", show)
+            report = _execute(link, approach, "approach", show, config)
             if not report.exact or report.stopped:
                 raise HardwareError(f"the approach move ended at {report.final.position_steps}")
         try:
-            report = _execute(link, plan, "trajectory", show)
+            report = _execute(link, plan, "trajectory", show, config)
         finally:
             # Drivers off after the run, whatever happened (the board also does it when idle).
             with contextlib.suppress(HarnessError):

@@ -51,7 +51,7 @@ def configure_board(link: Link, config: StepperConfig) -> None:
 
     The firmware refuses motion until this is done in the session.
     """
-    link.call(p.cmd_times(config.watchdog_ms, config.idle_disable_ms))
+    set_copies(link, config)
     for a, ax in enumerate(config.axes):
         link.call(p.cmd_limits(a, *step_limits(ax)))
         h = ax.homing
@@ -60,6 +60,14 @@ def configure_board(link: Link, config: StepperConfig) -> None:
         else:
             level = 1 if h.normally_closed else 0  # NC with the pull-up: open (tripped) = high
             link.call(p.cmd_endstop(a, h.pin, level, h.toward_dir_flag(ax)))
+
+
+def set_copies(link: Link, config: StepperConfig) -> None:
+    """Match the repeats of frames, both ways, to the line's measured damage."""
+    # Repeats from the board would block its loop while it transmits (measured: round
+    # trips of 35 ms instead of 12 ms at 5%), so only the host repeats its frames.
+    link.call(p.cmd_times(config.watchdog_ms, config.idle_disable_ms, 1))
+    link.copies = link.suggested_copies()
 
 
 def commanded_steps(axis: AxisPlan, elapsed_s: float) -> int:
@@ -75,6 +83,7 @@ def run_plan(
     progress: Callable[[float], None] | None = None,
     live: Callable[[float, Status], None] | None = None,
     stop: threading.Event | None = None,
+    config: StepperConfig | None = None,
 ) -> RunReport:
     """Execute ``plan``; the board must already stand at the plan's start position.
 
@@ -82,6 +91,7 @@ def run_plan(
         progress: called with the fraction of the run's time gone.
         live: called with the seconds since the start and each STATUS read during the run.
         stop: set it to stop both axes at once (out-of-band stop bytes and a STOP frame).
+        config: when given, the repeats of frames are matched to the line first.
 
     Raises:
         HardwareError: the board reports an underrun or another error during the run.
@@ -89,6 +99,8 @@ def run_plan(
     """
     link.call(p.cmd_clear())
     link.call(p.cmd_enable(True))
+    if config is not None:
+        set_copies(link, config)
     queues = [deque(ax.moves.tolist()) for ax in plan.axes]
     starts = []
     for ax in plan.axes:  # planned start time of each move, to feed the earlier axis first

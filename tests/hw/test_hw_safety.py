@@ -299,7 +299,7 @@ def test_the_enable_pin_never_switches_the_drivers_on_at_boot() -> None:
 def test_the_drivers_go_off_after_the_idle_time() -> None:
     with SimulatedUno() as sim:
         stream, link = _session(sim)
-        link.call(p.cmd_times(CONFIG.watchdog_ms, 300))
+        link.call(p.cmd_times(CONFIG.watchdog_ms, 300, 1))
         link.call(p.cmd_enable(True))
         # Heartbeats keep the watchdog quiet: only the idle time ends it.
         status = _wait_until(link, lambda s: not s.drivers_enabled)

@@ -12,7 +12,7 @@ import serial
 
 from harness.trajectory import load_trajectory
 from hw.config import load_config
-from hw.errors import BoardResetError
+from hw.errors import BoardResetError, HardwareError
 from hw.faultproxy import FaultyProxy
 from hw.link import Link
 from hw.plan import plan_steps
@@ -71,12 +71,13 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> Non
     _check_pulses(plan, pins)
 
 
-def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(capsys) -> None:
-    path = ROOT / "results" / "case2_bezier.npz"
+@pytest.mark.parametrize("rate", [0.02, 0.05])
+def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(rate, capsys) -> None:
+    path = ROOT / "results" / "case1_bezier.npz"  # case 1's Bezier at full speed
     traj = load_trajectory(path)
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
-        proxy = FaultyProxy(sim.port, rate=0.01, seed=7)
+        proxy = FaultyProxy(sim.port, rate=rate, seed=7)
         try:
             assert run(_args(path), port=proxy.port, reset=sim.reset) == 0
         finally:
@@ -98,6 +99,33 @@ def _session(sim: SimulatedUno, config=CONFIG):
     link.identify()
     configure_board(link, config)
     return stream, link
+
+
+def test_at_10_percent_faults_the_run_is_exact_or_ends_in_a_clear_underrun(capsys) -> None:
+    """Beyond what the link carries in time, a clear error and both axes stopped: no hang."""
+    path = ROOT / "results" / "case1_bezier.npz"
+    with SimulatedUno() as sim:
+        proxy = FaultyProxy(sim.port, rate=0.10, seed=3)
+        try:
+            try:
+                code = run(_args(path), port=proxy.port, reset=sim.reset)
+                error = None
+            except HardwareError as e:
+                code, error = 1, e
+        finally:
+            proxy.close()
+        sim.close()
+        pins = sim.pins()
+    traj = load_trajectory(path)
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    if code == 0:
+        _check_pulses(plan, pins)
+    else:
+        assert "underrun" in str(error), error
+        # The board's counters in the message are what the pin log counted: it stopped.
+        counted = tuple(plan.axes[a].start_steps + pins.net_steps(a) for a in (0, 1))
+        assert f"at {counted} steps" in str(error)
+        assert any(pins.step_us[a].size < plan.axes[a].step_ticks.size for a in (0, 1))
 
 
 def _start_run(sim: SimulatedUno, plan):

@@ -40,11 +40,14 @@ static struct {
     int32_t home;
 } homing;
 
+static uint8_t copies = 1; /* each reply sent this often: the host asks for more on a bad line */
+
 static void send(const uint8_t *payload, uint8_t len)
 {
     uint8_t frame[P2R_MAX_FRAME];
     size_t n = p2r_frame(frame, tx_seq++, payload, len);
-    board_uart_write(frame, n);
+    for (uint8_t k = 0; k < copies; k++)
+        board_uart_write(frame, n);
 }
 
 static void send_ack(uint8_t got)
@@ -257,17 +260,18 @@ static uint8_t cmd_home(const uint8_t *p)
 
 static uint8_t cmd_configure(const uint8_t *p, uint8_t len)
 {
-    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
-        return P2R_NAK_STATE;
     uint8_t a = p[1];
-    if (a == P2R_AXES && len == 6) {
+    if (a == P2R_AXES && len == 7) {
         uint16_t wd = get16(p + 2), idle = get16(p + 4);
-        if (!wd)
+        if (!wd || !p[6] || p[6] > 4)
             return P2R_NAK_COMMAND;
         watchdog_ticks = wd * TICKS_PER_MS;
         idle_ticks = idle * TICKS_PER_MS;
+        copies = p[6];
         return 0;
     }
+    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
+        return P2R_NAK_STATE;
     if (a >= P2R_AXES || len != 10)
         return P2R_NAK_COMMAND;
     int32_t lo = (int32_t)get32(p + 2), hi = (int32_t)get32(p + 6);

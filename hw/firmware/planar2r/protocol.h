@@ -37,7 +37,8 @@ enum {
     P2R_CMD_STOP = 0x07,         /* emergency stop: halt both axes, flush, drivers off */
     P2R_CMD_CLEAR = 0x08,        /* clear the error state after a stop or an underrun */
     P2R_CMD_CONFIGURE = 0x09,    /* axis u8, lower i32, upper i32 [steps]: its step limits;
-                                    or axis 2, watchdog u16 [ms], idle u16 [ms] */
+                                    or axis 2, watchdog u16 [ms], idle u16 [ms], reply
+                                    copies u8 (1 to 4: each reply sent that often) */
     P2R_CMD_ENDSTOP = 0x0A,      /* axis u8, pin u8 (Arduino number, 0: none), triggered level
                                     u8, DIR flag towards the switch u8 */
     P2R_CMD_HOME = 0x0B,         /* axis u8, fast u16, slow u16 [ticks per step], back-off u16,

@@ -1,0 +1,116 @@
+"""``python -m hw.jog JOINT ANGLE``: move one joint by an angle [rad], with the limit checks.
+
+The move is a smooth rest-to-rest profile at 40% of the joint's speed and acceleration
+limits, checked against the configured angle, speed, acceleration and step-rate limits
+before anything is sent, and against the firmware's step limits on the board. The board
+must know where the arm is: ``--home`` homes it first in this connection (opening an UNO's
+port resets it), ``--at SHOULDER ELBOW`` declares the joint angles [rad] of an arm placed by
+hand. The jog is not collision-checked: no scenario is involved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+
+import numpy as np
+
+from harness.errors import HarnessError
+from hw import protocol as p
+from hw.config import AXES, DEFAULT_CONFIG, load_config, radians_to_steps
+from hw.errors import HardwareError
+from hw.link import Link
+from hw.plan import plan_steps, rest_to_rest
+from hw.runner import configure_board, run_plan
+
+__all__ = ["build_parser", "main", "run"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m hw.jog``."""
+    parser = argparse.ArgumentParser(prog="python -m hw.jog", description=__doc__.split("\n")[0])
+    parser.add_argument("joint", choices=AXES, help="the joint to move")
+    parser.add_argument("angle", type=float, help="by how much [rad], signed")
+    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="stepper configuration TOML")
+    parser.add_argument("--port", help="serial port (default: find the board)")
+    parser.add_argument("--sim", action="store_true", help="jog the simulated UNO")
+    known = parser.add_mutually_exclusive_group(required=True)
+    known.add_argument("--home", action="store_true", help="home the arm first")
+    known.add_argument(
+        "--at", nargs=2, type=float, metavar=("SHOULDER", "ELBOW"), help="joint angles now [rad]"
+    )
+    return parser
+
+
+def run(
+    args: argparse.Namespace,
+    *,
+    port: str | None = None,
+    reset: Callable[[], None] | None = None,
+) -> int:
+    """Everything after parsing; ``port`` and ``reset`` as in :func:`hw.replay.run`."""
+    from hw.home import home_all
+    from hw.replay import find_board, open_board
+
+    config = load_config(args.config)
+    joint = AXES.index(args.joint)
+    with ExitStack() as stack:
+        if args.sim and port is None:
+            from hw.sim import SimulatedUno
+
+            sim = stack.enter_context(SimulatedUno(config=config))
+            port, reset = sim.port, sim.reset
+        elif port is None:
+            port = args.port or find_board()
+        stream = open_board(port, config.baud, reset)
+        stack.callback(stream.close)
+        link = Link(stream)
+        link.identify(timeout_s=3.0)
+        configure_board(link, config)
+        if args.home:
+            home_all(link, config)
+        else:
+            steps = [
+                round(float(radians_to_steps(ax, q)))
+                for ax, q in zip(config.axes, args.at, strict=True)
+            ]
+            link.call(p.cmd_set_position(steps[0], steps[1]))
+        status = link.status()
+        if not status.position_known:
+            raise HardwareError(f"the board does not know where the arm is: {status.describe()}")
+        q0 = np.array(
+            [s / ax.steps_per_rad for s, ax in zip(status.position_steps, config.axes, strict=True)]
+        )
+        q1 = q0.copy()
+        q1[joint] += args.angle
+        lo, hi = config.axes[joint].angle_limits_rad
+        if not lo <= q1[joint] <= hi:
+            raise HardwareError(
+                f"{args.joint} would end at {q1[joint]:.4f} rad, outside its limits "
+                f"[{lo:.4f}, {hi:.4f}] rad; nothing moved"
+            )
+        t, q = rest_to_rest(config, q0, q1)
+        plan = plan_steps(config, t, q)
+        report = run_plan(link, plan, config=config)
+        link.call(p.cmd_enable(False))
+    print(
+        f"{args.joint} moved by {args.angle:+.4f} rad: board at {report.final.position_steps} "
+        f"steps, commanded {report.expected_steps}"
+    )
+    return 0 if report.exact else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except (HarnessError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
