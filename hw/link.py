@@ -28,6 +28,8 @@ RTO_MIN_S = 0.004
 RTO_MAX_S = 0.05  # a serial line does not congest: losses are noise, not a reason to wait
 GIVE_UP_AFTER_S = 3.0
 HEARTBEAT_S = 0.02
+LINE_BYTES_S = 25_000.0  # 250000 baud, 10 bits a byte
+MAX_BACKLOG_S = 0.008  # never queue more than this much of the line's time ahead
 
 
 class Stream(Protocol):
@@ -144,14 +146,23 @@ class Link:
     _refused_seen: int = 0
     _probe_seq: int = -1  # the last heartbeat: its answer shows what was lost before it
     _probe_sent: float = 0.0
+    _line_free_at: float = 0.0  # when the bytes written so far have left at the line's rate
     _identified: bool = False
 
     # -- sending --------------------------------------------------------------------------
 
+    def _backlog_s(self, now: float) -> float:
+        """The line's time still taken by what was written [s]."""
+        return max(self._line_free_at - now, 0.0)
+
+    def _put(self, data: bytes, now: float) -> None:
+        self._line_free_at = max(self._line_free_at, now) + len(data) / LINE_BYTES_S
+        self._last_sent = now
+        self.stream.write(data)
+
     def _write(self, item: _Pending, now: float) -> None:
         item.sent_at = now
-        self._last_sent = now
-        self.stream.write(p.encode_frame(item.seq, item.payload) * self.copies)
+        self._put(p.encode_frame(item.seq, item.payload) * self.copies, now)
 
     @property
     def frame_error_rate(self) -> float:
@@ -167,8 +178,15 @@ class Link:
         return 1 if fer < 0.15 else 2 if fer < 0.4 else 3
 
     def send(self, payload: bytes) -> int:
-        """Send a command once the window allows; returns its sequence number."""
-        while len(self._pending) >= self.window:
+        """Send a command once the window and the line allow; returns its sequence number.
+
+        Writing faster than the line carries only queues bytes (in a USB-serial adapter or
+        a pty): the round trip grows, time-outs fire, resends queue more. So a new frame
+        waits while more than MAX_BACKLOG_S of the line's time is queued.
+        """
+        while (
+            len(self._pending) >= self.window or self._backlog_s(time.monotonic()) > MAX_BACKLOG_S
+        ):
             self.poll(0.001)
         seq = self.next_seq
         self.next_seq = (self.next_seq + 1) & 0xFF
@@ -179,8 +197,11 @@ class Link:
         return seq
 
     def send_stop_bytes(self) -> None:
-        """The out-of-band emergency stop: the board halts in its receive interrupt."""
-        self.stream.write(p.stop_bytes())
+        """The out-of-band emergency stop: the board halts in its receive interrupt.
+
+        Written at once, whatever the backlog: on a real line they wait behind what is
+        queued in the adapter, at most MAX_BACKLOG_S."""
+        self._put(p.stop_bytes(), time.monotonic())
 
     def flush(self, timeout_s: float | None = None) -> None:
         """Wait until every sent command is acknowledged."""
@@ -237,7 +258,11 @@ class Link:
             # A heartbeat when the line was quiet; while frames wait, also a probe every
             # half round trip, whose answer shows the ones lost.
             quiet = self.heartbeat_s if not self._pending else min(self.heartbeat_s, self.rto_s / 2)
-            if self._identified and now - self._last_sent > quiet:
+            if (
+                self._identified
+                and now - self._last_sent > quiet
+                and self._backlog_s(now) <= MAX_BACKLOG_S
+            ):
                 self._heartbeat(now)
             if now >= deadline:
                 return
@@ -249,9 +274,8 @@ class Link:
         it for a resend of something done, so it keeps no window slot, is never executed,
         and is answered with a fresh acknowledgement (the current queue space)."""
         oldest = next(iter(self._pending), self.next_seq)
-        self._last_sent = now
         self._probe_seq, self._probe_sent = (oldest - 1) & 0xFF, now
-        self.stream.write(p.encode_frame(self._probe_seq, p.cmd_ping()))
+        self._put(p.encode_frame(self._probe_seq, p.cmd_ping()), now)
 
     def _resend_timed_out(self, now: float) -> None:
         for item in self._pending.values():
@@ -263,13 +287,15 @@ class Link:
         timed_out = [
             i for i in self._pending.values() if not i.held and now - i.sent_at > self.rto_s
         ]
-        if timed_out:
+        if timed_out and self._backlog_s(now) <= MAX_BACKLOG_S:
             # Karn: back off until a clean sample, but only so far; losses here are noise.
             self.rto_s = min(self.rto_s * 2.0, 4.0 * self._base_rto(), RTO_MAX_S)
             for item in timed_out:
                 self._resend(item, now)
 
     def _resend(self, item: _Pending, now: float) -> None:
+        if self._backlog_s(now) > MAX_BACKLOG_S:
+            return  # the line is busy: its time-out brings it back
         item.sends += 1
         self.resends += 1
         self._write(item, now)
@@ -385,8 +411,7 @@ class Link:
         deadline = time.monotonic() + timeout_s
         frame = None
         while frame is None:
-            self.stream.write(p.encode_frame(seq, p.cmd_identify(self.session)))
-            self._last_sent = time.monotonic()
+            self._put(p.encode_frame(seq, p.cmd_identify(self.session)), time.monotonic())
             frame = self._reply(p.Rsp.IDENTIFY, 0.03)
             if frame is not None and frame.payload[1] != self.session:
                 frame = None  # an answer to an earlier session's IDENTIFY

@@ -148,17 +148,22 @@ class SimulatedUno:
             cmd += ["--start", f"{axis}:{steps}"]
         for axis, pin, trip, side in switch_steps(config or load_config()):
             cmd += ["--endstop", f"{axis}:{pin}:{trip}:{side}"]
+        # simavr's own messages go to a file: a pipe nobody reads fills up and then blocks
+        # the whole simulation in its logger (seen after a few thousand frames).
+        self.sim_log = folder / "sim.log"
         # Its own session: a Ctrl-C meant for the host must not end the simulated board.
-        self.process = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-        )
+        with self.sim_log.open("wb") as err_file:
+            self.process = subprocess.Popen(
+                cmd, stdout=subprocess.PIPE, stderr=err_file, text=True, start_new_session=True
+            )
         assert self.process.stdout is not None
         for line in self.process.stdout:
             if line.startswith("PTY "):
                 self.port = line.split(maxsplit=1)[1].strip()
                 break
         else:
-            err = self.process.stderr.read() if self.process.stderr else ""
+            self.process.wait()
+            err = self.sim_log.read_text(errors="replace")
             raise HardwareError(f"the simulator did not start: {err.strip()}")
 
     @property

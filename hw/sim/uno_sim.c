@@ -44,11 +44,12 @@
 #define F_CPU 16000000UL
 #define POLL_CYCLES 800 /* 50 us of simulated time between pty polls */
 
-static volatile sig_atomic_t stop_requested, reset_requested, estop_toggles;
+static volatile sig_atomic_t stop_requested, reset_requested, estop_toggles, where_requested;
 static FILE *pin_log;
 static avr_t *avr;
 static int pty_master = -1;
 static int uart_xon = 1;
+static unsigned long tx_dropped;
 
 static void on_signal(int sig)
 {
@@ -56,6 +57,8 @@ static void on_signal(int sig)
         reset_requested = 1;
     else if (sig == SIGUSR2)
         estop_toggles++;
+    else if (sig == SIGQUIT)
+        where_requested = 1;
     else
         stop_requested = 1;
 }
@@ -143,8 +146,11 @@ static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
     (void)irq;
     (void)param;
     uint8_t b = (uint8_t)value;
-    while (write(pty_master, &b, 1) < 0 && errno == EAGAIN)
-        usleep(50);
+    /* A real UART sends whether or not the host reads: a host that does not keep up loses
+     * bytes in its driver's buffer. Waiting here instead could deadlock a host blocked on
+     * writing to us. */
+    if (write(pty_master, &b, 1) < 0 && errno == EAGAIN)
+        tx_dropped++;
 }
 
 static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -241,6 +247,11 @@ int main(int argc, char **argv)
     tcsetattr(slave, TCSANOW, &tio);
     fcntl(pty_master, F_SETFL, fcntl(pty_master, F_GETFL) | O_NONBLOCK);
 
+    /* simavr echoes every transmitted byte to stderr by default: not wanted here. */
+    uint32_t uart_flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &uart_flags);
+    uart_flags &= ~(uint32_t)AVR_UART_FLAG_STDIO;
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &uart_flags);
     avr_irq_t *uart_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_register_notify(
         avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_out, NULL);
@@ -269,6 +280,7 @@ int main(int argc, char **argv)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGUSR1, &sa, NULL);
     sigaction(SIGUSR2, &sa, NULL);
+    sigaction(SIGQUIT, &sa, NULL); /* prints the program counter: where a firmware hangs */
 
     printf("PTY %s\n", name);
     fflush(stdout);
@@ -297,6 +309,12 @@ int main(int argc, char **argv)
         }
         if (parent_gone_at && avr->cycle - parent_gone_at > 2 * F_CPU)
             break;
+        if (where_requested) {
+            where_requested = 0;
+            fprintf(stderr, "uno_sim: pc 0x%04x sp 0x%04x cycle %llu\n", (unsigned)avr->pc,
+                    (unsigned)(avr->data[0x5D] | (avr->data[0x5E] << 8)),
+                    (unsigned long long)avr->cycle);
+        }
         while (estop_toggles > 0) {
             estop_toggles--;
             estop_level = !estop_level;
@@ -325,5 +343,8 @@ int main(int argc, char **argv)
     }
     fflush(pin_log);
     fclose(pin_log);
+    if (tx_dropped)
+        fprintf(stderr, "uno_sim: %lu bytes to the host dropped (it did not read them)\n",
+                tx_dropped);
     return status;
 }

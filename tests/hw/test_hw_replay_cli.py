@@ -146,6 +146,7 @@ def test_the_run_refuses_while_the_board_does_not_know_where_the_arm_is(capsys) 
 
 def test_a_new_user_run_reconnect_approach_home_run_sequence(tmp_path, capsys) -> None:
     """Run, reconnect (the UNO resets), --approach: refused until homed; home; run: exact."""
+    from hw import home
     from hw.config import load_config
     from hw.sim import SimulatedUno
 
@@ -165,14 +166,14 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(tmp_path, capsys) -
         again = replay.build_parser().parse_args([str(TRAJ), "--approach", *cfg])
         with pytest.raises(Exception, match="does not know where the arm is"):
             replay.run(again, port=sim.port, reset=sim.reset)
-        sim.close()
-        first_pins = sim.pins()
-    # The arm stands where the first run left it. (A fresh simulator: simavr 1.6 was seen to
-    # stop answering in a third connection after two resets and a run; see hw/README.md.)
-    after = tuple(s + first_pins.net_steps(a) for a, s in enumerate((102, -204)))
-    with SimulatedUno(config=config, start_steps=after) as sim:
-        # Homing survives only within one connection (opening an UNO's port resets it):
-        # replay --home homes and parks, then approaches the start and runs.
+        # python -m hw.home homes and parks; the next connection resets the UNO again, and
+        # with it the homing: --approach is refused once more.
+        assert (
+            home.run(home.build_parser().parse_args(cfg[:2]), port=sim.port, reset=sim.reset) == 0
+        )
+        with pytest.raises(Exception, match="does not know where the arm is"):
+            replay.run(again, port=sim.port, reset=sim.reset)
+        # replay --home homes in its own connection, then approaches the start and runs.
         homed = replay.build_parser().parse_args([str(TRAJ), "--home", *cfg])
         assert replay.run(homed, port=sim.port, reset=sim.reset) == 0
         sim.close()
@@ -187,8 +188,7 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(tmp_path, capsys) -
     traj = load_trajectory(TRAJ)
     plan = plan_steps(config, traj.time_s, traj.q_rad)
     for a in (0, 1):
-        assert after[a] == plan.axes[a].end_steps  # the first run, on the pin log
-        assert after[a] + pins.net_steps(a) == plan.axes[a].end_steps
+        assert (102, -204)[a] + pins.net_steps(a) == plan.axes[a].end_steps
 
 
 def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(tmp_path, capsys) -> None:
