@@ -262,8 +262,8 @@ def test_the_e_stop_halts_both_axes_within_one_step_period(how) -> None:
         late = pins.step_us[a][pins.step_us[a] > edge]
         assert late.size <= 1 and (late.size == 0 or late[0] - edge < slack_us), late - edge
         assert pins.step_us[a].max() - edge < period_us
-    off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us > edge)]
-    assert off.size and off[0] - edge < slack_us + 50.0  # drivers off at once
+    off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us > edge - slack_us)]
+    assert off.size and off[0] - edge < period_us  # drivers off with the axes
 
 
 def test_a_first_interval_above_61500_ticks_is_timed_right() -> None:

@@ -22,6 +22,7 @@ static uint32_t watchdog_ticks = DEFAULT_WATCHDOG_MS * TICKS_PER_MS;
 static uint32_t idle_ticks = DEFAULT_IDLE_MS * TICKS_PER_MS;
 static uint32_t now, last_heard, idle_since;
 static uint8_t estop_handled;
+static uint8_t ack_due, ack_got;
 
 /* Frames that arrived ahead of a lost one, kept until the gap is filled (short ones only:
  * moves and the like; a longer one is resent by the host). */
@@ -429,6 +430,7 @@ void fw_handle(uint8_t seq, const uint8_t *payload, uint8_t len)
             configured = 0;
         }
         last_heard = now;
+        ack_due = 0;
         send_ack(seq);
         send_identify();
         return;
@@ -461,8 +463,12 @@ void fw_handle(uint8_t seq, const uint8_t *payload, uint8_t len)
             early_mask |= bit;
         }
     }
-    /* Behind (a resend of something done) or far ahead: acknowledged, not executed. */
-    send_ack(seq);
+    /* Behind (a resend of something done) or far ahead: acknowledged, not executed. The
+     * acknowledgement goes out once the received bytes are all handled: one for a burst
+     * of frames, so that a host repeating frames on a bad line cannot keep this loop busy
+     * transmitting. */
+    ack_due = 1;
+    ack_got = seq;
 }
 
 void fw_init(void)
@@ -504,6 +510,10 @@ void fw_poll(void)
         if (p2r_parser_feed(&parser, b) == P2R_PARSE_FRAME)
             fw_handle(parser.seq, parser.payload, parser.len);
         now = board_clock();
+    }
+    if (ack_due) {
+        ack_due = 0;
+        send_ack(ack_got);
     }
     homing_poll();
     supervise();
