@@ -30,7 +30,6 @@ GIVE_UP_AFTER_S = 3.0
 HEARTBEAT_S = 0.02
 LINE_BYTES_S = 25_000.0  # 250000 baud, 10 bits a byte
 MAX_BACKLOG_S = 0.008  # never queue more than this much of the line's time ahead
-FILL_BACKLOG_S = 0.002  # below this, the line counts as idle: repeats fill it
 
 
 class Stream(Protocol):
@@ -293,17 +292,6 @@ class Link:
             self.rto_s = min(self.rto_s * 2.0, 4.0 * self._base_rto(), RTO_MAX_S)
             for item in timed_out:
                 self._resend(item, now)
-
-    def _fill(self, now: float) -> None:
-        """Use an idle line for repeats of what is not yet acknowledged, the longest waiting
-        first, each at most once a round trip. On a line that damages most frames, waiting
-        for a time-out while the line is idle wastes what would get them through."""
-        gap = max(self._srtt or RTO_INITIAL_S, RTO_MIN_S)
-        while self._backlog_s(now) < FILL_BACKLOG_S:
-            waiting = [i for i in self._pending.values() if not i.held and now - i.sent_at > gap]
-            if not waiting:
-                return
-            self._resend(min(waiting, key=lambda i: i.sent_at), now)
 
     def _resend(self, item: _Pending, now: float) -> None:
         if self._backlog_s(now) > MAX_BACKLOG_S:

@@ -299,6 +299,8 @@ def run(
         raise HardwareError("--faults needs --sim: faults are injected between host and simulator")
     if not 0.0 <= args.faults < 0.5:
         raise HardwareError(f"--faults must be a share of bytes in [0, 0.5) (got {args.faults})")
+    sim = None
+    approach_net: tuple[int, ...] = (0, 0)
     with ExitStack() as stack:
         if args.sim and port is None:
             from hw.sim import SimulatedUno
@@ -349,6 +351,7 @@ def run(
             approach = plan_steps(config, move.time_s, move.q_rad)
             print(f"approach: {approach.summary().splitlines()[0]}, collision-checked")
             report = _execute(link, approach, "approach", show, config)
+            approach_net = tuple(ax.end_steps - ax.start_steps for ax in approach.axes)
             if not report.exact or report.stopped:
                 raise HardwareError(f"the approach move ended at {report.final.position_steps}")
         try:
@@ -357,6 +360,13 @@ def run(
             # Drivers off after the run, whatever happened (the board also does it when idle).
             with contextlib.suppress(HarnessError):
                 link.call(p.cmd_enable(False))
+        pin_steps = None
+        if sim is not None:
+            # The simulator's own record of the pulses, not the firmware's counters.
+            stream.close()
+            sim.close()
+            pins = sim.pins()
+            pin_steps = tuple(pins.net_steps(a) for a in (0, 1))
     counted = report.final.position_steps
     print(
         f"commanded end {report.expected_steps} steps, board counted {counted} "
@@ -365,6 +375,16 @@ def run(
     if report.stopped:
         print("stopped on request: both axes halted, queue flushed, drivers disabled")
         return 130
+    if pin_steps is not None:
+        commanded = tuple(
+            ax.end_steps - ax.start_steps + a for ax, a in zip(plan.axes, approach_net, strict=True)
+        )
+        if args.home:  # homing set the counters to the simulated arm's own position
+            commanded = report.final.position_steps
+        print(f"simulator pin log: net STEP pulses {pin_steps}, commanded {commanded}")
+        if pin_steps != commanded:
+            print("MISMATCH between commanded steps and the pin log", file=sys.stderr)
+            return 1
     if not report.exact:
         print("MISMATCH between commanded and counted steps", file=sys.stderr)
         return 1

@@ -103,12 +103,46 @@ def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: i
     return StressResult(plan, report, pins, timing_errors_us(plan, pins))
 
 
+def fuzz_frames(frames: int, seed: int = 1) -> tuple[int, int]:
+    """Damage ``frames`` random frames (1 to 4 flipped, dropped, duplicated or inserted
+    bytes each) and feed each to the firmware's own parser, built natively.
+
+    Returns:
+        (damaged, falsely accepted): frames whose bytes changed, and frames the parser
+        accepted that differ from the one sent.
+    """
+    import ctypes
+
+    from hw.build import NATIVE_LIB, build_all
+
+    build_all(quiet=True)
+    lib = ctypes.CDLL(str(NATIVE_LIB))
+    lib.p2r_native_fuzz.restype = ctypes.c_long
+    lib.p2r_native_fuzz.argtypes = [ctypes.c_uint64, ctypes.c_long, ctypes.POINTER(ctypes.c_long)]
+    damaged = ctypes.c_long(0)
+    accepted = lib.p2r_native_fuzz(seed, frames, ctypes.byref(damaged))
+    return damaged.value, int(accepted)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the 10 kHz stress test and write its figures."""
+    """Run the 10 kHz stress test and write its figures (or, with --fuzz N, the fuzz)."""
     parser = argparse.ArgumentParser(prog="python -m hw.stress")
     parser.add_argument("--rate", type=float, default=10_000.0, help="peak step rate [Hz]")
     parser.add_argument("--out", default="results/hw_stress.md")
+    parser.add_argument(
+        "--fuzz", type=int, metavar="N", help="instead: N damaged frames through the parser"
+    )
     args = parser.parse_args(argv)
+    if args.fuzz:
+        import time
+
+        t0 = time.perf_counter()
+        damaged, accepted = fuzz_frames(args.fuzz)
+        print(
+            f"{damaged} damaged frames through the firmware's parser (CRC-32, byte stuffing): "
+            f"{accepted} accepted, in {time.perf_counter() - t0:.1f} s"
+        )
+        return 0 if accepted == 0 else 1
     plan = ramp_plan(args.rate)
     result = run_stress(plan)
     lines = ["# Firmware in the simulator: both axes at a high step rate", ""]

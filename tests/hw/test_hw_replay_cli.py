@@ -215,3 +215,40 @@ def test_without_its_scenario_a_trajectory_runs_only_when_told(tmp_path, capsys)
     assert "give --unchecked" in capsys.readouterr().err
     assert replay.main([str(tmp_path / "t.npz"), "--dry-run", "--unchecked"]) == 0
     assert "NOT collision-checked" in capsys.readouterr().out
+
+
+def test_the_live_view_shows_commanded_against_reported_position(capsys) -> None:
+    from harness.trajectory import load_trajectory
+    from hw.config import load_config
+    from hw.link import Status
+    from hw.plan import plan_steps
+    from hw.runner import commanded_steps
+
+    traj = load_trajectory(TRAJ)
+    plan = plan_steps(load_config(), traj.time_s, traj.q_rad)
+    # Oracle for the commanded position: the planned step times counted by a plain loop.
+    t = 1.0
+    for ax in plan.axes:
+        by_loop = ax.start_steps + sum(
+            int(d) for tick, d in zip(ax.step_ticks, ax.step_dirs, strict=True) if tick <= t * 2e6
+        )
+        assert commanded_steps(ax, t) == by_loop
+    replay._live_view(plan)(t, Status("running", 0, (300, -250), 10, 0))
+    err = capsys.readouterr().err
+    c0, c1 = (commanded_steps(ax, t) for ax in plan.axes)
+    assert f"shoulder {c0:+6d} cmd   +300 board ({300 - c0:+d})" in err
+    assert f"elbow {c1:+6d} cmd   -250 board ({-250 - c1:+d})" in err
+
+
+def test_sim_checks_the_pin_log_not_only_the_board_counters(capsys) -> None:
+    from harness.trajectory import load_trajectory
+    from hw.config import load_config
+    from hw.plan import plan_steps
+
+    traj = load_trajectory(TRAJ)
+    plan = plan_steps(load_config(), traj.time_s, traj.q_rad)
+    net = tuple(int(ax.step_dirs.sum()) for ax in plan.axes)  # the planned steps, summed
+    assert replay.main([str(TRAJ), "--sim", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("simulator pin log"))
+    assert f"net STEP pulses {net}, commanded {net}" in line
