@@ -25,7 +25,7 @@ __all__ = ["BoardInfo", "Link", "Status", "Stream"]
 
 RTO_INITIAL_S = 0.02
 RTO_MIN_S = 0.004
-RTO_MAX_S = 0.05  # a serial line does not congest: losses are noise, not a reason to wait
+RTO_MAX_S = 0.03  # a serial line does not congest: losses are noise, not a reason to wait
 GIVE_UP_AFTER_S = 3.0
 HEARTBEAT_S = 0.02
 LINE_BYTES_S = 25_000.0  # 250000 baud, 10 bits a byte
@@ -152,8 +152,10 @@ class Link:
     # -- sending --------------------------------------------------------------------------
 
     def _backlog_s(self, now: float) -> float:
-        """The line's time still taken by what was written [s]."""
-        return max(self._line_free_at - now, 0.0)
+        """The line's time still taken by what was written [s]: the larger of the line-rate
+        estimate and what the port says it still holds (a slow reader, a busy adapter)."""
+        queued = getattr(self.stream, "out_waiting", 0) or 0
+        return max(self._line_free_at - now, queued / LINE_BYTES_S, 0.0)
 
     def _put(self, data: bytes, now: float) -> None:
         self._line_free_at = max(self._line_free_at, now) + len(data) / LINE_BYTES_S
@@ -289,7 +291,7 @@ class Link:
         ]
         if timed_out and self._backlog_s(now) <= MAX_BACKLOG_S:
             # Karn: back off until a clean sample, but only so far; losses here are noise.
-            self.rto_s = min(self.rto_s * 2.0, 4.0 * self._base_rto(), RTO_MAX_S)
+            self.rto_s = min(self.rto_s * 2.0, 2.0 * self._base_rto(), RTO_MAX_S)
             for item in timed_out:
                 self._resend(item, now)
 

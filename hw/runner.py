@@ -64,10 +64,9 @@ def configure_board(link: Link, config: StepperConfig) -> None:
 
 def set_copies(link: Link, config: StepperConfig) -> None:
     """Match the repeats of frames, both ways, to the line's measured damage."""
-    # Repeats from the board would block its loop while it transmits (measured: round
-    # trips of 35 ms instead of 12 ms at 5%), so only the host repeats its frames.
-    link.call(p.cmd_times(config.watchdog_ms, config.idle_disable_ms, 1))
-    link.copies = link.suggested_copies()
+    copies = link.suggested_copies()
+    link.call(p.cmd_times(config.watchdog_ms, config.idle_disable_ms, copies))
+    link.copies = copies
 
 
 def commanded_steps(axis: AxisPlan, elapsed_s: float) -> int:

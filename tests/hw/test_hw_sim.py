@@ -71,7 +71,7 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> Non
     _check_pulses(plan, pins)
 
 
-@pytest.mark.parametrize("rate", [0.02, 0.05])
+@pytest.mark.parametrize("rate", [0.02, 0.05, 0.10])
 def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(rate, capsys) -> None:
     path = ROOT / "results" / "case1_bezier.npz"  # case 1's Bezier at full speed
     traj = load_trajectory(path)
@@ -101,11 +101,12 @@ def _session(sim: SimulatedUno, config=CONFIG):
     return stream, link
 
 
-def test_at_10_percent_faults_the_run_is_exact_or_ends_in_a_clear_underrun(capsys) -> None:
-    """Beyond what the link carries in time, a clear error and both axes stopped: no hang."""
+def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys) -> None:
+    """At 15% of the bytes faulted: exact if it gets through, else a clear error with both
+    axes stopped; never a hang."""
     path = ROOT / "results" / "case1_bezier.npz"
     with SimulatedUno() as sim:
-        proxy = FaultyProxy(sim.port, rate=0.10, seed=3)
+        proxy = FaultyProxy(sim.port, rate=0.15, seed=3)
         try:
             try:
                 code = run(_args(path), port=proxy.port, reset=sim.reset)
@@ -121,11 +122,13 @@ def test_at_10_percent_faults_the_run_is_exact_or_ends_in_a_clear_underrun(capsy
     if code == 0:
         _check_pulses(plan, pins)
     else:
-        assert "underrun" in str(error), error
-        # The board's counters in the message are what the pin log counted: it stopped.
-        counted = tuple(plan.axes[a].start_steps + pins.net_steps(a) for a in (0, 1))
-        assert f"at {counted} steps" in str(error)
+        clear = ("underrun", "not acknowledged", "no answer", "no STATUS reply")
+        assert any(text in str(error) for text in clear), error
         assert any(pins.step_us[a].size < plan.axes[a].step_ticks.size for a in (0, 1))
+        if "underrun" in str(error):
+            # The board's counters in the message are what the pin log counted: it stopped.
+            counted = tuple(plan.axes[a].start_steps + pins.net_steps(a) for a in (0, 1))
+            assert f"at {counted} steps" in str(error)
 
 
 def _start_run(sim: SimulatedUno, plan):
@@ -266,13 +269,14 @@ def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> Non
     with SimulatedUno() as sim:
         stream, link = _session(sim)
         link.call(p.cmd_set_position(0, 0))
+        queue = link.free[0]  # the queue's free slots, as the board acknowledged them
         seq = link.next_seq
         parser = p.FrameParser()
         move = p.encode_frame(seq, p.cmd_queue_move(0, 2000, 10, 0, 0x04))
         stream.write(move + move)  # the same frame twice: a resend the board already has
         acks = [r for r in replies(stream, parser, 2) if r[0] == p.Rsp.ACK]
-        # Both acknowledged, expecting the next; one move queued (38 of 39 slots left).
-        assert [(r[2], r[6]) for r in acks] == [((seq + 1) & 0xFF, 38)] * 2
+        # Both acknowledged, expecting the next; one move queued (one slot less free).
+        assert [(r[2], r[6]) for r in acks] == [((seq + 1) & 0xFF, queue - 1)] * 2
         start = p.encode_frame((seq + 2) & 0xFF, p.cmd_start(1000))
         stream.write(start)  # one ahead of the expected: held, not run
         (ack,) = replies(stream, parser, 1)

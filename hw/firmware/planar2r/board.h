@@ -20,7 +20,12 @@ extern volatile uint8_t g_estop;
 
 void board_init(void);
 int board_uart_read(uint8_t *byte);
+/* Queue bytes for transmission (waits only while the transmit ring is full). */
 void board_uart_write(const uint8_t *data, size_t n);
+/* Free bytes in the transmit ring. */
+uint8_t board_uart_room(void);
+/* Call from the main loop: keeps the transmission going where UDRE does not (simavr). */
+void board_uart_service(void);
 /* Start the axes in mask together: each one's first event `delay` ticks from now. */
 void board_start_axes(uint8_t mask, uint16_t delay);
 void board_stop_axes(void);

@@ -89,15 +89,54 @@ int board_uart_read(uint8_t *byte)
     return 1;
 }
 
+/* Transmission from a ring, drained by the UDRE interrupt: the main loop never waits for
+ * the line. simavr 1.6 never raises UDRE again once UCSR0B was written 0, as the Arduino
+ * core's init() does; board_uart_service() then sends a byte itself when the interrupt has
+ * been silent for longer than a byte takes (on a real UNO that never happens). */
+#define TX_SIZE 128 /* power of two */
+static volatile uint8_t tx_buf[TX_SIZE];
+static volatile uint8_t tx_head, tx_tail;
+static uint16_t tx_last; /* TCNT1 when a byte last went out */
+
+ISR(USART_UDRE_vect)
+{
+    if (tx_tail == tx_head) {
+        UCSR0B &= (uint8_t)~(1 << UDRIE0);
+        return;
+    }
+    UDR0 = tx_buf[tx_tail];
+    tx_tail = (uint8_t)((tx_tail + 1) & (TX_SIZE - 1));
+    tx_last = TCNT1;
+}
+
+uint8_t board_uart_room(void)
+{
+    return (uint8_t)((tx_tail - tx_head - 1) & (TX_SIZE - 1));
+}
+
+void board_uart_service(void)
+{
+    uint8_t s = board_irq_save();
+    if (tx_tail != tx_head && (uint16_t)(TCNT1 - tx_last) > 160) { /* 80 us: two bytes' time */
+        UDR0 = tx_buf[tx_tail];
+        tx_tail = (uint8_t)((tx_tail + 1) & (TX_SIZE - 1));
+        tx_last = TCNT1;
+    }
+    board_irq_restore(s);
+}
+
 void board_uart_write(const uint8_t *data, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
-        /* Bounded wait: a byte takes 40 us at 250000 baud, so on a real UNO the bound is
-         * never reached. simavr 1.6 never raises UDRE again once UCSR0B was written 0, as
-         * the Arduino core's init() does; writing anyway restarts its transmitter. */
-        for (uint16_t spin = 0; !(UCSR0A & (1 << UDRE0)) && spin < 2000; spin++)
-            ;
-        UDR0 = data[i];
+        while (!board_uart_room())
+            board_uart_service(); /* full: wait for the line (rare: replies are short) */
+        uint8_t s = board_irq_save();
+        if (tx_tail == tx_head)
+            tx_last = TCNT1; /* an idle line: time the silence from now */
+        tx_buf[tx_head] = data[i];
+        tx_head = (uint8_t)((tx_head + 1) & (TX_SIZE - 1));
+        UCSR0B |= (1 << UDRIE0);
+        board_irq_restore(s);
     }
 }
 

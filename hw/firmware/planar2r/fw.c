@@ -47,7 +47,9 @@ static void send(const uint8_t *payload, uint8_t len)
 {
     uint8_t frame[P2R_MAX_FRAME];
     size_t n = p2r_frame(frame, tx_seq++, payload, len);
-    for (uint8_t k = 0; k < copies; k++)
+    board_uart_write(frame, n);
+    /* Repeats only into free room: they must never hold up the loop. */
+    for (uint8_t k = 1; k < copies && board_uart_room() >= n; k++)
         board_uart_write(frame, n);
 }
 
@@ -505,6 +507,7 @@ static void supervise(void)
 void fw_poll(void)
 {
     uint8_t b;
+    board_uart_service();
     now = board_clock();
     while (board_uart_read(&b)) {
         if (p2r_parser_feed(&parser, b) == P2R_PARSE_FRAME)

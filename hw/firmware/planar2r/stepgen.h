@@ -10,7 +10,7 @@ extern "C" {
 #endif
 
 #define P2R_AXES 2
-#define P2R_QUEUE_LEN 40 /* moves per axis; 7 bytes each */
+#define P2R_QUEUE_LEN 56 /* moves per axis; 7 bytes each */
 #define P2R_MIN_INTERVAL 80 /* ticks (40 us at 2 MHz): the shortest interval the step ISR keeps */
 
 /* Keeps the compiler from moving memory accesses across it: a move is written into its
