@@ -51,3 +51,20 @@ def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path) -> None:
     assert [pins.net_steps(a) for a in (0, 1)] == [
         ax.end_steps - ax.start_steps for ax in plan.axes
     ]
+
+
+def test_a_queued_move_is_published_to_the_step_isr_after_a_compiler_barrier() -> None:
+    """The slot is plain memory and `tail` volatile: without a compiler barrier between them
+    the compiler may publish the index before the move is written. A source check: the
+    order in avr-gcc's output is not asserted here."""
+    from hw.build import SKETCH
+
+    header = (SKETCH / "stepgen.h").read_text()
+    assert '#define P2R_BARRIER() __asm__ __volatile__("" ::: "memory")' in header
+    source = (SKETCH / "stepgen.c").read_text()
+    body = source[source.index("int stepgen_push(") :]
+    body = body[: body.index("\n}\n")]
+    slot = body.index("x->queue[x->tail] = *m;")
+    barrier = body.index("P2R_BARRIER();")
+    publish = body.index("x->tail = next;")
+    assert slot < barrier < publish
