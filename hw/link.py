@@ -13,6 +13,7 @@ the board's watchdog, so :meth:`Link.poll` sends a heartbeat when nothing went o
 from __future__ import annotations
 
 import random
+import select
 import struct
 import time
 from dataclasses import dataclass, field
@@ -269,7 +270,19 @@ class Link:
             if now >= deadline:
                 return
             if not n:
-                time.sleep(0.0003)
+                self._wait_readable(min(deadline - now, 0.001))
+
+    def _wait_readable(self, timeout_s: float) -> None:
+        """Sleep until the port has bytes or `timeout_s` passed (no busy polling: on a loaded
+        machine the CPU it would burn is the simulator's and the host's own)."""
+        fileno = getattr(self.stream, "fileno", None)
+        if fileno is None:
+            time.sleep(min(timeout_s, 0.0003))
+            return
+        try:
+            select.select([fileno()], [], [], max(timeout_s, 0.0))
+        except (OSError, ValueError):
+            time.sleep(min(timeout_s, 0.0003))
 
     def _heartbeat(self, now: float) -> None:
         """A PING numbered as the frame before the oldest unacknowledged one: the board takes

@@ -47,6 +47,19 @@ def _args(path, **extra) -> argparse.Namespace:
     return argparse.Namespace(**values)
 
 
+def _patient_config(tmp_path):
+    """The default configuration with a 1 s watchdog. The fault proxy is a thread of the
+    host's own process: on a loaded machine the two starve each other of the interpreter,
+    which a real link never does; the watchdog itself is tested in test_hw_safety."""
+    path = tmp_path / "patient.toml"
+    path.write_text(
+        (ROOT / "hw" / "steppers.toml")
+        .read_text()
+        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
+    )
+    return path
+
+
 def _check_pulses(plan, pins) -> None:
     for a in (0, 1):
         ax = plan.axes[a]
@@ -72,14 +85,17 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(path, capsys) -> Non
 
 
 @pytest.mark.parametrize("rate", [0.02, 0.05, 0.10])
-def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(rate, capsys) -> None:
+def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
+    rate, capsys, tmp_path
+) -> None:
     path = ROOT / "results" / "case1_bezier.npz"  # case 1's Bezier at full speed
     traj = load_trajectory(path)
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
         proxy = FaultyProxy(sim.port, rate=rate, seed=7)
         try:
-            assert run(_args(path), port=proxy.port, reset=sim.reset) == 0
+            args = _args(path, config=str(_patient_config(tmp_path)))
+            assert run(args, port=proxy.port, reset=sim.reset) == 0
         finally:
             proxy.close()
         sim.close()
