@@ -68,7 +68,7 @@ REFUSAL_REASONS = {
     3: "bad command",
     4: "refused in this state",
     5: "no session (the board was reset)",
-    6: "the move would cross the axis' step limits",
+    6: "the move or position would cross the axis' step limits (or none are set)",
     7: "the position is unknown: home the arm (python -m hw.home) or use --set-start",
 }
 STATE_NAMES = {0: "idle", 1: "running", 2: "error", 3: "homing"}

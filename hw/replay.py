@@ -2,10 +2,12 @@
 
 Nothing is sent to a board before every check passes: the file is ours, the stepper
 configuration is valid, and every sample keeps the configured angle, speed, acceleration
-and step-rate limits. The board must stand at the trajectory's start: its step counters are
-read and the run refuses unless they equal the start, unless ``--set-start`` (you placed the
-arm at the start pose by hand) or ``--approach`` (a joint-space move from where the board
-says it is, collision-checked against the scenario before it runs).
+and step-rate limits. The board must know where the arm is (homed, or ``--set-start``: you
+placed the arm at the start pose by hand) and stand at the trajectory's start, unless
+``--approach`` (a joint-space move from where the board says it is, collision-checked
+against the scenario before it runs) or ``--home`` (home first, then approach). With
+``--sim`` the run is also checked against the simulator's pin log; ``--faults`` puts the
+fault proxy between host and simulator.
 """
 
 from __future__ import annotations

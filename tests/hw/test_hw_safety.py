@@ -310,3 +310,12 @@ def test_the_drivers_go_off_after_the_idle_time() -> None:
     off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us > on)][0]
     assert not status.drivers_enabled and status.state == "idle"
     assert off - on == pytest.approx(300e3, abs=5e3)
+
+
+def test_homing_a_joint_without_a_switch_is_refused_by_name() -> None:
+    import dataclasses
+
+    elbow = dataclasses.replace(CONFIG.axes[1], homing=None)
+    config = dataclasses.replace(CONFIG, axes=(CONFIG.axes[0], elbow))
+    with pytest.raises(Exception, match="elbow has no endstop_pin"):
+        home_axis(None, config, 1)  # type: ignore[arg-type]  # refused before any link use
