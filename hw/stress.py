@@ -8,6 +8,7 @@ its planned time. Written to results/hw_stress.md by ``make benchmark``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,8 @@ import numpy as np
 from hw.config import load_config
 from hw.link import Link
 from hw.plan import TICK_HZ, AxisPlan, StepPlan, _compress
-from hw.runner import RunReport, run_plan
+from hw.protocol import cmd_set_position
+from hw.runner import RunReport, configure_board, run_plan
 from hw.sim import PinLog, SimulatedUno
 
 __all__ = ["StressResult", "ramp_plan", "run_stress", "timing_errors_us"]
@@ -76,13 +78,21 @@ def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: i
     """Stream ``plan`` into a fresh simulated UNO and measure every pulse."""
     import serial
 
-    with SimulatedUno() as sim:
+    # The ramp runs thousands of steps one way: wide limits, no switches in the way.
+    config = load_config()
+    wide = (-1e3, 1e3)
+    s = dataclasses.replace(config.axes[0], angle_limits_rad=wide, homing=None)
+    e = dataclasses.replace(config.axes[1], angle_limits_rad=wide, homing=None)
+    config = dataclasses.replace(config, axes=(s, e))
+    with SimulatedUno(config=config) as sim:
         port = sim.port
         proxy = port_wrapper(port) if port_wrapper else None
         stream = serial.Serial(proxy.port if proxy else port, 250000, timeout=0)
         try:
             link = Link(stream)
             link.identify()
+            configure_board(link, config)
+            link.call(cmd_set_position(0, 0))
             report = run_plan(link, plan)
         finally:
             stream.close()
@@ -93,12 +103,46 @@ def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: i
     return StressResult(plan, report, pins, timing_errors_us(plan, pins))
 
 
+def fuzz_frames(frames: int, seed: int = 1) -> tuple[int, int]:
+    """Damage ``frames`` random frames (1 to 4 flipped, dropped, duplicated or inserted
+    bytes each) and feed each to the firmware's own parser, built natively.
+
+    Returns:
+        (damaged, falsely accepted): frames whose bytes changed, and frames the parser
+        accepted that differ from the one sent.
+    """
+    import ctypes
+
+    from hw.build import NATIVE_LIB, build_all
+
+    build_all(quiet=True)
+    lib = ctypes.CDLL(str(NATIVE_LIB))
+    lib.p2r_native_fuzz.restype = ctypes.c_long
+    lib.p2r_native_fuzz.argtypes = [ctypes.c_uint64, ctypes.c_long, ctypes.POINTER(ctypes.c_long)]
+    damaged = ctypes.c_long(0)
+    accepted = lib.p2r_native_fuzz(seed, frames, ctypes.byref(damaged))
+    return damaged.value, int(accepted)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the 10 kHz stress test and write its figures."""
+    """Run the 10 kHz stress test and write its figures (or, with --fuzz N, the fuzz)."""
     parser = argparse.ArgumentParser(prog="python -m hw.stress")
     parser.add_argument("--rate", type=float, default=10_000.0, help="peak step rate [Hz]")
     parser.add_argument("--out", default="results/hw_stress.md")
+    parser.add_argument(
+        "--fuzz", type=int, metavar="N", help="instead: N damaged frames through the parser"
+    )
     args = parser.parse_args(argv)
+    if args.fuzz:
+        import time
+
+        t0 = time.perf_counter()
+        damaged, accepted = fuzz_frames(args.fuzz)
+        print(
+            f"{damaged} damaged frames through the firmware's parser (CRC-32, byte stuffing): "
+            f"{accepted} accepted, in {time.perf_counter() - t0:.1f} s"
+        )
+        return 0 if accepted == 0 else 1
     plan = ramp_plan(args.rate)
     result = run_stress(plan)
     lines = ["# Firmware in the simulator: both axes at a high step rate", ""]

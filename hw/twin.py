@@ -345,7 +345,7 @@ def simulate(
     from hw.link import Link
     from hw.plan import plan_steps
     from hw.replay import open_board
-    from hw.runner import run_plan
+    from hw.runner import configure_board, run_plan
     from hw.sim import SimulatedUno
 
     plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
@@ -356,11 +356,12 @@ def simulate(
             stop.set()
 
     t0 = time.perf_counter()
-    with SimulatedUno(log_dir=log_dir) as sim:
+    with SimulatedUno(log_dir=log_dir, config=config) as sim:
         stream = open_board(sim.port, config.baud, sim.reset)
         try:
             link = Link(stream)
             link.identify(timeout_s=2.0)
+            configure_board(link, config)  # the session's limits, watchdog and switches
             link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
             link.flush(1.0)
             final = run_plan(link, plan, progress=progress, stop=stop).final

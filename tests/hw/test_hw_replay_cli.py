@@ -115,7 +115,7 @@ def _fake_board(reply_version: int | None):
                 return
             for frame in parser.feed(data):
                 if reply_version is not None and frame.payload[0] == p.Cmd.IDENTIFY:
-                    info = bytes([p.Rsp.IDENTIFY, frame.payload[1], reply_version, 1, 47])
+                    info = bytes([p.Rsp.IDENTIFY, frame.payload[1], reply_version, 1, 39, 16])
                     os.write(master, p.encode_frame(0, info + struct.pack("<I", 2_000_000)))
 
     threading.Thread(target=serve, daemon=True).start()
@@ -123,7 +123,7 @@ def _fake_board(reply_version: int | None):
 
 
 @pytest.mark.parametrize(
-    ("version", "fragment"), [(2, "speaks protocol version 2"), (None, "no answer")]
+    ("version", "fragment"), [(3, "speaks protocol version 3"), (None, "no answer")]
 )
 def test_a_board_of_another_protocol_or_none_is_refused(traj, version, fragment, capsys) -> None:
     port, close = _fake_board(version)
@@ -135,24 +135,64 @@ def test_a_board_of_another_protocol_or_none_is_refused(traj, version, fragment,
         close()
 
 
-def test_the_run_refuses_when_the_board_is_not_at_the_start(traj, capsys) -> None:
+def test_the_run_refuses_while_the_board_does_not_know_where_the_arm_is(traj, capsys) -> None:
     from hw.sim import SimulatedUno
 
     with SimulatedUno() as sim:
-        args = replay.build_parser().parse_args([str(traj)])
-        with pytest.raises(Exception, match="use --approach"):
-            replay.run(args, port=sim.port)
+        for extra in ([], ["--approach"]):
+            args = replay.build_parser().parse_args([str(traj), "--quiet", *extra])
+            with pytest.raises(Exception, match="does not know where the arm is"):
+                replay.run(args, port=sim.port, reset=sim.reset)
+        sim.close()
+        pins = sim.pins()
+    assert pins.step_us[0].size == pins.step_us[1].size == 0
 
 
-def test_approach_moves_to_the_start_along_a_checked_path_then_runs(traj, capsys) -> None:
+def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, capsys) -> None:
+    """Run, reconnect (the UNO resets), --approach: refused until homed; home; run: exact."""
+    from hw import home
+    from hw.config import load_config
     from hw.sim import SimulatedUno
 
-    with SimulatedUno() as sim:
-        args = replay.build_parser().parse_args([str(traj), "--approach", "--quiet"])
-        # The simulated board starts at (0, 0) steps: the arm stretched along +x.
-        assert replay.run(args, port=sim.port) == 0
+    fast = tmp_path / "fast.toml"  # faster homing, so the test is short
+    fast.write_text(
+        (ROOT / "hw" / "steppers.toml")
+        .read_text()
+        .replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
+        .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
+        .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
+    )
+    config = load_config(fast)
+    cfg = ["--config", str(fast), "--quiet"]
+    with SimulatedUno(config=config, start_steps=(102, -204)) as sim:
+        first = replay.build_parser().parse_args([str(traj), "--set-start", *cfg])
+        assert replay.run(first, port=sim.port, reset=sim.reset) == 0
+        again = replay.build_parser().parse_args([str(traj), "--approach", *cfg])
+        with pytest.raises(Exception, match="does not know where the arm is"):
+            replay.run(again, port=sim.port, reset=sim.reset)
+        # python -m hw.home homes and parks; the next connection resets the UNO again, and
+        # with it the homing: --approach is refused once more.
+        assert (
+            home.run(home.build_parser().parse_args(cfg[:2]), port=sim.port, reset=sim.reset) == 0
+        )
+        with pytest.raises(Exception, match="does not know where the arm is"):
+            replay.run(again, port=sim.port, reset=sim.reset)
+        # replay --home homes in its own connection, then approaches the start and runs.
+        homed = replay.build_parser().parse_args([str(traj), "--home", *cfg])
+        assert replay.run(homed, port=sim.port, reset=sim.reset) == 0
+        sim.close()
+        pins = sim.pins()
     out = capsys.readouterr().out
-    assert "approach:" in out and "collision-checked" in out and "step counts exact" in out
+    assert out.count("step counts exact") == 2 and "approach:" in out
+    # The simulated arm's own position (the pin log, not the board's counters) ends at the
+    # trajectory's end: the homed frame is the arm's true one.
+    from harness.trajectory import load_trajectory
+    from hw.plan import plan_steps
+
+    planned = load_trajectory(traj)
+    plan = plan_steps(config, planned.time_s, planned.q_rad)
+    for a in (0, 1):
+        assert (102, -204)[a] + pins.net_steps(a) == plan.axes[a].end_steps
 
 
 def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(
@@ -182,3 +222,40 @@ def test_without_its_scenario_a_trajectory_runs_only_when_told(traj, tmp_path, c
     assert "give --unchecked" in capsys.readouterr().err
     assert replay.main([str(tmp_path / "t.npz"), "--dry-run", "--unchecked"]) == 0
     assert "NOT collision-checked" in capsys.readouterr().out
+
+
+def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -> None:
+    from harness.trajectory import load_trajectory
+    from hw.config import load_config
+    from hw.link import Status
+    from hw.plan import plan_steps
+    from hw.runner import commanded_steps
+
+    planned = load_trajectory(traj)
+    plan = plan_steps(load_config(), planned.time_s, planned.q_rad)
+    # Oracle for the commanded position: the planned step times counted by a plain loop.
+    t = 1.0
+    for ax in plan.axes:
+        by_loop = ax.start_steps + sum(
+            int(d) for tick, d in zip(ax.step_ticks, ax.step_dirs, strict=True) if tick <= t * 2e6
+        )
+        assert commanded_steps(ax, t) == by_loop
+    replay._live_view(plan)(t, Status("running", 0, (300, -250), 10, 0))
+    err = capsys.readouterr().err
+    c0, c1 = (commanded_steps(ax, t) for ax in plan.axes)
+    assert f"shoulder {c0:+6d} cmd   +300 board ({300 - c0:+d})" in err
+    assert f"elbow {c1:+6d} cmd   -250 board ({-250 - c1:+d})" in err
+
+
+def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> None:
+    from harness.trajectory import load_trajectory
+    from hw.config import load_config
+    from hw.plan import plan_steps
+
+    planned = load_trajectory(traj)
+    plan = plan_steps(load_config(), planned.time_s, planned.q_rad)
+    net = tuple(int(ax.step_dirs.sum()) for ax in plan.axes)  # the planned steps, summed
+    assert replay.main([str(traj), "--sim", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("simulator pin log"))
+    assert f"net STEP pulses {net}, commanded {net}" in line
