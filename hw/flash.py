@@ -176,7 +176,8 @@ def read_identity(stream: Stream, timeout_s: float = IDENTIFY_TIMEOUT_S) -> Firm
     if not seen:
         found = "nothing at all came back"
     else:
-        text = bytes(seen[:48]).decode("ascii", errors="replace")
+        # 64 bytes: whole lines of a chatty sketch, wherever the reading began in them
+        text = bytes(seen[:64]).decode("ascii", errors="replace")
         found = f"{len(seen)} bytes came back, none a planar2r reply, starting {text!r}"
     raise NoAnswerError(f"no planar2r firmware answered IDENTIFY within {timeout_s:g} s: {found}")
 
