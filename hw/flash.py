@@ -167,15 +167,17 @@ def read_identity(stream: Stream, timeout_s: float = IDENTIFY_TIMEOUT_S) -> Firm
         seen += data
         for frame in parser.feed(data):
             reply = frame.payload
-            if reply[0] == p.Rsp.IDENTIFY and len(reply) >= 9 and reply[1] == session:
-                (build_id,) = struct.unpack("<I", reply[-4:]) if len(reply) >= 13 else (0,)
+            if reply[0] == p.Rsp.IDENTIFY and len(reply) >= 10 and reply[1] == session:
+                # protocol 2's reply is 10 bytes; a build id is appended as the last 4
+                (build_id,) = struct.unpack("<I", reply[-4:]) if len(reply) >= 14 else (0,)
                 return FirmwareIdentity(reply[2], reply[3], build_id)
         if not data:
             time.sleep(0.005)
     if not seen:
         found = "nothing at all came back"
     else:
-        text = bytes(seen[:48]).decode("ascii", errors="replace")
+        # 64 bytes: whole lines of a chatty sketch, wherever the reading began in them
+        text = bytes(seen[:64]).decode("ascii", errors="replace")
         found = f"{len(seen)} bytes came back, none a planar2r reply, starting {text!r}"
     raise NoAnswerError(f"no planar2r firmware answered IDENTIFY within {timeout_s:g} s: {found}")
 

@@ -23,8 +23,9 @@ from pathlib import Path
 from types import TracebackType
 
 from hw.build import ARDUINO_AVR, BUILD, SIMULATOR, build_all
+from hw.config import StepperConfig
 from hw.errors import HardwareError
-from hw.sim import PinLog, read_pin_log
+from hw.sim import PinLog, arm_arguments, read_pin_log
 
 __all__ = [
     "BOOT_END",
@@ -178,6 +179,10 @@ class BootloaderUno:
         firmware: an ELF already in its flash, or None for a board with no sketch yet.
         bootloader: the Optiboot hex (default :func:`optiboot_image`).
         log_dir: where the pin log goes (default a temporary folder).
+        start_steps: where the simulated arm stands, per axis [steps] (as
+            :class:`hw.sim.SimulatedUno`).
+        config: whose endstop switches the simulated arm has (default the default
+            configuration's); without them the open inputs read "tripped".
     """
 
     def __init__(
@@ -186,6 +191,8 @@ class BootloaderUno:
         firmware: Path | None = None,
         bootloader: Path | None = None,
         log_dir: Path | None = None,
+        start_steps: tuple[int, int] = (0, 0),
+        config: StepperConfig | None = None,
     ) -> None:
         build_all(quiet=True)
         boot = bootloader or optiboot_image()
@@ -194,6 +201,7 @@ class BootloaderUno:
         self.pin_log = folder / "pins.bin"
         self._stderr = (folder / "uno_sim.err").open("w+")
         cmd = [str(SIMULATOR), str(firmware or "-"), str(self.pin_log), "--bootloader", str(boot)]
+        cmd += arm_arguments(start_steps, config)
         self.process = subprocess.Popen(
             cmd, stdout=subprocess.PIPE, stderr=self._stderr, text=True, start_new_session=True
         )

@@ -33,6 +33,7 @@ __all__ = [
     "check_limits",
     "expand_moves",
     "plan_steps",
+    "rest_to_rest",
 ]
 
 TICK_HZ = 2_000_000
@@ -178,7 +179,10 @@ def _fit(gaps: IntArray, planned: IntArray, t0: int, n: int) -> tuple[int, int] 
     closest to its plan wins, so that no offset is handed on to the next move.
     """
     if n == 1:
-        return (int(gaps[0]), 0) if MIN_INTERVAL <= gaps[0] <= MAX_INTERVAL else None
+        # The previous move may have ended up to the tolerance late, leaving a gap below the
+        # shortest interval although the planned steps are far enough apart: clamp it.
+        interval = min(max(int(gaps[0]), MIN_INTERVAL), MAX_INTERVAL)
+        return (interval, 0) if abs(t0 + interval - int(planned[0])) <= TOLERANCE_TICKS else None
     k = np.arange(1, n + 1)
     target = (planned[:n] - t0).astype(float)
     tri = k * (k - 1) / 2.0
@@ -244,7 +248,12 @@ def _compress(ticks: IntArray, dirs: IntArray) -> IntArray:
             else:
                 hi = mid - 1
         n = lo
-        assert best is not None
+        if best is None:
+            raise LimitError(
+                f"{ticks.size} steps: step {i} at tick {int(ticks[i])} cannot be timed within "
+                f"{TOLERANCE_TICKS} ticks by the firmware's {MIN_INTERVAL} to {MAX_INTERVAL}"
+                "-tick intervals"
+            )
         interval, add = best
         moves.append((interval, n, add, flags))
         now = int(now + n * interval + add * n * (n - 1) // 2)
@@ -300,3 +309,24 @@ def plan_steps(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> 
             )
         )
     return StepPlan((axes[0], axes[1]), float(time_s[-1]))
+
+
+def rest_to_rest(
+    config: StepperConfig, q0_rad: FloatArray, q1_rad: FloatArray, share: float = 0.4
+) -> tuple[FloatArray, FloatArray]:
+    """A smooth joint-space move from rest to rest, at ``share`` of the speed limits.
+
+    Each joint follows s(u) = 3u^2 - 2u^3 (peak speed 1.5 dq/T, peak acceleration 6 dq/T^2).
+
+    Returns:
+        (time_s, q_rad): sample times, shape (N,) [s], and joint angles, shape (N, 2) [rad].
+    """
+    q0, q1 = np.asarray(q0_rad, dtype=float), np.asarray(q1_rad, dtype=float)
+    dq = np.abs(q1 - q0)
+    vmax = share * np.array([ax.max_velocity_rad_s for ax in config.axes])
+    amax = share * np.array([ax.max_acceleration_rad_s2 for ax in config.axes])
+    duration = float(max((1.5 * dq / vmax).max(), np.sqrt((6 * dq / amax).max()), 0.1))
+    t = np.linspace(0.0, duration, max(int(duration / 0.01), 2) + 1)
+    u = t / duration
+    shape = 3 * u**2 - 2 * u**3
+    return t, q0 + shape[:, None] * (q1 - q0)

@@ -2,15 +2,19 @@
 
 Nothing is sent to a board before every check passes: the file is ours, the stepper
 configuration is valid, and every sample keeps the configured angle, speed, acceleration
-and step-rate limits. The board must stand at the trajectory's start: its step counters are
-read and the run refuses unless they equal the start, unless ``--set-start`` (you placed the
-arm at the start pose by hand) or ``--approach`` (a joint-space move from where the board
-says it is, collision-checked against the scenario before it runs).
+and step-rate limits. The board must know where the arm is (homed, or ``--set-start``: you
+placed the arm at the start pose by hand) and stand at the trajectory's start, unless
+``--approach`` (a joint-space move from where the board says it is, collision-checked
+against the scenario before it runs) or ``--home`` (home first, then approach). With
+``--sim`` the run is also checked against the simulator's pin log; ``--faults`` puts the
+fault proxy between host and simulator, and ``--twin`` replays the pin log's STEP pulses
+in MuJoCo against the plan (hw.twin).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import threading
 import time
@@ -25,15 +29,16 @@ from harness.trajectory import Trajectory, load_trajectory
 from hw import protocol as p
 from hw.config import DEFAULT_CONFIG, StepperConfig, load_config
 from hw.errors import HardwareError, PortError
-from hw.link import Link
-from hw.plan import StepPlan, plan_steps
-from hw.runner import RunReport, run_plan
+from hw.link import Link, Status
+from hw.plan import StepPlan, plan_steps, rest_to_rest
+from hw.runner import RunReport, commanded_steps, configure_board, run_plan
 
 __all__ = ["approach_trajectory", "find_board", "main", "open_board"]
 
 # USB vendor ids of UNOs and their clones: Arduino, Arduino.org, WCH CH340, FTDI.
 BOARD_VIDS = {0x2341, 0x2A03, 0x1A86, 0x0403}
 BOOT_WAIT_S = 2.5
+SIM_BOOT_WAIT_S = 0.5  # a simulated board boots at once; its BOOT frame may be lost
 
 
 def find_board() -> str:
@@ -80,7 +85,7 @@ def open_board(port: str, baud: int, reset: Callable[[], None] | None = None):  
         stream.reset_input_buffer()
         reset()
     # An UNO's bootloader listens for about a second after the reset before the sketch runs.
-    deadline = time.monotonic() + BOOT_WAIT_S
+    deadline = time.monotonic() + (SIM_BOOT_WAIT_S if reset is not None else BOOT_WAIT_S)
     parser = p.FrameParser()
     while time.monotonic() < deadline:
         data = stream.read(stream.in_waiting or 1)
@@ -108,16 +113,7 @@ def approach_trajectory(
     from harness.scenario import load_scenario
 
     q0 = np.array([s / ax.steps_per_rad for s, ax in zip(current_steps, config.axes, strict=True)])
-    q1 = trajectory.q_rad[0]
-    dq = np.abs(q1 - q0)
-    vmax = 0.4 * np.array([ax.max_velocity_rad_s for ax in config.axes])
-    amax = 0.4 * np.array([ax.max_acceleration_rad_s2 for ax in config.axes])
-    # Cubic s(t) = 3u^2 - 2u^3: peak speed 1.5 dq/T, peak acceleration 6 dq/T^2.
-    duration = float(max((1.5 * dq / vmax).max(), np.sqrt((6 * dq / amax).max()), 0.1))
-    t = np.linspace(0.0, duration, max(int(duration / 0.01), 2) + 1)
-    u = t / duration
-    shape = 3 * u**2 - 2 * u**3
-    q = q0 + shape[:, None] * (q1 - q0)
+    t, q = rest_to_rest(config, q0, trajectory.q_rad[0])
     source = trajectory.scenario_file
     if source is None or not source.is_file():
         raise HardwareError("cannot check the approach move: the trajectory's scenario is missing")
@@ -181,14 +177,33 @@ def _progress_bar(fraction: float) -> None:
     sys.stderr.flush()
 
 
-def _execute(link: Link, plan: StepPlan, label: str, show: bool) -> RunReport:
+def _live_view(plan: StepPlan) -> Callable[[float, Status], None]:
+    """A status line: commanded against reported position of both joints, in steps."""
+
+    def show(elapsed_s: float, status: Status) -> None:
+        parts = []
+        for ax, reported in zip(plan.axes, status.position_steps, strict=True):
+            commanded = commanded_steps(ax, elapsed_s)
+            parts.append(
+                f"{ax.config.name} {commanded:+6d} cmd {reported:+6d} board "
+                f"({reported - commanded:+d})"
+            )
+        sys.stderr.write(f"\r{elapsed_s:6.2f} s  " + "  ".join(parts) + "   ")
+        sys.stderr.flush()
+
+    return show
+
+
+def _execute(
+    link: Link, plan: StepPlan, label: str, show: bool, config: StepperConfig | None = None
+) -> RunReport:
     stop, done = threading.Event(), threading.Event()
     result: dict[str, object] = {}
 
     def work() -> None:
         try:
             result["report"] = run_plan(
-                link, plan, progress=_progress_bar if show else None, stop=stop
+                link, plan, live=_live_view(plan) if show else None, stop=stop, config=config
             )
         except BaseException as e:  # handed to the main thread
             result["error"] = e
@@ -240,11 +255,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="first move to the start along a collision-checked joint path",
     )
     parser.add_argument(
+        "--home",
+        action="store_true",
+        help="home the arm first in this connection (opening an UNO's port resets it, and "
+        "with it the homing), then --approach",
+    )
+    parser.add_argument(
         "--unchecked",
         action="store_true",
         help="run even when the trajectory's scenario is missing and it cannot be checked",
     )
-    parser.add_argument("--quiet", action="store_true", help="no progress display")
+    parser.add_argument(
+        "--faults",
+        type=float,
+        default=0.0,
+        metavar="RATE",
+        help="with --sim: corrupt, drop and duplicate this share of the bytes both ways",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no live position display")
     parser.add_argument(
         "--twin",
         action="store_true",
@@ -282,28 +310,52 @@ def run(
         raise HardwareError("--twin needs --sim: it replays the simulated board's pin log")
     twin_sim = None
     show = not args.quiet and sys.stderr.isatty()
+    if args.faults and not args.sim:
+        raise HardwareError("--faults needs --sim: faults are injected between host and simulator")
+    if not 0.0 <= args.faults < 0.5:
+        raise HardwareError(f"--faults must be a share of bytes in [0, 0.5) (got {args.faults})")
+    sim = None
+    approach_net: tuple[int, ...] = (0, 0)
     with ExitStack() as stack:
         if args.sim and port is None:
             from hw.sim import SimulatedUno
 
-            sim = stack.enter_context(SimulatedUno())
+            sim = stack.enter_context(SimulatedUno(config=config))
             port, reset = sim.port, sim.reset
             twin_sim = sim if twin else None
-            print(f"simulated UNO on {port}")
+            print(f"simulated UNO on {port} (pid {sim.pid})")
+            if args.faults:
+                from hw.faultproxy import FaultyProxy
+
+                proxy = FaultyProxy(sim.port, rate=args.faults, seed=1)
+                stack.callback(proxy.close)
+                port = proxy.port
+                print(f"fault proxy: {100 * args.faults:g}% of the bytes both ways on {port}")
         elif port is None:
             port = args.port or find_board()
         stream = open_board(port, config.baud, reset)
         stack.callback(stream.close)
         link = Link(stream)
-        info = link.identify(timeout_s=2.0)
+        info = link.identify(timeout_s=3.0)
         print(f"board: planar2r firmware {info.firmware_version}, protocol {info.protocol_version}")
+        configure_board(link, config)
+        if args.home:
+            from hw.home import home_all
+
+            home_all(link, config)
+            args.approach = True
         status = link.status()
         start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
-        if status.state == "running":
-            raise HardwareError("the board is still running a move; wait or power-cycle it")
-        if args.set_start or args.sim:
-            link.send(p.cmd_set_position(*start))
-            link.flush(1.0)
+        if status.state in ("running", "homing"):
+            raise HardwareError(f"the board is {status.state}; wait or power-cycle it")
+        if args.set_start or (args.sim and not args.approach):
+            link.call(p.cmd_set_position(*start))
+        elif not status.position_known:
+            raise HardwareError(
+                f"the board does not know where the arm is ({status.describe()}): home it "
+                "with python -m hw.home, or place the arm at the start pose by hand and use "
+                "--set-start"
+            )
         elif status.position_steps != start:
             if not args.approach:
                 raise HardwareError(
@@ -314,17 +366,30 @@ def run(
             move = approach_trajectory(trajectory, config, status.position_steps)
             approach = plan_steps(config, move.time_s, move.q_rad)
             print(f"approach: {approach.summary().splitlines()[0]}, collision-checked")
-            report = _execute(link, approach, "approach", show)
+            report = _execute(link, approach, "approach", show, config)
+            approach_net = tuple(ax.end_steps - ax.start_steps for ax in approach.axes)
             if not report.exact or report.stopped:
                 raise HardwareError(f"the approach move ended at {report.final.position_steps}")
         try:
-            report = _execute(link, plan, "trajectory", show)
+            try:
+                report = _execute(link, plan, "trajectory", show, config)
+            finally:
+                # Drivers off after the run, whatever happened (the board also does it when
+                # idle).
+                with contextlib.suppress(HarnessError):
+                    link.call(p.cmd_enable(False))
         except HardwareError:
             if twin_sim is not None:  # show where the arm stopped, then say why
+                stream.close()
                 _twin(twin_sim, trajectory, config, args)
             raise
-        link.send(p.cmd_enable(False) if report.stopped else p.cmd_status())
-        link.flush(1.0)
+        pin_steps = None
+        if sim is not None:
+            # The simulator's own record of the pulses, not the firmware's counters.
+            stream.close()
+            sim.close()
+            pins = sim.pins()
+            pin_steps = tuple(pins.net_steps(a) for a in (0, 1))
         twin_ok = _twin(twin_sim, trajectory, config, args) if twin_sim is not None else True
     counted = report.final.position_steps
     print(
@@ -334,6 +399,16 @@ def run(
     if report.stopped:
         print("stopped on request: both axes halted, queue flushed, drivers disabled")
         return 130
+    if pin_steps is not None:
+        commanded = tuple(
+            ax.end_steps - ax.start_steps + a for ax, a in zip(plan.axes, approach_net, strict=True)
+        )
+        if args.home:  # homing set the counters to the simulated arm's own position
+            commanded = report.final.position_steps
+        print(f"simulator pin log: net STEP pulses {pin_steps}, commanded {commanded}")
+        if pin_steps != commanded:
+            print("MISMATCH between commanded steps and the pin log", file=sys.stderr)
+            return 1
     if not report.exact:
         print("MISMATCH between commanded and counted steps", file=sys.stderr)
         return 1

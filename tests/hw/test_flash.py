@@ -19,7 +19,7 @@ from hw.errors import NoAnswerError
 from hw.flash import FlashError, main, upload, verify_port
 from hw.optiboot import BOOT_END, BOOT_START, OPTIBOOT_SHIPPED, BootloaderUno, read_hex
 from hw.plan import plan_steps
-from hw.replay import run
+from hw.replay import build_parser, run
 from tests.conftest import ROOT
 
 CONFIG = load_config()
@@ -84,17 +84,8 @@ def _trajectory(tmp_path: Path) -> Path:
 
 
 def _args(path: Path) -> argparse.Namespace:
-    return argparse.Namespace(
-        trajectory=str(path),
-        config=str(ROOT / "hw" / "steppers.toml"),
-        port=None,
-        dry_run=False,
-        sim=False,
-        set_start=True,
-        approach=False,
-        unchecked=False,
-        quiet=True,
-    )
+    """hw.replay's own defaults, as `python -m hw.replay PATH --set-start --quiet` parses."""
+    return build_parser().parse_args([str(path), "--set-start", "--quiet"])
 
 
 @needs_flash_tools
@@ -185,3 +176,45 @@ def test_a_missing_avrdude_is_a_clear_error_and_nothing_is_opened(capsys) -> Non
     err = capsys.readouterr().err
     assert "no-such-avrdude-here not found" in err
     assert "Traceback" not in err
+
+
+@needs_flash_tools
+def test_a_close_and_reopen_while_the_simulator_is_not_running_is_still_a_reset() -> None:
+    """avrdude exits and the host opens the port again within milliseconds; on a loaded
+    machine the simulator may not run in between. Stopped (SIGSTOP) across the close and the
+    reopen, it must still see the second open as a DTR reset: the board boots again."""
+    import signal
+    import time
+
+    import serial
+
+    from hw import protocol as p
+    from hw.build import ELF
+
+    def booted(stream: serial.Serial) -> bool:  # our firmware's BOOT frame after a reset
+        parser = p.FrameParser()
+        deadline = time.monotonic() + 30.0  # Optiboot first waits 1 s of simulated time
+        while time.monotonic() < deadline:
+            for frame in parser.feed(stream.read(stream.in_waiting or 1)):
+                if frame.payload[:1] == bytes([p.Rsp.BOOT]):
+                    return True
+        return False
+
+    with BootloaderUno(firmware=ELF) as sim:
+        first = serial.Serial(sim.port, CONFIG.baud, timeout=0.01)
+        try:
+            assert booted(first)
+            sim.process.send_signal(signal.SIGSTOP)
+        finally:
+            first.close()
+        try:
+            second = serial.Serial(sim.port, CONFIG.baud, timeout=0.01)
+        finally:
+            sim.process.send_signal(signal.SIGCONT)
+        try:
+            assert booted(second)
+        finally:
+            second.close()
+        sim.close()
+        pins = sim.pins()
+    assert pins.resets.size == 2

@@ -12,12 +12,12 @@ import serial
 
 from harness.trajectory import load_trajectory
 from hw.config import load_config
-from hw.errors import BoardResetError
+from hw.errors import BoardResetError, HardwareError
 from hw.faultproxy import FaultyProxy
 from hw.link import Link
 from hw.plan import plan_steps
 from hw.replay import run
-from hw.runner import run_plan
+from hw.runner import configure_board, run_plan
 from hw.sim import SimulatedUno
 from hw.stress import ramp_plan, run_stress, timing_errors_us
 from tests.conftest import PLANNED, ROOT
@@ -39,9 +39,24 @@ def _args(path, **extra) -> argparse.Namespace:
         "approach": False,
         "unchecked": False,
         "quiet": True,
+        "faults": 0.0,
+        "home": False,
     }
     values.update(extra)
     return argparse.Namespace(**values)
+
+
+def _patient_config(tmp_path):
+    """The default configuration with a 1 s watchdog. The fault proxy is a thread of the
+    host's own process: on a loaded machine the two starve each other of the interpreter,
+    which a real link never does; the watchdog itself is tested in test_hw_safety."""
+    path = tmp_path / "patient.toml"
+    path.write_text(
+        (ROOT / "hw" / "steppers.toml")
+        .read_text()
+        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
+    )
+    return path
 
 
 def _check_pulses(plan, pins) -> None:
@@ -69,16 +84,18 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(name, planned, capsy
     _check_pulses(plan, pins)
 
 
+@pytest.mark.parametrize("rate", [0.02, 0.05, 0.10])
 def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
-    capsys, planned
+    rate, capsys, tmp_path, planned
 ) -> None:
-    path = planned["case2_bezier"]
+    path = planned["case1_bezier"]  # case 1's Bezier at full speed
     traj = load_trajectory(path)
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
-        proxy = FaultyProxy(sim.port, rate=0.01, seed=7)
+        proxy = FaultyProxy(sim.port, rate=rate, seed=7)
         try:
-            assert run(_args(path), port=proxy.port, reset=sim.reset) == 0
+            args = _args(path, config=str(_patient_config(tmp_path)))
+            assert run(args, port=proxy.port, reset=sim.reset) == 0
         finally:
             proxy.close()
         sim.close()
@@ -91,13 +108,50 @@ def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
     _check_pulses(plan, pins)
 
 
-def _start_run(sim: SimulatedUno, plan):
+def _session(sim: SimulatedUno, config=CONFIG):
+    """A link with an open, configured session."""
     stream = serial.Serial(sim.port, 250000, timeout=0)
     link = Link(stream)
     link.identify()
+    configure_board(link, config)
+    return stream, link
+
+
+def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, planned) -> None:
+    """At 15% of the bytes faulted: exact if it gets through, else a clear error with both
+    axes stopped; never a hang."""
+    path = planned["case1_bezier"]
+    with SimulatedUno() as sim:
+        proxy = FaultyProxy(sim.port, rate=0.15, seed=3)
+        try:
+            try:
+                code = run(_args(path), port=proxy.port, reset=sim.reset)
+                error = None
+            except HardwareError as e:
+                code, error = 1, e
+        finally:
+            proxy.close()
+        sim.close()
+        pins = sim.pins()
+    traj = load_trajectory(path)
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    if code == 0:
+        _check_pulses(plan, pins)
+    else:
+        clear = ("underrun", "not acknowledged", "no answer", "no STATUS reply")
+        assert any(text in str(error) for text in clear), error
+        assert any(pins.step_us[a].size < plan.axes[a].step_ticks.size for a in (0, 1))
+        if "underrun" in str(error):
+            # The board's counters in the message are what the pin log counted: it stopped.
+            counted = tuple(plan.axes[a].start_steps + pins.net_steps(a) for a in (0, 1))
+            assert f"at {counted} steps" in str(error)
+
+
+def _start_run(sim: SimulatedUno, plan):
     from hw import protocol as p
 
-    link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+    stream, link = _session(sim)
+    link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
     stop = threading.Event()
     box: dict = {}
 
@@ -126,7 +180,9 @@ def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
         sim.close()
         pins = sim.pins()
     report = box["report"]
-    assert report.stopped and report.final.stopped and report.final.state == "error"
+    assert report.stopped and report.final.state == "error"
+    assert report.final.errors & 0x22  # the stop bytes (e-stop) and the STOP frame
+    assert not report.final.position_known  # an abrupt stop may have lost steps
     assert report.final.queue_depth == 0
     for a in (0, 1):
         counted = plan.axes[a].start_steps + pins.net_steps(a)
@@ -164,9 +220,8 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
     from hw import protocol as p
 
     with SimulatedUno() as sim:
-        stream = serial.Serial(sim.port, 250000, timeout=0)
-        link = Link(stream)
-        link.identify()
+        stream, link = _session(sim)
+        link.call(p.cmd_set_position(0, 0))
         # 50 steps per axis at 1 kHz, and no LAST flag: the queue runs dry mid-motion.
         for axis in (0, 1):
             link.send(p.cmd_queue_move(axis, 2000, 50, 0, 0))
@@ -174,9 +229,8 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
         link.flush(1.0)
         time.sleep(0.3)
         status = link.status()
-        link.send(p.cmd_queue_move(0, 2000, 5, 0, 0))  # refused in the error state
         with pytest.raises(Exception, match="refused"):
-            link.flush(1.0)
+            link.call(p.cmd_queue_move(0, 2000, 5, 0, 0))  # refused in the error state
         stream.close()
         sim.close()
         pins = sim.pins()
@@ -219,30 +273,44 @@ def test_ctrl_c_sends_a_stop_and_reads_the_counters_back(planned) -> None:
     assert "stopped on request" in out and "board counted" in out
 
 
-def test_a_duplicate_frame_runs_once_and_an_out_of_order_one_is_rejected() -> None:
+def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> None:
     from hw import protocol as p
 
-    def replies(stream, parser, wait=0.15):
-        time.sleep(wait)
-        return [f.payload for f in parser.feed(stream.read(stream.in_waiting))]
+    def replies(stream, parser, received_seq, want):
+        """The next ``want`` ACKs of the frame ``received_seq``. A late ACK of an earlier
+        frame (the host's link resends on a loaded machine, and the board acknowledges the
+        resend too) is not an answer to these frames and is left out."""
+        got: list[bytes] = []
+        while len(got) < want:  # each frame sent is answered: wait for those answers
+            frames = parser.feed(stream.read(stream.in_waiting or 1))
+            got += [
+                f.payload
+                for f in frames
+                if f.payload[0] == p.Rsp.ACK and f.payload[3] == received_seq
+            ]
+        return got
 
     with SimulatedUno() as sim:
-        stream = serial.Serial(sim.port, 250000, timeout=0)
+        stream, link = _session(sim)
+        link.call(p.cmd_set_position(0, 0))
+        queue = link.free[0]  # the queue's free slots, as the board acknowledged them
+        seq = link.next_seq
         parser = p.FrameParser()
-        time.sleep(0.1)
-        stream.read(stream.in_waiting)  # the BOOT frame
-        stream.write(p.encode_frame(0, p.cmd_identify(9)))
-        replies(stream, parser)
-        move = p.encode_frame(1, p.cmd_queue_move(0, 2000, 10, 0, 0x04))
+        move = p.encode_frame(seq, p.cmd_queue_move(0, 2000, 10, 0, 0x04))
         stream.write(move + move)  # the same frame twice: a resend the board already has
-        acks = [r for r in replies(stream, parser) if r[0] == p.Rsp.ACK]
-        assert [(r[2], r[3]) for r in acks] == [(2, 46), (2, 46)]  # both acknowledged, one queued
-        stream.write(p.encode_frame(5, p.cmd_start(1000)))  # seq 5 while 2 is expected
-        naks = [r for r in replies(stream, parser) if r[0] == p.Rsp.NAK]
-        assert naks and naks[0][2] == 2 and naks[0][3] == 2  # expected 2, out of sequence
-        stream.write(p.encode_frame(2, p.cmd_start(1000)))
+        acks = replies(stream, parser, seq, 2)
+        # Both acknowledged, expecting the next; one move queued (one slot less free).
+        assert [(r[2], r[6]) for r in acks] == [((seq + 1) & 0xFF, queue - 1)] * 2
+        start = p.encode_frame((seq + 2) & 0xFF, p.cmd_start(1000))
+        stream.write(start)  # one ahead of the expected: held, not run
+        (ack,) = replies(stream, parser, (seq + 2) & 0xFF, 1)
+        assert ack[2] == (seq + 1) & 0xFF and ack[4] & 1  # still expects seq+1; holds seq+2
+        stream.write(p.encode_frame((seq + 1) & 0xFF, p.cmd_queue_move(1, 2000, 4, 0, 0x05)))
+        (ack,) = replies(stream, parser, (seq + 1) & 0xFF, 1)
+        assert ack[2] == (seq + 3) & 0xFF  # the gap filled: both run, in order
         time.sleep(0.3)
         stream.close()
         sim.close()
         pins = sim.pins()
     assert pins.step_us[0].size == 10  # the duplicated move ran once
+    assert pins.net_steps(1) == -4

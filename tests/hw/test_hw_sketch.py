@@ -13,7 +13,7 @@ from hw.build import build_sketch
 from hw.config import load_config
 from hw.link import Link
 from hw.plan import plan_steps
-from hw.runner import run_plan
+from hw.runner import configure_board, run_plan
 from hw.sim import SimulatedUno
 
 
@@ -40,7 +40,8 @@ def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path, planned) ->
         link = Link(stream)
         info = link.identify()
         assert info.protocol_version == p.PROTOCOL_VERSION
-        link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
+        configure_board(link, load_config())
+        link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         report = run_plan(link, plan)
         stream.close()
         sim.close()
@@ -49,3 +50,20 @@ def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path, planned) ->
     assert [pins.net_steps(a) for a in (0, 1)] == [
         ax.end_steps - ax.start_steps for ax in plan.axes
     ]
+
+
+def test_a_queued_move_is_published_to_the_step_isr_after_a_compiler_barrier() -> None:
+    """The slot is plain memory and `tail` volatile: without a compiler barrier between them
+    the compiler may publish the index before the move is written. A source check: the
+    order in avr-gcc's output is not asserted here."""
+    from hw.build import SKETCH
+
+    header = (SKETCH / "stepgen.h").read_text()
+    assert '#define P2R_BARRIER() __asm__ __volatile__("" ::: "memory")' in header
+    source = (SKETCH / "stepgen.c").read_text()
+    body = source[source.index("int stepgen_push(") :]
+    body = body[: body.index("\n}\n")]
+    slot = body.index("x->queue[x->tail] = *m;")
+    barrier = body.index("P2R_BARRIER();")
+    publish = body.index("x->tail = next;")
+    assert slot < barrier < publish
