@@ -17,7 +17,8 @@ from tests.conftest import ROOT
 # Every benchmark that has a target, as benchmarks/conftest.py lists them.
 TARGETS = tuple(TARGETS_MS)
 # One benchmark per target, as the real ones are named; the one named TOO_SLOW sleeps
-# 3 ms a round (never less, on any machine), the others do nothing.
+# 3 ms a round (never less, on any machine), the others call a no-op (well under the 2 us
+# of the smallest target, averaged over 1,000 calls a round).
 SESSION = """
 import time
 
@@ -28,7 +29,10 @@ CASES = pytest.mark.parametrize("case", ["case1"])
 
 
 def _measure(benchmark, seconds):
-    benchmark.pedantic(time.sleep, args=(seconds,), rounds=3, iterations=1)
+    if seconds:
+        benchmark.pedantic(time.sleep, args=(seconds,), rounds=3, iterations=1)
+    else:
+        benchmark.pedantic(int, rounds=3, iterations=1000)
 """
 BENCHMARK = """
 
