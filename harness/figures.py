@@ -305,6 +305,7 @@ def convergence_figure(
     for k, (name, runs) in enumerate(histories.items()):
         for j, run in enumerate(runs):
             t, length = np.asarray(run, dtype=float).T
+            # A run that reports one point (a planner that is done at once) is a marker.
             ax.step(
                 t,
                 length,
@@ -312,7 +313,10 @@ def convergence_figure(
                 color=colours(k % 10),
                 lw=1,
                 alpha=0.5,
-                label=f"{name} ({len(runs)} seeds)" if j == 0 else None,
+                marker="o" if t.size == 1 else None,
+                label=f"{name} ({len(runs)} {'seed' if len(runs) == 1 else 'seeds'})"
+                if j == 0
+                else None,
             )
     ax.axhline(reference_cm, color="black", ls="--", lw=1, label=f"shortest {reference_cm:.3f} cm")
     ax.set_xscale("log")
