@@ -17,7 +17,7 @@ from tests.conftest import ROOT
 # Every benchmark that has a target, as benchmarks/conftest.py lists them.
 TARGETS = tuple(TARGETS_MS)
 # One benchmark per target, as the real ones are named; the one named TOO_SLOW sleeps
-# 3 ms a round (never less, on any machine), the others do nothing.
+# 3 ms a round (never less, on any machine), the others call an empty function.
 SESSION = """
 import time
 
@@ -28,7 +28,9 @@ CASES = pytest.mark.parametrize("case", ["case1"])
 
 
 def _measure(benchmark, seconds):
-    benchmark.pedantic(time.sleep, args=(seconds,), rounds=3, iterations=1)
+    # A benchmark within its target does nothing at all (some targets are microseconds).
+    work = (lambda: time.sleep(seconds)) if seconds else (lambda: None)
+    benchmark.pedantic(work, rounds=5, iterations=1)
 """
 BENCHMARK = """
 
