@@ -3,15 +3,26 @@
  * part stalls after a few hundred unanswered bytes), and every edge of the STEP, DIR and
  * ENABLE pins is logged with its cycle count.
  *
- *   uno_sim FIRMWARE.elf PIN_LOG [--fast] [--bootloader OPTIBOOT.hex]
+ *   uno_sim FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... [--endstop AXIS:PIN:TRIP:SIDE]...
+ *           [--bootloader OPTIBOOT.hex]
  *
- * Prints "PTY <path>" on a line of stdout, then runs until SIGTERM or SIGINT.
- * SIGUSR1 resets the MCU (a firmware reset mid-run). Without --fast the simulation is paced
- * to the wall clock, so that host time-outs mean what they mean with a real board.
+ * Prints "PTY <path>" on a line of stdout, then runs until SIGTERM or SIGINT, or until 2 s of
+ * simulated time after its parent died (a host killed with SIGKILL): the board goes on as a
+ * real one would, the log shows what it did, and nothing is left orphaned.
+ * SIGUSR1 resets the MCU (a firmware reset mid-run); SIGUSR2 toggles the e-stop button on D2
+ * (pressed: high, as a normally-closed button to GND with the pull-up reads). Without --fast
+ * the simulation is paced to the wall clock, so that host time-outs mean what they mean.
+ *
+ * The simulated arm: each axis' physical position [steps] starts at --start (0) and follows
+ * the STEP pulses and the DIR level; it does not change on a reset. An endstop switch on
+ * Arduino pin PIN (9-12, 14-19) trips (reads high) while the position is <= TRIP (SIDE -1) or
+ * >= TRIP (SIDE 1), otherwise it reads low (closed).
  *
  * The pin log is a sequence of 10-byte little-endian records: cycle u64, pin u8, level u8.
- * Pins 4-7 are PORTD 4-7 (STEP0, DIR0, STEP1, DIR1), 8 is PORTB 0 (ENABLE, active low);
- * pin 255 marks a reset.
+ * Pins 4-7 are PORTD 4-7 (STEP0, DIR0, STEP1, DIR1), 8 is PORTB 0 (ENABLE, active low),
+ * 2 the e-stop input and 9-19 the endstop inputs as driven by the simulator; pin 254 is a byte
+ * handed to the UART receiver (level: the byte), 253 the moment the parent was found gone,
+ * 255 a reset.
  *
  * --bootloader: the board as shipped, Optiboot in its boot section (hw/sim/optiboot.c), and
  * the DTR reset: each time a program opens the pty the MCU gets an external reset, as an UNO
@@ -20,6 +31,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <pty.h>
+#include <sys/inotify.h>
 #include <signal.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -40,17 +52,22 @@
 #define F_CPU 16000000UL
 #define POLL_CYCLES 800 /* 50 us of simulated time between pty polls */
 
-static volatile sig_atomic_t stop_requested, reset_requested;
+static volatile sig_atomic_t stop_requested, reset_requested, estop_toggles, where_requested;
 static FILE *pin_log;
 static avr_t *avr;
 static int pty_master = -1;
 static int uart_xon = 1;
 static int boot_mode, port_open; /* --bootloader; a program holds the pty's other end */
+static unsigned long tx_dropped;
 
 static void on_signal(int sig)
 {
     if (sig == SIGUSR1)
         reset_requested = 1;
+    else if (sig == SIGUSR2)
+        estop_toggles++;
+    else if (sig == SIGQUIT)
+        where_requested = 1;
     else
         stop_requested = 1;
 }
@@ -66,10 +83,71 @@ static void log_edge(uint8_t pin, uint8_t level)
     fwrite(rec, sizeof rec, 1, pin_log);
 }
 
+#define MAX_ENDSTOPS 2
+static int64_t phys[2];
+static uint8_t dir_level[2];
+static struct {
+    int axis, pin, side, level;
+    int64_t trip;
+    avr_irq_t *irq;
+} endstops[MAX_ENDSTOPS];
+static int n_endstops;
+
+static avr_irq_t *input_irq(int pin)
+{
+    if (pin == 2)
+        return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 2);
+    if (pin >= 9 && pin <= 12)
+        return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), pin - 8);
+    if (pin >= 14 && pin <= 19)
+        return avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('C'), pin - 14);
+    return NULL;
+}
+
+/* Drive an input from outside. The level is also made the port's "external" default, or
+ * simavr would replace it with the pull-up's level whenever the firmware writes the port. */
+static void drive_input(avr_irq_t *irq, int pin, int level)
+{
+    static uint8_t ext_mask[3], ext_value[3];
+    char port = pin == 2 ? 'D' : pin <= 12 ? 'B' : 'C';
+    int bit = pin == 2 ? 2 : pin <= 12 ? pin - 8 : pin - 14;
+    int k = port - 'B';
+    ext_mask[k] |= (uint8_t)(1u << bit);
+    if (level)
+        ext_value[k] |= (uint8_t)(1u << bit);
+    else
+        ext_value[k] &= (uint8_t)~(1u << bit);
+    avr_ioport_external_t ext = {.name = (unsigned long)port, .mask = ext_mask[k],
+                                 .value = ext_value[k]};
+    avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL(port), &ext);
+    log_edge((uint8_t)pin, (uint8_t)level);
+    avr_raise_irq(irq, (uint32_t)level);
+}
+
+static void update_endstops(int force)
+{
+    for (int i = 0; i < n_endstops; i++) {
+        int64_t p = phys[endstops[i].axis];
+        int level = endstops[i].side < 0 ? p <= endstops[i].trip : p >= endstops[i].trip;
+        if (force || level != endstops[i].level) {
+            endstops[i].level = level;
+            drive_input(endstops[i].irq, endstops[i].pin, level);
+        }
+    }
+}
+
 static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param)
 {
     (void)irq;
-    log_edge((uint8_t)(uintptr_t)param, (uint8_t)(value & 1));
+    uint8_t pin = (uint8_t)(uintptr_t)param, level = (uint8_t)(value & 1);
+    log_edge(pin, level);
+    if (pin == 5 || pin == 7) {
+        dir_level[(pin - 5) / 2] = level;
+    } else if ((pin == 4 || pin == 6) && level) {
+        int a = (pin - 4) / 2;
+        phys[a] += dir_level[a] ? -1 : 1;
+        update_endstops(0);
+    }
 }
 
 static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -79,8 +157,11 @@ static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
     uint8_t b = (uint8_t)value;
     if (boot_mode && !port_open)
         return; /* nobody listening: an UNO's bytes are lost on the USB bridge */
-    while (write(pty_master, &b, 1) < 0 && errno == EAGAIN)
-        usleep(50);
+    /* A real UART sends whether or not the host reads: a host that does not keep up loses
+     * bytes in its driver's buffer. Waiting here instead could deadlock a host blocked on
+     * writing to us. */
+    if (write(pty_master, &b, 1) < 0 && errno == EAGAIN)
+        tx_dropped++;
 }
 
 static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -109,17 +190,40 @@ static double wall_seconds(void)
 int main(int argc, char **argv)
 {
     if (argc < 3) {
-        fprintf(stderr, "usage: %s FIRMWARE.elf PIN_LOG [--fast] [--bootloader HEX]\n",
+        fprintf(stderr,
+                "usage: %s FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... "
+                "[--endstop AXIS:PIN:TRIP:SIDE]... [--bootloader HEX]\n",
                 argv[0]);
         return 2;
     }
     int fast = 0;
     const char *bootloader = NULL;
     for (int i = 3; i < argc; i++) {
-        if (strcmp(argv[i], "--fast") == 0)
+        int axis, pin, side;
+        long long v;
+        if (strcmp(argv[i], "--fast") == 0) {
             fast = 1;
-        else if (strcmp(argv[i], "--bootloader") == 0 && i + 1 < argc)
+        } else if (strcmp(argv[i], "--bootloader") == 0 && i + 1 < argc) {
             bootloader = argv[++i];
+        } else if (strcmp(argv[i], "--start") == 0 && i + 1 < argc &&
+                   sscanf(argv[i + 1], "%d:%lld", &axis, &v) == 2 && axis >= 0 && axis < 2) {
+            phys[axis] = v;
+            i++;
+        } else if (strcmp(argv[i], "--endstop") == 0 && i + 1 < argc &&
+                   n_endstops < MAX_ENDSTOPS &&
+                   sscanf(argv[i + 1], "%d:%d:%lld:%d", &axis, &pin, &v, &side) == 4 &&
+                   axis >= 0 && axis < 2 && (side == 1 || side == -1) &&
+                   ((pin >= 9 && pin <= 12) || (pin >= 14 && pin <= 19))) {
+            endstops[n_endstops].axis = axis;
+            endstops[n_endstops].pin = pin;
+            endstops[n_endstops].trip = v;
+            endstops[n_endstops].side = side;
+            n_endstops++;
+            i++;
+        } else {
+            fprintf(stderr, "uno_sim: bad argument %s\n", argv[i]);
+            return 2;
+        }
     }
     boot_mode = bootloader != NULL;
 
@@ -161,19 +265,31 @@ int main(int argc, char **argv)
     cfmakeraw(&tio);
     tcsetattr(slave, TCSANOW, &tio);
     fcntl(pty_master, F_SETFL, fcntl(pty_master, F_GETFL) | O_NONBLOCK);
-    if (boot_mode)
+    int opens_fd = -1, opens = 0; /* boot mode: inotify's record of the pty's opens */
+    if (boot_mode) {
         close(slave); /* so that the master sees each open of the pty (reads fail with EIO
                          while nobody holds it) */
-
-    if (boot_mode) {
-        /* simavr echoes UART lines to stderr (a flash's read-back would fill the pipe), and
-           sleeps 1 us of wall time on each poll of an empty receiver, which slows Optiboot's
-           polling loop a thousandfold: its 1 s watchdog would take many minutes. */
-        uint32_t uart_flags = 0;
-        avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &uart_flags);
-        uart_flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POLL_SLEEP);
-        avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &uart_flags);
+        /* The EIO alone misses a close and an open that fall between two polls (avrdude
+           exits and the host opens the port again within a few ms, while a loaded machine
+           does not run us): inotify queues every open and close of the pty, so none is
+           missed. Without it, the EIO is the fallback. */
+        opens_fd = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
+        if (opens_fd >= 0 && inotify_add_watch(opens_fd, name, IN_OPEN | IN_CLOSE) < 0) {
+            close(opens_fd);
+            opens_fd = -1;
+        }
     }
+
+    /* simavr echoes every transmitted byte to stderr by default: not wanted here (a flash's
+       read-back, or a long run, would fill a pipe nobody reads and freeze the simulation).
+       In boot mode also no 1 us wall-time sleep on each poll of an empty receiver, which
+       slows Optiboot's polling loop a thousandfold: its 1 s watchdog would take minutes. */
+    uint32_t uart_flags = 0;
+    avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('0'), &uart_flags);
+    uart_flags &= ~(uint32_t)AVR_UART_FLAG_STDIO;
+    if (boot_mode)
+        uart_flags &= ~(uint32_t)AVR_UART_FLAG_POLL_SLEEP;
+    avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('0'), &uart_flags);
     avr_irq_t *uart_in = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
     avr_irq_register_notify(
         avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_uart_out, NULL);
@@ -186,6 +302,14 @@ int main(int argc, char **argv)
                                 on_pin, (void *)pin);
     avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 0), on_pin,
                             (void *)(uintptr_t)8);
+    for (int i = 0; i < n_endstops; i++)
+        endstops[i].irq = input_irq(endstops[i].pin);
+    update_endstops(1);
+    avr_irq_t *estop_irq = input_irq(2);
+    int estop_level = 0;
+    drive_input(estop_irq, 2, 0);
+    pid_t parent = getppid();
+    uint64_t parent_gone_at = 0;
 
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -193,6 +317,8 @@ int main(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGUSR1, &sa, NULL);
+    sigaction(SIGUSR2, &sa, NULL);
+    sigaction(SIGQUIT, &sa, NULL); /* prints the program counter: where a firmware hangs */
 
     printf("PTY %s\n", name);
     fflush(stdout);
@@ -215,11 +341,33 @@ int main(int argc, char **argv)
             t0 = wall_seconds();
             cycle0 = avr->cycle;
             next_poll = avr->cycle + POLL_CYCLES;
+            if (parent_gone_at > avr->cycle)
+                parent_gone_at = avr->cycle ? avr->cycle : 1; /* count the 2 s from here */
         }
         last_cycle = avr->cycle;
         if (avr->cycle < next_poll)
             continue;
         next_poll = avr->cycle + POLL_CYCLES;
+        if (avr->cycle / (F_CPU / 50) != (avr->cycle - POLL_CYCLES) / (F_CPU / 50)) {
+            fflush(pin_log); /* every 20 ms: the log can be watched while the run goes on */
+            if (!parent_gone_at && getppid() != parent) {
+                parent_gone_at = avr->cycle;
+                log_edge(253, 0);
+            }
+        }
+        if (parent_gone_at && avr->cycle - parent_gone_at > 2 * F_CPU)
+            break;
+        if (where_requested) {
+            where_requested = 0;
+            fprintf(stderr, "uno_sim: pc 0x%04x sp 0x%04x cycle %llu\n", (unsigned)avr->pc,
+                    (unsigned)(avr->data[0x5D] | (avr->data[0x5E] << 8)),
+                    (unsigned long long)avr->cycle);
+        }
+        while (estop_toggles > 0) {
+            estop_toggles--;
+            estop_level = !estop_level;
+            drive_input(estop_irq, 2, estop_level);
+        }
         if (reset_requested) {
             reset_requested = 0;
             log_edge(255, 0);
@@ -229,11 +377,36 @@ int main(int argc, char **argv)
                 avr_reset(avr);
             uart_xon = 1;
         }
+        if (opens_fd >= 0) {
+            char events[4096] __attribute__((aligned(__alignof__(struct inotify_event))));
+            ssize_t got;
+            while ((got = read(opens_fd, events, sizeof events)) > 0) {
+                for (char *e = events; e < events + got;) {
+                    const struct inotify_event *ev = (const struct inotify_event *)e;
+                    if ((ev->mask & IN_OPEN) && opens++ == 0) {
+                        /* the DTR reset of an opened port; bytes a closed port had sent are
+                           lost with it */
+                        log_edge(255, 0);
+                        optiboot_external_reset(avr);
+                        uart_xon = 1;
+                        in_pos = in_len = 0;
+                        last_cycle = 0;
+                        t0 = wall_seconds();
+                        cycle0 = avr->cycle;
+                        next_poll = avr->cycle + POLL_CYCLES;
+                    }
+                    if ((ev->mask & IN_CLOSE) && opens > 0)
+                        opens--;
+                    e += sizeof *ev + ev->len;
+                }
+            }
+            port_open = opens > 0;
+        }
         if (in_pos == in_len) {
             ssize_t n = read(pty_master, inbuf, sizeof inbuf);
             in_pos = 0;
             in_len = n > 0 ? (size_t)n : 0;
-            if (boot_mode) {
+            if (boot_mode && opens_fd < 0) {
                 int open_now = !(n < 0 && errno == EIO);
                 if (open_now && !port_open) {
                     log_edge(255, 0);
@@ -247,8 +420,10 @@ int main(int argc, char **argv)
                 port_open = open_now;
             }
         }
-        while (uart_xon && in_pos < in_len)
+        while (uart_xon && in_pos < in_len) {
+            log_edge(254, inbuf[in_pos]);
             avr_raise_irq(uart_in, inbuf[in_pos++]);
+        }
         if (!fast) {
             double ahead = (double)(avr->cycle - cycle0) / F_CPU - (wall_seconds() - t0);
             if (ahead > 0.002)
@@ -257,5 +432,8 @@ int main(int argc, char **argv)
     }
     fflush(pin_log);
     fclose(pin_log);
+    if (tx_dropped)
+        fprintf(stderr, "uno_sim: %lu bytes to the host dropped (it did not read them)\n",
+                tx_dropped);
     return status;
 }

@@ -75,6 +75,10 @@ def case1(tmp_path_factory):
 
 def test_executed_angles_equal_an_independent_step_count_of_the_pin_log(case1) -> None:
     _, _trajectory, _, _, run, pin_log = case1
+    # The log holds more than STEP/DIR/ENABLE/reset records (the e-stop input, the endstop
+    # inputs, each received byte): the decoding must pick its pins out of those.
+    pins = set(np.fromfile(pin_log, dtype=RECORD)["pin"].tolist())
+    assert {2, 254} <= pins and pins & set(range(9, 20))
     motion = run.report.motion
     start = motion.steps[0]
     probe_s = np.linspace(-0.01, motion.time_s[-1] + 0.01, 400)
@@ -147,6 +151,7 @@ def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clea
     from hw.link import Link
     from hw.plan import FLAG_LAST
     from hw.replay import open_board
+    from hw.runner import configure_board
     from hw.sim import SimulatedUno
 
     _, trajectory, scenario, model, _, _ = case1
@@ -155,6 +160,7 @@ def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clea
         stream = open_board(sim.port, CONFIG.baud, sim.reset)
         link = Link(stream)
         link.identify(timeout_s=2.0)
+        configure_board(link, CONFIG)
         link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         link.send(p.cmd_clear())
         link.send(p.cmd_enable(True))
