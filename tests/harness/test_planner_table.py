@@ -126,12 +126,19 @@ def test_the_command_writes_the_table_and_refuses_bad_counts(tmp_path, capsys) -
     from harness.cli import main
     from tests.conftest import SCENARIOS
 
-    assert main(["planners", str(SCENARIOS / "case2.toml"), "--jobs", "0"]) == 2
+    # Case 2 with its curve and grid planners only: the sampling and optimised ones run
+    # seeds and budgets that belong in make benchmark, not in a test.
+    text = (SCENARIOS / "case2.toml").read_text(encoding="utf-8")
+    cut = text[: text.index("[planners.ompl_")] + text[text.index("\n[paper]\n") :]
+    small = tmp_path / "case2.toml"
+    small.write_text(cut, encoding="utf-8")
+    assert main(["planners", str(small), "--jobs", "0"]) == 2
     assert "--jobs must be at least 1" in capsys.readouterr().err
     out = tmp_path / "out"
-    assert main(["planners", str(SCENARIOS / "case2.toml"), "--quiet", "--out", str(out)]) == 0
+    assert main(["planners", str(small), "--quiet", "--out", str(out)]) == 0
     csv = pd.read_csv(out / "planners.csv")
-    assert set(csv["planner"]) == set(load_planner_names(SCENARIOS / "case2.toml"))
+    assert list(csv["planner"]) == list(load_planner_names(small))
+    assert {"shortest", "astar", "astar_joint", "theta_star"} <= set(csv["planner"])
     assert (csv["successes"] == csv["runs"]).all()
     # Table 3 writes the paper planners' trajectories; this command the others'.
     assert (out / "case2_shortest.npz").exists() and not (out / "case2_bezier.npz").exists()
