@@ -114,17 +114,25 @@ def certify_trajectory(
     """Certify the trajectory as written: every sample and the joint motion between them.
 
     Raises:
-        TrajectoryCollides: a pose of the motion is outside the joint limits or within the
-            scenario's clearance margin of an obstacle, or a step cannot be certified.
+        TrajectoryCollides: a pose of the motion is outside the joint limits or closer to an
+            obstacle than the scenario's ``[task] min_clearance_cm`` (0 by default: touching),
+            or a step cannot be certified.
     """
-    cert = certify_joint_path(scenario.arm, scenario.obstacles, trajectory.q_rad)
+    cert = certify_joint_path(
+        scenario.arm, scenario.obstacles, trajectory.q_rad, margin_cm=scenario.min_clearance_cm
+    )
     if not cert.ok:
         t = trajectory.time_s
         i = cert.first_bad_segment
+        what = (
+            "is not collision-free"
+            if scenario.min_clearance_cm == 0.0
+            else f"does not keep the scenario's min_clearance_cm = {scenario.min_clearance_cm:g}"
+        )
         raise TrajectoryCollides(
-            f"planner {planner!r}: the re-timed trajectory is not collision-free between "
-            f"t = {t[i]:.3f} s and {t[min(i + 1, t.size - 1)]:.3f} s although every planned "
-            f"sample is: {cert.reason}; plan with more samples"
+            f"planner {planner!r}: the re-timed trajectory {what} between t = {t[i]:.3f} s "
+            f"and {t[min(i + 1, t.size - 1)]:.3f} s: {cert.reason}; more path samples make "
+            "it follow the planned path more closely"
         )
     return cert
 

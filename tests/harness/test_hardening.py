@@ -380,3 +380,16 @@ def test_the_entry_point_prints_one_line_and_no_traceback(edited_case, tmp_path)
     assert proc.returncode == 1
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert "planners.../x" in proc.stderr
+
+
+def test_the_scenarios_clearance_margin_holds_for_what_is_written(edited_case, tmp_path, capsys):
+    # Case 2's Bezier keeps 0.69 cm (certified): under a 0.8 cm margin its trajectory is refused,
+    # under 0.5 cm it is written.
+    strict = edited_case(("min_clearance_cm = 0.0", "min_clearance_cm = 0.8"))
+    code = main(["plan", str(strict), "--planner", "bezier", "--out", str(tmp_path / "a")])
+    line = _refused(capsys, code)
+    assert "does not keep the scenario's min_clearance_cm = 0.8" in line
+    assert "(margin 0.8 cm)" in line
+    assert not (tmp_path / "a").exists() or _files(tmp_path / "a") == []
+    loose = edited_case(("min_clearance_cm = 0.0", "min_clearance_cm = 0.5"), name="loose.toml")
+    assert main(["plan", str(loose), "--planner", "bezier", "--out", str(tmp_path / "b")]) == 0
