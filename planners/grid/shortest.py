@@ -46,7 +46,8 @@ class GridRoute:
         edges: graph edges [count].
         expanded: nodes the search expanded (all reached nodes for Dijkstra), summed over
             the lazy-validation rounds.
-        rounds: searches run (1 + rounds that removed a failing edge).
+        rounds: searches run (1 + rounds that removed a failing edge; MAX_LAZY_ROUNDS + 1
+            when the last search ran on the fully tested graph).
     """
 
     xy: FloatArray
@@ -69,6 +70,18 @@ def _attach(
     return np.full(near.size, node, dtype=np.intp), near.astype(np.intp), w
 
 
+def _dijkstra_route(matrix: Any, start: int, goal: int) -> tuple[list[int], float, int]:
+    """Dijkstra from ``start``: (the nodes to ``goal``, empty when unreached; its cost [cm],
+    inf when unreached; the number of nodes reached)."""
+    dist, pred = dijkstra(matrix, directed=False, indices=start, return_predecessors=True)
+    cost = float(dist[goal])
+    nodes = [goal] if math.isfinite(cost) else []
+    while nodes and nodes[-1] != start:
+        nodes.append(int(pred[nodes[-1]]))
+    nodes.reverse()
+    return nodes, cost, int(np.isfinite(dist).sum())
+
+
 def grid_route(
     scenario: Scenario,
     space: FreeSpace,
@@ -83,7 +96,8 @@ def grid_route(
 
     A grid edge joins two free nodes (and the nodes it passes between), which does not prove
     the segment free; the edges of the path found are therefore tested exactly, and any that
-    fail are removed and the search rerun (lazy validation).
+    fail are removed and the search rerun (lazy validation). After ``MAX_LAZY_ROUNDS`` such
+    rounds every remaining edge is tested and Dijkstra run once more on the free ones.
 
     Args:
         scenario: the problem.
@@ -127,13 +141,8 @@ def grid_route(
             nodes, cost = found.nodes.tolist(), found.cost
             expanded += found.expanded
         else:
-            dist, pred = dijkstra(matrix, directed=False, indices=start, return_predecessors=True)
-            cost = float(dist[goal])
-            expanded += int(np.isfinite(dist).sum())
-            nodes = [goal] if math.isfinite(cost) else []
-            while nodes and nodes[-1] != start:
-                nodes.append(int(pred[nodes[-1]]))
-            nodes.reverse()
+            nodes, cost, reached = _dijkstra_route(matrix, start, goal)
+            expanded += reached
         if not math.isfinite(cost):
             raise NoPath(planner, "disconnected", "no route joins the start and the goal")
         xy = points[nodes]
@@ -144,7 +153,21 @@ def grid_route(
         bad |= {(b, a) for a, b in bad}
         drop = np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
         graph = graph.without_edges(drop)
-    raise PlanningError(f"planner {planner!r}: the grid route kept crossing forbidden segments")
+    # Clutter can hide more failing edges than lazy rounds are worth: test every edge left
+    # once, so that the last search sees only free edges and its answer stands.
+    ok = space.segments_free(points[graph.i], points[graph.j], step_cm)
+    graph = graph.without_edges(~ok)
+    nodes, cost, reached = _dijkstra_route(graph.matrix(), start, goal)
+    if not math.isfinite(cost):
+        raise NoPath(planner, "disconnected", "no route joins the start and the goal")
+    return GridRoute(
+        points[nodes],
+        cost,
+        int(grid.free.sum()),
+        len(graph.w),
+        expanded + reached,
+        MAX_LAZY_ROUNDS + 1,
+    )
 
 
 def resample(xy: FloatArray, step_cm: float) -> tuple[FloatArray, FloatArray]:

@@ -224,3 +224,57 @@ def test_on_random_scenes_it_is_free_and_never_beaten_by_theta_star(case1) -> No
         assert np.all(classify_points(sc, _dense(other, 0.05)).classes == PointClass.ACCEPTABLE)
         assert path.length_cm <= _length(other) + 1e-9
     assert solved >= 4
+
+
+def test_clutter_that_outlasts_the_lazy_rounds_is_no_path_not_an_error() -> None:
+    """Default suite's cluttered_00024 (seed 20261214) has more failing grid edges than the
+    20 lazy rounds remove, which used to raise PlanningError. No route exists: on a 0.05 cm
+    grid of the numpy classifier (finer than the 0.078 cm thinnest wall, so 4-connected
+    labels cannot leak through it) the goal's free component is enclosed in a window that
+    the start lies outside of."""
+    from pathlib import Path
+
+    from scipy import ndimage
+
+    from harness.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).parents[2] / "data" / "default_cluttered_00024.toml")
+    step = 0.05
+    x = np.arange(-28.0, -12.0 + 1e-9, step)
+    y = np.arange(6.0, 24.0 + 1e-9, step)
+    gx, gy = np.meshgrid(x, y)
+    found = classify_points(sc, np.c_[gx.ravel(), gy.ravel()])
+    labels, _ = ndimage.label((found.classes == PointClass.ACCEPTABLE).reshape(gx.shape))
+    goal = labels[round((sc.goal[1] - y[0]) / step), round((sc.goal[0] - x[0]) / step)]
+    rim = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    assert goal and goal not in rim
+    assert not (x[0] <= sc.start[0] <= x[-1] and y[0] <= sc.start[1] <= y[-1])
+    with pytest.raises(NoPath) as info:
+        build_planner(sc, "shortest").solve(sc, budget_s=60, seed=0)
+    assert info.value.reason == "disconnected"
+
+
+@pytest.mark.parametrize(
+    "name", ["rectangles_00011", "polygons_00012", "dense_00014", "thick_links_00030"]
+)
+def test_generated_scenes_whose_taut_path_once_cut_a_corner_are_solved_free(name: str) -> None:
+    """Default-suite scenes (seed 20261214) on which the refinement's hull chords cut a sharp
+    forbidden corner between profile samples and shortest raised PlanningError: the path is
+    found, its tip is acceptable every 0.005 cm, and its joint motion through IK poses every
+    0.02 cm is certified clear by harness.continuous."""
+    from pathlib import Path
+
+    from harness.continuous import certify_joint_path
+    from harness.kinematics import inverse_kinematics
+    from harness.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).parents[2] / "data" / f"default_{name}.toml")
+    xy = build_planner(sc, "shortest").solve(sc, budget_s=60, seed=0).path.xy
+    assert np.allclose(xy[0], sc.start) and np.allclose(xy[-1], sc.goal)
+    dense = classify_points(sc, _dense(xy))
+    assert np.all(dense.classes == PointClass.ACCEPTABLE)
+    assert dense.min_clearance.min() >= sc.min_clearance_cm
+    q = inverse_kinematics(sc.arm, _dense(xy, 0.02))
+    cert = certify_joint_path(sc.arm, sc.obstacles, q, margin_cm=sc.min_clearance_cm)
+    assert cert.ok, cert.reason
+    assert _length(xy) > math.dist(sc.start, sc.goal)
