@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ DEFAULT_SAFETY_CM = 0.01
 DEFAULT_SAMPLE_STEP_CM = 0.1
 VERIFY_STEP_CM = 0.02
 MAX_LAZY_ROUNDS = 20
+REFINE_AGAIN = 4
 
 
 @dataclass(frozen=True)
@@ -215,6 +216,15 @@ class ShortestPath:
     margin_cm: float
 
 
+def _finer(s: TautSettings) -> TautSettings:
+    """The refinement's settings with its segment and profile spacings REFINE_AGAIN times finer."""
+    return replace(
+        s,
+        check_step_cm=s.check_step_cm / REFINE_AGAIN,
+        profile_step_cm=s.profile_step_cm / REFINE_AGAIN,
+    )
+
+
 def shortest_path(
     scenario: Scenario,
     *,
@@ -267,12 +277,18 @@ def shortest_path(
             ) from None
         raise
     pulled = string_pull(space, route.xy, 2.0 * s.check_step_cm)
-    taut, sweeps = tighten(space, pulled, s)
     # The hull's chords are tested only at the profile samples: test them finely, at a
-    # margin half the safety below the one searched with.
+    # margin half the safety below the one searched with; a refinement that fails is rerun
+    # REFINE_AGAIN times finer.
     check = FreeSpace(scenario, scenario.min_clearance_cm + 0.5 * safety_cm)
-    ok = check.segments_free(taut[:-1], taut[1:], VERIFY_STEP_CM)
-    if not ok.all():
+    sweeps = 0
+    for tries in (s, _finer(s)):
+        taut, n = tighten(space, pulled, tries)
+        sweeps += n
+        ok = check.segments_free(taut[:-1], taut[1:], VERIFY_STEP_CM)
+        if ok.all():
+            break
+    else:
         raise PlanningError(
             f"planner {planner!r}: the taut path's segment {int(np.argmin(ok))} is not free "
             "at the verification resolution"

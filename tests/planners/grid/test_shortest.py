@@ -278,3 +278,30 @@ def test_generated_scenes_whose_taut_path_once_cut_a_corner_are_solved_free(name
     cert = certify_joint_path(sc.arm, sc.obstacles, q, margin_cm=sc.min_clearance_cm)
     assert cert.ok, cert.reason
     assert _length(xy) > math.dist(sc.start, sc.goal)
+
+
+def test_a_refinement_that_fails_verification_is_rerun_finer(case1, monkeypatch) -> None:
+    """The first refinement is made to cut straight through the obstacle: the rerun, four
+    times finer, gives the same free path as an undisturbed run; cutting twice is an error."""
+    from planners import PlanningError
+    from planners.grid import shortest
+
+    expected = shortest_path(case1)
+    real = shortest.tighten
+    seen: list[float] = []
+
+    def cut_first(space, xy, settings):
+        seen.append(settings.check_step_cm)
+        if len(seen) == 1:
+            return np.asarray([xy[0], xy[-1]]), 1
+        return real(space, xy, settings)
+
+    monkeypatch.setattr(shortest, "tighten", cut_first)
+    found = shortest_path(case1)
+    assert seen == [0.05, 0.05 / 4]
+    assert np.all(classify_points(case1, _dense(found.xy)).classes == PointClass.ACCEPTABLE)
+    assert found.length_cm == pytest.approx(expected.length_cm, abs=1e-3)
+
+    monkeypatch.setattr(shortest, "tighten", lambda space, xy, s: (xy[[0, -1]], 1))
+    with pytest.raises(PlanningError, match="not free at the verification resolution"):
+        shortest_path(case1)
