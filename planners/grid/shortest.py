@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ DEFAULT_SAFETY_CM = 0.01
 DEFAULT_SAMPLE_STEP_CM = 0.1
 VERIFY_STEP_CM = 0.02
 MAX_LAZY_ROUNDS = 20
+REFINE_AGAIN = 4
 
 
 @dataclass(frozen=True)
@@ -46,7 +47,8 @@ class GridRoute:
         edges: graph edges [count].
         expanded: nodes the search expanded (all reached nodes for Dijkstra), summed over
             the lazy-validation rounds.
-        rounds: searches run (1 + rounds that removed a failing edge).
+        rounds: searches run (1 + rounds that removed a failing edge; MAX_LAZY_ROUNDS + 1
+            when the last search ran on the fully tested graph).
     """
 
     xy: FloatArray
@@ -69,6 +71,18 @@ def _attach(
     return np.full(near.size, node, dtype=np.intp), near.astype(np.intp), w
 
 
+def _dijkstra_route(matrix: Any, start: int, goal: int) -> tuple[list[int], float, int]:
+    """Dijkstra from ``start``: (the nodes to ``goal``, empty when unreached; its cost [cm],
+    inf when unreached; the number of nodes reached)."""
+    dist, pred = dijkstra(matrix, directed=False, indices=start, return_predecessors=True)
+    cost = float(dist[goal])
+    nodes = [goal] if math.isfinite(cost) else []
+    while nodes and nodes[-1] != start:
+        nodes.append(int(pred[nodes[-1]]))
+    nodes.reverse()
+    return nodes, cost, int(np.isfinite(dist).sum())
+
+
 def grid_route(
     scenario: Scenario,
     space: FreeSpace,
@@ -83,7 +97,8 @@ def grid_route(
 
     A grid edge joins two free nodes (and the nodes it passes between), which does not prove
     the segment free; the edges of the path found are therefore tested exactly, and any that
-    fail are removed and the search rerun (lazy validation).
+    fail are removed and the search rerun (lazy validation). After ``MAX_LAZY_ROUNDS`` such
+    rounds every remaining edge is tested and Dijkstra run once more on the free ones.
 
     Args:
         scenario: the problem.
@@ -127,13 +142,8 @@ def grid_route(
             nodes, cost = found.nodes.tolist(), found.cost
             expanded += found.expanded
         else:
-            dist, pred = dijkstra(matrix, directed=False, indices=start, return_predecessors=True)
-            cost = float(dist[goal])
-            expanded += int(np.isfinite(dist).sum())
-            nodes = [goal] if math.isfinite(cost) else []
-            while nodes and nodes[-1] != start:
-                nodes.append(int(pred[nodes[-1]]))
-            nodes.reverse()
+            nodes, cost, reached = _dijkstra_route(matrix, start, goal)
+            expanded += reached
         if not math.isfinite(cost):
             raise NoPath(planner, "disconnected", "no route joins the start and the goal")
         xy = points[nodes]
@@ -144,7 +154,21 @@ def grid_route(
         bad |= {(b, a) for a, b in bad}
         drop = np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
         graph = graph.without_edges(drop)
-    raise PlanningError(f"planner {planner!r}: the grid route kept crossing forbidden segments")
+    # Clutter can hide more failing edges than lazy rounds are worth: test every edge left
+    # once, so that the last search sees only free edges and its answer stands.
+    ok = space.segments_free(points[graph.i], points[graph.j], step_cm)
+    graph = graph.without_edges(~ok)
+    nodes, cost, reached = _dijkstra_route(graph.matrix(), start, goal)
+    if not math.isfinite(cost):
+        raise NoPath(planner, "disconnected", "no route joins the start and the goal")
+    return GridRoute(
+        points[nodes],
+        cost,
+        int(grid.free.sum()),
+        len(graph.w),
+        expanded + reached,
+        MAX_LAZY_ROUNDS + 1,
+    )
 
 
 def resample(xy: FloatArray, step_cm: float) -> tuple[FloatArray, FloatArray]:
@@ -190,6 +214,15 @@ class ShortestPath:
     nodes: int
     checks: int
     margin_cm: float
+
+
+def _finer(s: TautSettings) -> TautSettings:
+    """The refinement's settings with its segment and profile spacings REFINE_AGAIN times finer."""
+    return replace(
+        s,
+        check_step_cm=s.check_step_cm / REFINE_AGAIN,
+        profile_step_cm=s.profile_step_cm / REFINE_AGAIN,
+    )
 
 
 def shortest_path(
@@ -244,12 +277,18 @@ def shortest_path(
             ) from None
         raise
     pulled = string_pull(space, route.xy, 2.0 * s.check_step_cm)
-    taut, sweeps = tighten(space, pulled, s)
     # The hull's chords are tested only at the profile samples: test them finely, at a
-    # margin half the safety below the one searched with.
+    # margin half the safety below the one searched with; a refinement that fails is rerun
+    # REFINE_AGAIN times finer.
     check = FreeSpace(scenario, scenario.min_clearance_cm + 0.5 * safety_cm)
-    ok = check.segments_free(taut[:-1], taut[1:], VERIFY_STEP_CM)
-    if not ok.all():
+    sweeps = 0
+    for tries in (s, _finer(s)):
+        taut, n = tighten(space, pulled, tries)
+        sweeps += n
+        ok = check.segments_free(taut[:-1], taut[1:], VERIFY_STEP_CM)
+        if ok.all():
+            break
+    else:
         raise PlanningError(
             f"planner {planner!r}: the taut path's segment {int(np.argmin(ok))} is not free "
             "at the verification resolution"
