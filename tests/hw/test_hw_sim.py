@@ -138,10 +138,11 @@ def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, pla
     if code == 0:
         _check_pulses(plan, pins)
     else:
-        clear = ("underrun", "not acknowledged", "no answer", "no STATUS reply")
+        # The board's watchdog stopping the axes when heartbeats are lost is clear too.
+        clear = ("underrun", "not acknowledged", "no answer", "no STATUS reply", "watchdog")
         assert any(text in str(error) for text in clear), error
         assert any(pins.step_us[a].size < plan.axes[a].step_ticks.size for a in (0, 1))
-        if "underrun" in str(error):
+        if "stopped together at" in str(error):
             # The board's counters in the message are what the pin log counted: it stopped.
             counted = tuple(plan.axes[a].start_steps + pins.net_steps(a) for a in (0, 1))
             assert f"at {counted} steps" in str(error)
