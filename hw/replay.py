@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.errors import HarnessError
+from harness.kinematics import Arm
 from harness.trajectory import Trajectory, load_trajectory
 from hw import protocol as p
 from hw.config import DEFAULT_CONFIG, StepperConfig, load_config
@@ -129,8 +130,37 @@ def approach_trajectory(
     return Trajectory(t, q, tip, {"planner": "approach"}, source)
 
 
+#: Timing error of a STEP pulse allowed on top of one micro-step [s] (the simulator measures
+#: about 12 us; the firmware's limit is 20 us).
+STEP_TIMING_ERROR_S = 20e-6
+
+
+def execution_margin_cm(arm: Arm, config: StepperConfig) -> float:
+    """How far [cm] any point of the arm may stray from the plan when the steppers run it.
+
+    Each joint stands within half a micro-step of its planned angle (``hw.plan`` steps where
+    the planned angle crosses a half-step), plus its peak speed times the pulse timing
+    error; the displacement bound of :mod:`harness.continuous` turns that into a distance. A trajectory that keeps less clearance than this could touch an
+    obstacle on the real arm even though its plan does not.
+    """
+    from harness.continuous import link_displacement_bound
+
+    dq = np.array(
+        [
+            0.5 / abs(ax.steps_per_rad) + ax.max_velocity_rad_s * STEP_TIMING_ERROR_S
+            for ax in config.axes
+        ]
+    )
+    link1, link2 = link_displacement_bound(arm, dq)
+    return float(max(link1, link2))
+
+
 def check_collision_free(
-    trajectory: Trajectory, *, allow_unchecked: bool, path: Path | None = None
+    trajectory: Trajectory,
+    *,
+    allow_unchecked: bool,
+    path: Path | None = None,
+    config: StepperConfig | None = None,
 ) -> str:
     """Certify the motion of the trajectory against its scenario: samples and between them.
 
@@ -164,6 +194,15 @@ def check_collision_free(
         )
     if not scenario.obstacles:
         return f"collision-checked against {source.name} (no obstacles)"
+    if config is not None:
+        margin = execution_margin_cm(scenario.arm, config)
+        if cert.min_clearance_cm < margin:
+            raise HardwareError(
+                f"the trajectory keeps only {cert.min_clearance_cm:.3f} cm from the obstacles "
+                f"of {source.name}, but on the steppers the arm may stray up to {margin:.3f} cm "
+                "from its plan (half a micro-step per joint plus the pulse timing), so it could "
+                f"touch; plan it with [task] min_clearance_cm >= {margin:.2f}; refusing"
+            )
     return (
         f"collision-checked against {source.name}, between samples too: min clearance "
         f"{cert.min_clearance_cm:.3f} cm"
@@ -295,7 +334,7 @@ def run(
     trajectory = load_trajectory(args.trajectory)
     config = load_config(args.config)
     checked = check_collision_free(
-        trajectory, allow_unchecked=args.unchecked, path=Path(args.trajectory)
+        trajectory, allow_unchecked=args.unchecked, path=Path(args.trajectory), config=config
     )
     plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
     print(

@@ -151,7 +151,7 @@ def test_the_run_refuses_while_the_board_does_not_know_where_the_arm_is(traj, ca
 def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, capsys) -> None:
     """Run, reconnect (the UNO resets), --approach: refused until homed; home; run: exact."""
     from hw import home
-    from hw.config import load_config
+    from hw.config import DEFAULT_CONFIG, load_config
     from hw.sim import SimulatedUno
 
     fast = tmp_path / "fast.toml"  # faster homing, so the test is short
@@ -226,7 +226,7 @@ def test_without_its_scenario_a_trajectory_runs_only_when_told(traj, tmp_path, c
 
 def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -> None:
     from harness.trajectory import load_trajectory
-    from hw.config import load_config
+    from hw.config import DEFAULT_CONFIG, load_config
     from hw.link import Status
     from hw.plan import plan_steps
     from hw.runner import commanded_steps
@@ -249,7 +249,7 @@ def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -
 
 def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> None:
     from harness.trajectory import load_trajectory
-    from hw.config import load_config
+    from hw.config import DEFAULT_CONFIG, load_config
     from hw.plan import plan_steps
 
     planned = load_trajectory(traj)
@@ -259,3 +259,43 @@ def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> Non
     out = capsys.readouterr().out
     line = next(x for x in out.splitlines() if x.startswith("simulator pin log"))
     assert f"net STEP pulses {net}, commanded {net}" in line
+
+
+def test_the_execution_margin_bounds_how_far_any_link_point_strays_by_brute_force() -> None:
+    from harness.kinematics import Arm, forward_kinematics
+    from hw.config import DEFAULT_CONFIG, load_config
+
+    arm, config = Arm(link_lengths=(30.0, 20.0)), load_config(DEFAULT_CONFIG)
+    margin = replay.execution_margin_cm(arm, config)
+    half = [0.5 / abs(ax.steps_per_rad) + ax.max_velocity_rad_s * 20e-6 for ax in config.axes]
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for q in rng.uniform([0.0, -2.4], [np.pi, 2.4], (200, 2)):
+        e0, t0 = forward_kinematics(arm, q)
+        for s1 in (-1, 1):
+            for s2 in (-1, 1):
+                e1, t1 = forward_kinematics(arm, q + np.array([s1 * half[0], s2 * half[1]]))
+                for r in np.linspace(0.0, 1.0, 11):  # points along both links
+                    worst = max(worst, float(np.hypot(*(r * (e1 - e0)))))
+                    p0, p1 = e0 + r * (t0 - e0), e1 + r * (t1 - e1)
+                    worst = max(worst, float(np.hypot(*(p1 - p0))))
+    assert worst <= margin + 1e-12
+    assert worst > 0.9 * margin  # and the bound is not loose
+
+
+def test_a_plan_closer_to_an_obstacle_than_the_steppers_can_hold_is_refused(
+    tmp_path, capsys
+) -> None:
+    from harness.cli import main as harness_main
+    from tests.conftest import SCENARIOS
+
+    assert (
+        harness_main(
+            ["plan", str(SCENARIOS / "case2.toml"), "--planner", "shortest", "--out", str(tmp_path)]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert replay.main([str(tmp_path / "case2_shortest.npz"), "--dry-run"]) == 1
+    err = capsys.readouterr().err
+    assert "keeps only 0.009 cm" in err and "min_clearance_cm >= 0.07" in err
