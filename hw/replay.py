@@ -140,8 +140,9 @@ def execution_margin_cm(arm: Arm, config: StepperConfig) -> float:
 
     Each joint stands within half a micro-step of its planned angle (``hw.plan`` steps where
     the planned angle crosses a half-step), plus its peak speed times the pulse timing
-    error; the displacement bound of :mod:`harness.continuous` turns that into a distance. A trajectory that keeps less clearance than this could touch an
-    obstacle on the real arm even though its plan does not.
+    error; the displacement bound of :mod:`harness.continuous` turns that into a distance.
+    A trajectory that keeps less clearance than this could touch an obstacle on the real arm
+    even though its plan does not.
     """
     from harness.continuous import link_displacement_bound
 

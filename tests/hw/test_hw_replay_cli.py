@@ -151,7 +151,7 @@ def test_the_run_refuses_while_the_board_does_not_know_where_the_arm_is(traj, ca
 def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, capsys) -> None:
     """Run, reconnect (the UNO resets), --approach: refused until homed; home; run: exact."""
     from hw import home
-    from hw.config import DEFAULT_CONFIG, load_config
+    from hw.config import load_config
     from hw.sim import SimulatedUno
 
     fast = tmp_path / "fast.toml"  # faster homing, so the test is short
@@ -226,7 +226,7 @@ def test_without_its_scenario_a_trajectory_runs_only_when_told(traj, tmp_path, c
 
 def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -> None:
     from harness.trajectory import load_trajectory
-    from hw.config import DEFAULT_CONFIG, load_config
+    from hw.config import load_config
     from hw.link import Status
     from hw.plan import plan_steps
     from hw.runner import commanded_steps
@@ -249,7 +249,7 @@ def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -
 
 def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> None:
     from harness.trajectory import load_trajectory
-    from hw.config import DEFAULT_CONFIG, load_config
+    from hw.config import load_config
     from hw.plan import plan_steps
 
     planned = load_trajectory(traj)
