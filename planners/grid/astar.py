@@ -12,18 +12,17 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from harness.fields import Fields
 from harness.scenario import Scenario
-from planners import NoPath, Planner, PlanStats, SampledPath, Solution
+from planners import NoPath, PlanStats, SampledPath, Solution
 from planners.grid._freespace import FreeSpace, Grid
-from planners.grid.shortest import DEFAULT_SAFETY_CM, DEFAULT_SAMPLE_STEP_CM, grid_route, resample
+from planners.grid.shortest import TipGridPlanner, grid_route, resample
 
 __all__ = ["PLANNER", "AStarPlanner"]
 
 DEFAULT_RESOLUTION_CM = 0.5
 
 
-class AStarPlanner(Planner):
+class AStarPlanner(TipGridPlanner):
     """A* on the tip-space grid.
 
     Scenario inputs (``[planners.NAME]`` with ``kind = "astar"``), all optional:
@@ -33,36 +32,8 @@ class AStarPlanner(Planner):
     """
 
     kind = "astar"
-
-    def __init__(
-        self,
-        name: str,
-        *,
-        resolution_cm: float = DEFAULT_RESOLUTION_CM,
-        connectivity: int = 8,
-        safety_cm: float = DEFAULT_SAFETY_CM,
-        sample_step_cm: float = DEFAULT_SAMPLE_STEP_CM,
-    ) -> None:
-        super().__init__(name)
-        self.resolution_cm = resolution_cm
-        self.connectivity = connectivity
-        self.safety_cm = safety_cm
-        self.sample_step_cm = sample_step_cm
-
-    @classmethod
-    def from_fields(cls, name: str, fields: Fields) -> AStarPlanner:
-        """Read ``resolution_cm``, ``connectivity``, ``safety_cm`` and ``sample_step_cm``."""
-        res = fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True)
-        conn = fields.integer("connectivity", 8)
-        if conn not in (8, 16):
-            fields.fail("connectivity", "must be 8 or 16", conn)
-        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
-        if safety < 0.0:
-            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
-        step = fields.number("sample_step_cm", DEFAULT_SAMPLE_STEP_CM, positive=True)
-        return cls(
-            name, resolution_cm=res, connectivity=conn, safety_cm=safety, sample_step_cm=step
-        )
+    default_resolution_cm = DEFAULT_RESOLUTION_CM
+    default_connectivity = 8
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         """Search the grid; deterministic, so ``seed`` is unused.

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import math
 import time
+from abc import abstractmethod
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,6 +25,9 @@ from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Sol
 from planners.grid._freespace import FreeSpace, Grid, polyline_length
 from planners.grid._graph import astar, grid_graph
 from planners.grid._taut import TautSettings, string_pull, tighten
+
+if TYPE_CHECKING:
+    from typing import Self
 
 __all__ = ["PLANNER", "GridRoute", "ShortestPlanner", "grid_route", "resample", "shortest_path"]
 
@@ -305,37 +309,35 @@ def shortest_path(
     )
 
 
-class ShortestPlanner(Planner):
-    """The shortest collision-free tip path (the benchmark's reference), grid-independent.
+class TipGridPlanner(Planner):
+    """Shared options of the planners that search the tip-space grid (``shortest``, ``astar``).
 
-    Scenario inputs (``[planners.NAME]`` with ``kind = "shortest"``), all optional:
-    ``resolution_cm`` (search grid, default 1.0), ``connectivity`` (8 or 16, default 16),
-    ``safety_cm`` (clearance kept on top of ``[task] min_clearance_cm``, default 0.01) and
-    ``sample_step_cm`` (spacing of the output samples, default 0.1).
+    Subclasses set ``default_resolution_cm`` and ``default_connectivity``.
     """
 
-    kind = "shortest"
+    default_resolution_cm: ClassVar[float]
+    default_connectivity: ClassVar[int]
 
     def __init__(
         self,
         name: str,
         *,
-        resolution_cm: float = DEFAULT_RESOLUTION_CM,
-        connectivity: int = 16,
+        resolution_cm: float | None = None,
+        connectivity: int | None = None,
         safety_cm: float = DEFAULT_SAFETY_CM,
         sample_step_cm: float = DEFAULT_SAMPLE_STEP_CM,
     ) -> None:
         super().__init__(name)
-        self.resolution_cm = resolution_cm
-        self.connectivity = connectivity
+        self.resolution_cm = self.default_resolution_cm if resolution_cm is None else resolution_cm
+        self.connectivity = self.default_connectivity if connectivity is None else connectivity
         self.safety_cm = safety_cm
         self.sample_step_cm = sample_step_cm
 
     @classmethod
-    def from_fields(cls, name: str, fields: Fields) -> ShortestPlanner:
+    def from_fields(cls, name: str, fields: Fields) -> Self:
         """Read ``resolution_cm``, ``connectivity``, ``safety_cm`` and ``sample_step_cm``."""
-        res = fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True)
-        conn = fields.integer("connectivity", 16)
+        res = fields.number("resolution_cm", cls.default_resolution_cm, positive=True)
+        conn = fields.integer("connectivity", cls.default_connectivity)
         if conn not in (8, 16):
             fields.fail("connectivity", "must be 8 or 16", conn)
         safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
@@ -345,6 +347,24 @@ class ShortestPlanner(Planner):
         return cls(
             name, resolution_cm=res, connectivity=conn, safety_cm=safety, sample_step_cm=step
         )
+
+    @abstractmethod
+    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+        """Search the grid (each subclass its own way)."""
+
+
+class ShortestPlanner(TipGridPlanner):
+    """The shortest collision-free tip path (the benchmark's reference), grid-independent.
+
+    Scenario inputs (``[planners.NAME]`` with ``kind = "shortest"``), all optional:
+    ``resolution_cm`` (search grid, default 1.0), ``connectivity`` (8 or 16, default 16),
+    ``safety_cm`` (clearance kept on top of ``[task] min_clearance_cm``, default 0.01) and
+    ``sample_step_cm`` (spacing of the output samples, default 0.1).
+    """
+
+    kind = "shortest"
+    default_resolution_cm = DEFAULT_RESOLUTION_CM
+    default_connectivity = 16
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         """Find the shortest path; deterministic, so ``seed`` is unused.
