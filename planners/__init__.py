@@ -56,7 +56,14 @@ ENDPOINT_TOLERANCE_CM = 1e-6
 FK_TOLERANCE_CM = 1e-6
 DEFAULT_BUDGET_S = 1.0
 RANDOMISED_SEEDS = 20
-NO_PATH_REASONS = ("budget", "start_enclosed", "goal_enclosed", "disconnected", "clearance")
+NO_PATH_REASONS = (
+    "budget",
+    "start_enclosed",
+    "goal_enclosed",
+    "disconnected",
+    "clearance",
+    "unresolved",
+)
 
 
 class PlanningError(HarnessError):
@@ -70,8 +77,10 @@ class NoPath(PlanningError):
         planner: the planner's name in the scenario.
         reason: one of :data:`NO_PATH_REASONS`: ``"budget"`` (budget spent),
             ``"start_enclosed"`` / ``"goal_enclosed"`` (no free neighbour around it),
-            ``"disconnected"`` (start and goal lie in different parts of the free space),
-            ``"clearance"`` (the required clearance margin leaves no room).
+            ``"disconnected"`` (start and goal lie in different parts of the free space;
+            the reference says it only with a proof), ``"clearance"`` (the required
+            clearance margin leaves no room), ``"unresolved"`` (no path found at the
+            finest resolution tried, and no proof that none exists).
         detail: one human sentence, or "".
     """
 

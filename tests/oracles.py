@@ -130,3 +130,125 @@ def classify_loop(scenario: Scenario, x: float, y: float) -> tuple[int, int]:
     if best <= 0.0:
         return PointClass.COLLISION, best_j
     return PointClass.ACCEPTABLE, best_j
+
+
+#: Worst ratio of a 16-connected grid path to the straight segment it follows: the widest
+#: gap between the stencil's directions is atan(1/2) (26.6 degrees), half of it the detour.
+DETOUR_16 = 1.0 / math.cos(0.5 * math.atan(0.5))
+
+
+def _free_points(scenario: Scenario, xy: np.ndarray, margin_cm: float) -> np.ndarray:
+    """The numpy classifier's free test: acceptable, in the rectangle, clearance >= margin."""
+    from harness.workspace import classify_points
+
+    (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    c = classify_points(scenario, xy)
+    inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+    ok = inside & (c.classes == PointClass.ACCEPTABLE)
+    if scenario.obstacles:
+        ok &= c.min_clearance >= margin_cm
+    return np.asarray(ok)
+
+
+def _segments_free_loop(
+    scenario: Scenario, a: np.ndarray, b: np.ndarray, margin_cm: float, step_cm: float
+) -> np.ndarray:
+    """Whether each segment a[k]-b[k] is free at samples ``step_cm`` apart (one batch)."""
+    if not len(a):
+        return np.zeros(0, dtype=bool)
+    n = np.maximum(np.ceil(np.hypot(*(b - a).T) / step_cm).astype(int), 1)
+    owner = np.repeat(np.arange(len(a)), n + 1)
+    first = np.cumsum(n + 1) - (n + 1)
+    t = (np.arange(owner.size) - first[owner]) / n[owner]
+    pts = a[owner] + t[:, None] * (b[owner] - a[owner])
+    ok = _free_points(scenario, pts, margin_cm)
+    return np.asarray(np.minimum.reduceat(ok.astype(np.int8), first) == 1)
+
+
+def grid_shortest_bounds(
+    scenario: Scenario, margin_cm: float, resolution_cm: float = 0.5
+) -> tuple[float, float, np.ndarray]:
+    """Bounds on the shortest free tip path, from scipy's Dijkstra on a 16-connected grid.
+
+    The grid's nodes are tested with the numpy classifier, each edge at samples 0.6 spacings
+    apart;
+    start and goal join the free nodes within two spacings that they see. The grid path,
+    shortened greedily by segments tested at 0.01 cm, is a free path: its length is an upper
+    bound. The grid path's own length over :data:`DETOUR_16`, less one spacing at each end,
+    is a lower bound (a grid that resolves every passage follows any path within that
+    factor).
+
+    Returns:
+        (lower [cm], upper [cm], the shortened path, shape (K, 2) [cm]).
+
+    Raises:
+        ValueError: the grid joins no route from start to goal.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    xs = np.arange(x0, x1 + 1e-9, resolution_cm)
+    ys = np.arange(y0, y1 + 1e-9, resolution_cm)
+    gx, gy = np.meshgrid(xs, ys)
+    nodes = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    free = _free_points(scenario, nodes, margin_cm).reshape(gx.shape)
+    ny, nx = gx.shape
+    rows, cols, weights = [], [], []
+    for dx, dy in [(1, 0), (0, 1), (1, 1), (1, -1), (2, 1), (1, 2), (2, -1), (1, -2)]:
+        for iy in range(ny):
+            jy = iy + dy
+            if not 0 <= jy < ny:
+                continue
+            ix = np.arange(max(0, -dx), min(nx, nx - dx))
+            ok = free[iy, ix] & free[jy, ix + dx]
+            rows.append(iy * nx + ix[ok])
+            cols.append(jy * nx + ix[ok] + dx)
+    a, b = np.concatenate(rows), np.concatenate(cols)
+    ok = _segments_free_loop(scenario, nodes[a], nodes[b], margin_cm, 0.6 * resolution_cm)
+    a, b = a[ok], b[ok]
+    weights = np.hypot(*(nodes[a] - nodes[b]).T)
+    n = len(nodes)
+    ends = np.asarray([scenario.start, scenario.goal], dtype=float)
+    extra_a, extra_b, extra_w = [], [], []
+    for k, p in enumerate(ends):
+        d = np.hypot(*(nodes - p).T)
+        near = np.flatnonzero((d <= 2.0 * resolution_cm) & free.ravel())
+        seen = _segments_free_loop(
+            scenario, np.repeat(p[None], near.size, 0), nodes[near], margin_cm, 0.01
+        )
+        extra_a.append(np.full(int(seen.sum()), n + k))
+        extra_b.append(near[seen])
+        extra_w.append(d[near[seen]])
+    i = np.concatenate([a, *extra_a])
+    j = np.concatenate([b, *extra_b])
+    w = np.concatenate([weights, *extra_w])
+    graph = coo_matrix((w, (i, j)), shape=(n + 2, n + 2)).tocsr()
+    dist, pred = dijkstra(graph, directed=False, indices=n, return_predecessors=True)
+    if not math.isfinite(dist[n + 1]):
+        raise ValueError("the oracle's grid joins no route from start to goal")
+    chain = [n + 1]
+    while chain[-1] != n:
+        chain.append(int(pred[chain[-1]]))
+    points = np.concatenate([nodes, ends])[chain[::-1]]
+    # Greedy shortcuts: from each kept vertex, the farthest later vertex it sees (screened
+    # at 0.05 cm, the one kept tested at 0.01 cm: every kept segment is tested finely).
+    kept, anchor = [points[0]], 0
+    while anchor < len(points) - 1:
+        later = np.arange(anchor + 1, len(points))
+        here = np.repeat(points[anchor][None], later.size, 0)
+        seen = np.flatnonzero(_segments_free_loop(scenario, here, points[later], margin_cm, 0.05))
+        for k in seen[::-1]:
+            fine = _segments_free_loop(
+                scenario, points[anchor][None], points[later[k]][None], margin_cm, 0.01
+            )
+            if fine[0]:
+                anchor = int(later[k])
+                break
+        else:
+            raise ValueError(f"the grid path's edge from vertex {anchor} is not free at 0.01 cm")
+        kept.append(points[anchor])
+    short = np.asarray(kept)
+    upper = float(np.hypot(*np.diff(short, axis=0).T).sum())
+    lower = float(dist[n + 1]) / DETOUR_16 - 2.0 * resolution_cm
+    return lower, upper, short

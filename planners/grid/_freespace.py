@@ -140,6 +140,14 @@ class Grid:
     free: BoolArray
     resolution_cm: float
 
+    @staticmethod
+    def shape(scenario: Scenario, resolution_cm: float) -> tuple[int, int]:
+        """(ny, nx) of a grid of spacing ``resolution_cm`` [cm] over the workspace."""
+        (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+        nx = math.floor((x1 - x0) / resolution_cm + 1e-9) + 1
+        ny = math.floor((y1 - y0) / resolution_cm + 1e-9) + 1
+        return ny, nx
+
     @classmethod
     def build(cls, space: FreeSpace, resolution_cm: float) -> Grid:
         """Classify every node of a grid of spacing ``resolution_cm`` over the workspace.
@@ -147,9 +155,8 @@ class Grid:
         Nodes beyond the arm's reach or inside its inner radius are never classified.
         """
         ws, arm = space.scenario.workspace, space.scenario.arm
-        (x0, x1), (y0, y1) = ws.x_range, ws.y_range
-        nx = math.floor((x1 - x0) / resolution_cm + 1e-9) + 1
-        ny = math.floor((y1 - y0) / resolution_cm + 1e-9) + 1
+        x0, y0 = ws.x_range[0], ws.y_range[0]
+        ny, nx = cls.shape(space.scenario, resolution_cm)
         x = np.asarray(x0 + resolution_cm * np.arange(nx), dtype=np.float64)
         y = np.asarray(y0 + resolution_cm * np.arange(ny), dtype=np.float64)
         gx, gy = np.meshgrid(x, y)

@@ -13,6 +13,7 @@ the first path.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -20,7 +21,7 @@ from numpy.typing import NDArray
 
 from planners.grid._freespace import FreeSpace, polyline_length
 
-__all__ = ["TautSettings", "string_pull", "tighten"]
+__all__ = ["Taut", "TautSettings", "string_pull", "tighten"]
 
 FloatArray = NDArray[np.float64]
 
@@ -154,24 +155,32 @@ def _corner(xy: FloatArray, lo: int, hi: int, step: float) -> _Corner | None:
     return _Corner(a, e, n, t, np.interp(t, tv, dv), length)
 
 
-def _profiles(space: FreeSpace, corners: list[_Corner], s: TautSettings) -> list[FloatArray]:
-    """Height of the forbidden region above each corner's chord, per sample (exact test)."""
+def _profiles(
+    space: FreeSpace, corners: list[_Corner], s: TautSettings, levels: int
+) -> list[FloatArray]:
+    """Height of the forbidden region above each corner's chord, per sample (exact test).
+
+    Each normal is tested at ``levels`` heights from the chord up to the polyline; the
+    boundary is then bisected above the highest blocked one. A forbidden sliver thinner
+    than the spacing of those heights can hide between them, so a hull that is not free is
+    profiled again with more levels (:func:`_free_hulls`).
+    """
     t = np.concatenate([c.t for c in corners])
     top = np.concatenate([c.top for c in corners])
     a = np.concatenate([np.repeat(c.a[None], c.t.size, 0) for c in corners])
     e = np.concatenate([np.repeat(c.e[None], c.t.size, 0) for c in corners])
     nn = np.concatenate([np.repeat(c.n[None], c.t.size, 0) for c in corners])
     base = a + t[:, None] * e
-    frac = np.arange(s.levels) / s.levels  # 0 (the chord) up to below the polyline
+    frac = np.arange(levels) / levels  # 0 (the chord) up to below the polyline
     d = top[:, None] * frac[None, :]
     free = space.free((base[:, None, :] + d[..., None] * nn[:, None, :]).reshape(-1, 2))
-    free = free.reshape(t.size, s.levels)
+    free = free.reshape(t.size, levels)
     blocked = ~free
     # Highest blocked level; the boundary lies between it and the next level up.
     any_blocked = blocked.any(axis=1)
-    top_blocked = s.levels - 1 - np.argmax(blocked[:, ::-1], axis=1)
+    top_blocked = levels - 1 - np.argmax(blocked[:, ::-1], axis=1)
     lo = np.where(any_blocked, d[np.arange(t.size), top_blocked], 0.0)
-    hi = np.where(any_blocked, top * (top_blocked + 1) / s.levels, 0.0)
+    hi = np.where(any_blocked, top * (top_blocked + 1) / levels, 0.0)
     live = np.flatnonzero(any_blocked)
     hi[live] = space.bisect(base[live], nn[live], lo[live], hi[live], s.bisections)
     hi = np.where(any_blocked, np.minimum(hi + s.lift_cm, top), 0.0)
@@ -183,6 +192,10 @@ def _profiles(space: FreeSpace, corners: list[_Corner], s: TautSettings) -> list
 
 
 REFINE = 8
+#: Heights per normal where a sliver hid: slivers down to 1/128 of a corner's height show.
+DENSE_LEVELS = 128
+#: Rounds of profiling again under the failing hull segments.
+SLIVER_ROUNDS = 4
 
 
 def _hulls(
@@ -190,6 +203,7 @@ def _hulls(
     path: FloatArray,
     spans: list[tuple[int, int, int]],
     step: float,
+    levels: int,
     s: TautSettings,
 ) -> dict[int, FloatArray | None]:
     """The hull chain of each corner (group, first, last vertex), or None where the chain,
@@ -198,7 +212,7 @@ def _hulls(
     live = [(g, lo, hi, c) for g, lo, hi, c in jobs if c is not None]
     if not live:
         return {}
-    heights = _profiles(space, [c for *_, c in live], s)
+    heights = _profiles(space, [c for *_, c in live], s, levels)
     chains: dict[int, FloatArray] = {}
     ends: dict[int, tuple[FloatArray, FloatArray]] = {}
     for (g, _, hi, c), h in zip(live, heights, strict=True):
@@ -225,19 +239,54 @@ def _free_hulls(
 ) -> dict[int, FloatArray]:
     """The free hull chain of each corner that has one.
 
-    A hull chord can cut a sharp forbidden corner between two profile samples: such
-    corners are profiled again, finer; a corner that still fails is left out, so that it
-    keeps its old vertices and the path stays free.
+    A hull chord can cut a sharp forbidden corner between two profile samples, or a
+    forbidden sliver between two profile heights: such corners are profiled again, finer
+    along the chord, then with :data:`DENSE_LEVELS` heights; a corner that still fails is
+    left out, so that it keeps its old vertices and the path stays free.
     """
     pieces: dict[int, FloatArray] = {}
     todo = spans
     for step in (s.profile_step_cm, s.profile_step_cm / REFINE):
-        found = _hulls(space, path, todo, step, s)
+        found = _hulls(space, path, todo, step, s.levels, s)
         pieces.update({g: c for g, c in found.items() if c is not None})
         todo = [span for span in todo if span[0] in found and found[span[0]] is None]
         if not todo:
-            break
+            return pieces
+    for g, lo, hi in todo:
+        chain = _sliver_hull(space, path, lo, hi, s)
+        if chain is not None:
+            pieces[g] = chain
     return pieces
+
+
+def _sliver_hull(
+    space: FreeSpace, path: FloatArray, lo: int, hi: int, s: TautSettings
+) -> FloatArray | None:
+    """The free hull chain of one corner whose profile missed a forbidden sliver, or None.
+
+    Only the samples under the hull segments that fail are profiled again, with
+    :data:`DENSE_LEVELS` heights, and the hull rebuilt; up to :data:`SLIVER_ROUNDS` times.
+    """
+    c = _corner(path, lo, hi, s.profile_step_cm / REFINE)
+    if c is None:
+        return None
+    h = _profiles(space, [c], s, s.levels)[0]
+    tt = np.concatenate([[0.0], c.t, [c.length]])
+    for _ in range(SLIVER_ROUNDS):
+        hh = np.concatenate([[0.0], h, [0.0]])
+        hull = _upper_hull(tt, hh)
+        full = c.a + tt[hull, None] * c.e + hh[hull, None] * c.n
+        ok = space.segments_free(full[:-1], full[1:], 0.5 * s.check_step_cm)
+        if ok.all():
+            return np.asarray(full[1:-1])
+        bad = np.zeros(c.t.size, dtype=bool)
+        for k in np.flatnonzero(~ok):
+            bad |= (c.t >= tt[hull[k]]) & (c.t <= tt[hull[k + 1]])
+        if not bad.any():
+            return None
+        sub = _Corner(c.a, c.e, c.n, c.t[bad], c.top[bad], c.length)
+        h[bad] = np.maximum(h[bad], _profiles(space, [sub], s, DENSE_LEVELS)[0])
+    return None
 
 
 def _replace_groups(
@@ -265,9 +314,22 @@ def _replace_groups(
     return np.asarray(new_pts), np.concatenate([[-1], inner, [-1]]).astype(np.int64)
 
 
-def tighten(
-    space: FreeSpace, xy: FloatArray, settings: TautSettings | None = None
-) -> tuple[FloatArray, int]:
+class Taut(NamedTuple):
+    """What :func:`tighten` gives.
+
+    Attributes:
+        xy: the taut polyline, shape (M, 2) [cm].
+        sweeps: sweeps run.
+        stuck: corners of the last sweep whose hull was not free and that kept their old
+            vertices: where it is not 0 the path may not be taut there.
+    """
+
+    xy: FloatArray
+    sweeps: int
+    stuck: int
+
+
+def tighten(space: FreeSpace, xy: FloatArray, settings: TautSettings | None = None) -> Taut:
     """Pull a string-pulled free polyline taut around its corners.
 
     Args:
@@ -276,20 +338,22 @@ def tighten(
         settings: the refinement's resolutions.
 
     Returns:
-        (the taut polyline, shape (M, 2) [cm]; the number of sweeps run).
+        The taut polyline, the sweeps run and the corners left stuck.
     """
     s = settings or TautSettings()
     path = np.asarray(xy, dtype=float)
     # Each interior vertex belongs to a corner group; a group is replaced by its hull.
     group = np.concatenate([[-1], np.arange(len(path) - 2), [-1]])
     length = polyline_length(path)
-    sweeps = 0
+    sweeps = stuck = 0
     while sweeps < s.max_sweeps:
         sweeps += 1
+        stuck = 0
         for parity in (0, 1):
             ids = [int(g) for g in np.unique(group[group >= 0]) if g % 2 == parity]
             spans = [(g, int(w[0]), int(w[-1])) for g in ids for w in [np.flatnonzero(group == g)]]
             pieces = _free_hulls(space, path, spans, s)
+            stuck += len(spans) - len(pieces)
             if pieces:
                 path, group = _replace_groups(path, group, pieces)
         new_length = polyline_length(path)
@@ -297,4 +361,4 @@ def tighten(
             length = new_length
             break
         length = new_length
-    return path, sweeps
+    return Taut(path, sweeps, stuck)

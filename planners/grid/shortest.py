@@ -9,6 +9,7 @@ taut refinement of :mod:`planners.grid._taut`, whose result does not depend on t
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from abc import abstractmethod
@@ -21,9 +22,11 @@ from scipy.sparse.csgraph import dijkstra
 
 from harness.fields import Fields
 from harness.scenario import Scenario
+from harness.workspace import MAX_GRID_POINTS
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
 from planners.grid._freespace import FreeSpace, Grid, polyline_length
 from planners.grid._graph import astar, grid_graph
+from planners.grid._proof import prove_disconnected
 from planners.grid._taut import TautSettings, string_pull, tighten
 
 if TYPE_CHECKING:
@@ -38,6 +41,15 @@ DEFAULT_SAMPLE_STEP_CM = 0.1
 VERIFY_STEP_CM = 0.02
 MAX_LAZY_ROUNDS = 20
 REFINE_AGAIN = 4
+#: Each retried grid search is this many times finer than the one before.
+REFINE_GRID = 2
+#: The finest grid searched [cm].
+MIN_RESOLUTION_CM = 0.125
+#: Grid searches that fail before the proof is tried (a narrow passage is usually found
+#: by the second, which costs less than the proof).
+PROVE_AFTER = 2
+#: Most grid nodes one search builds (the bound of ``harness analyse``).
+MAX_GRID_NODES = MAX_GRID_POINTS
 
 
 @dataclass(frozen=True)
@@ -53,6 +65,7 @@ class GridRoute:
             the lazy-validation rounds.
         rounds: searches run (1 + rounds that removed a failing edge; MAX_LAZY_ROUNDS + 1
             when the last search ran on the fully tested graph).
+        resolution_cm: spacing of the grid searched [cm].
     """
 
     xy: FloatArray
@@ -61,6 +74,7 @@ class GridRoute:
     edges: int
     expanded: int = 0
     rounds: int = 1
+    resolution_cm: float = math.nan
 
 
 def _attach(
@@ -96,6 +110,7 @@ def grid_route(
     connectivity: int = 16,
     step_cm: float = 0.05,
     search: str = "dijkstra",
+    exhaustive: bool = True,
 ) -> GridRoute:
     """Dijkstra (or A*) on the grid graph, the start and goal joined to the free nodes they see.
 
@@ -113,9 +128,12 @@ def grid_route(
         step_cm: sample spacing of the exact segment tests [cm].
         search: "dijkstra" (scipy) or "astar" (:func:`planners.grid._graph.astar` with the
             Euclidean distance to the goal as heuristic, admissible and consistent).
+        exhaustive: once the lazy rounds are spent, test every edge left and search again
+            (True), or give up with ``unresolved`` (False: the caller has a cheaper way on).
 
     Raises:
-        NoPath: the start or goal sees no free node, or no route joins them.
+        NoPath: the start or goal sees no free node, no route joins them, or
+            ``unresolved`` when the lazy rounds are spent and ``exhaustive`` is False.
     """
     res = grid.resolution_cm
     graph = grid_graph(grid.free, (res, res), connectivity=connectivity)
@@ -153,11 +171,16 @@ def grid_route(
         xy = points[nodes]
         ok = space.segments_free(xy[:-1], xy[1:], step_cm)
         if ok.all():
-            return GridRoute(xy, cost, int(grid.free.sum()), len(graph.w), expanded, rounds)
-        bad = {(nodes[k], nodes[k + 1]) for k in np.flatnonzero(~ok)}
-        bad |= {(b, a) for a, b in bad}
-        drop = np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
-        graph = graph.without_edges(drop)
+            return GridRoute(xy, cost, int(grid.free.sum()), len(graph.w), expanded, rounds, res)
+        route = np.asarray(nodes, dtype=np.int64)
+        fail = np.flatnonzero(~ok)
+        a, b = route[fail], route[fail + 1]
+        keys = np.concatenate([a * graph.n_nodes + b, b * graph.n_nodes + a])
+        graph = graph.without_edges(
+            np.isin(graph.i.astype(np.int64) * graph.n_nodes + graph.j, keys)
+        )
+    if not exhaustive:
+        raise NoPath(planner, "unresolved", f"{MAX_LAZY_ROUNDS} lazy rounds found no free route")
     # Clutter can hide more failing edges than lazy rounds are worth: test every edge left
     # once, so that the last search sees only free edges and its answer stands.
     ok = space.segments_free(points[graph.i], points[graph.j], step_cm)
@@ -172,6 +195,7 @@ def grid_route(
         len(graph.w),
         expanded + reached,
         MAX_LAZY_ROUNDS + 1,
+        res,
     )
 
 
@@ -208,6 +232,7 @@ class ShortestPath:
         nodes: free grid nodes.
         checks: tip points tested.
         margin_cm: the clearance it keeps [cm].
+        stuck: corners the refinement could not pull taut (0 when it is taut everywhere).
     """
 
     xy: FloatArray
@@ -218,6 +243,7 @@ class ShortestPath:
     nodes: int
     checks: int
     margin_cm: float
+    stuck: int = 0
 
 
 def _finer(s: TautSettings) -> TautSettings:
@@ -226,6 +252,72 @@ def _finer(s: TautSettings) -> TautSettings:
         s,
         check_step_cm=s.check_step_cm / REFINE_AGAIN,
         profile_step_cm=s.profile_step_cm / REFINE_AGAIN,
+    )
+
+
+def _route(
+    scenario: Scenario,
+    space: FreeSpace,
+    resolution_cm: float,
+    connectivity: int,
+    step_cm: float,
+    planner: str,
+) -> GridRoute:
+    """The grid route, refined where the grid is too coarse; "no path" only with a proof.
+
+    A grid search that finds no route proves nothing: a passage narrower than the grid has
+    no free nodes. So the search is rerun on grids :data:`REFINE_GRID` times finer, down to
+    :data:`MIN_RESOLUTION_CM`, and after :data:`PROVE_AFTER` tries the joint-space proof of
+    :mod:`planners.grid._proof` runs at the scenario's own clearance. Its verdict
+    ends the search only when it proves that no path exists. When every grid fails and
+    nothing was proved at the scenario's clearance, the proof runs once more at the margin
+    searched with (the scenario's plus the safety): ``clearance`` when that closes the way,
+    ``unresolved`` when even that proves nothing.
+
+    Raises:
+        NoPath: ``disconnected`` (with the proof), ``clearance`` or ``unresolved``.
+    """
+    ladder = [resolution_cm]
+    while (finer := ladder[-1] / REFINE_GRID) >= MIN_RESOLUTION_CM * (1 - 1e-9) and math.prod(
+        Grid.shape(scenario, finer)
+    ) <= MAX_GRID_NODES:
+        ladder.append(finer)
+    tried: list[str] = []
+    unsure: list[float] = []
+    build = functools.partial(
+        grid_route, scenario, space, planner=planner, connectivity=connectivity, step_cm=step_cm
+    )
+    for k, res in enumerate(ladder):
+        try:
+            return build(Grid.build(space, res), exhaustive=False)
+        except NoPath as e:
+            tried.append(f"{res:g} cm: {e.reason}")
+            if e.reason == "unresolved":
+                unsure.append(res)
+        if k + 1 == min(PROVE_AFTER, len(ladder)):
+            proof = prove_disconnected(scenario, scenario.min_clearance_cm)
+            if proof is not None:
+                raise NoPath(planner, "disconnected", proof.describe())
+    # An exhaustive search tests every edge of the grid, which costs more than the proof:
+    # it runs only where the lazy rounds ran out and nothing was proved.
+    for res in unsure:
+        try:
+            return build(Grid.build(space, res), exhaustive=True)
+        except NoPath as e:
+            tried.append(f"{res:g} cm with every edge tested: {e.reason}")
+    searched = "; ".join(tried)
+    proof = prove_disconnected(scenario, space.margin_cm)
+    if proof is not None:
+        raise NoPath(
+            planner,
+            "clearance",
+            f"no path keeps {space.margin_cm:g} cm (the required clearance plus the safety); "
+            f"{proof.describe()}; one with less clearance is not ruled out",
+        )
+    raise NoPath(
+        planner,
+        "unresolved",
+        f"no route on grids of {searched}, and no proof that none exists",
     )
 
 
@@ -251,62 +343,81 @@ def shortest_path(
         planner: name for messages.
 
     Raises:
-        NoPath: no free path: ``start_enclosed``, ``goal_enclosed``, ``disconnected``, or
-            ``clearance`` when the margin closes a route that exists without it.
+        NoPath: ``disconnected`` with a proof that no path keeps the scenario's clearance;
+            ``clearance`` with a proof that none keeps the safety on top of it;
+            ``unresolved`` when no grid found a route and nothing was proved.
     """
     s = settings or TautSettings()
     margin = scenario.min_clearance_cm + safety_cm
     space = FreeSpace(scenario, margin)
-    grid = Grid.build(space, resolution_cm)
-    try:
-        route = grid_route(
-            scenario,
-            space,
-            grid,
-            planner=planner,
-            connectivity=connectivity,
-            step_cm=s.check_step_cm,
-        )
-    except NoPath as e:
-        if scenario.min_clearance_cm > 0.0:
-            bare = FreeSpace(scenario, safety_cm)
-            try:
-                grid_route(scenario, bare, Grid.build(bare, resolution_cm), planner=planner)
-            except NoPath:
-                raise e from None
-            raise NoPath(
-                planner,
-                "clearance",
-                f"a route exists, but not with min_clearance_cm = {scenario.min_clearance_cm:g}",
-            ) from None
-        raise
-    pulled = string_pull(space, route.xy, 2.0 * s.check_step_cm)
+    route = _route(scenario, space, resolution_cm, connectivity, s.check_step_cm, planner)
     # The hull's chords are tested only at the profile samples: test them finely, at a
-    # margin half the safety below the one searched with; a refinement that fails is rerun
-    # REFINE_AGAIN times finer.
+    # margin half the safety below the one searched with.
     check = FreeSpace(scenario, scenario.min_clearance_cm + 0.5 * safety_cm)
-    sweeps = 0
-    for tries in (s, _finer(s)):
-        taut, n = tighten(space, pulled, tries)
-        sweeps += n
-        ok = check.segments_free(taut[:-1], taut[1:], VERIFY_STEP_CM)
-        if ok.all():
-            break
-    else:
+    found = _taut_route(space, check, route, s)
+    if found is None or found.stuck:
+        # A corner the refinement could not pull (a sliver its profile missed) may leave the
+        # path longer than the shortest: start again from the route a finer grid finds.
+        finer = route.resolution_cm / REFINE_GRID
+        if math.prod(Grid.shape(scenario, finer)) <= MAX_GRID_NODES:
+            try:
+                other = grid_route(
+                    scenario,
+                    space,
+                    Grid.build(space, finer),
+                    planner=planner,
+                    connectivity=connectivity,
+                    step_cm=s.check_step_cm,
+                )
+            except NoPath:
+                other = None
+            again = _taut_route(space, check, other, s) if other is not None else None
+            if again is not None and (found is None or again.length_cm < found.length_cm):
+                found, route = again, other
+    if found is None:
         raise PlanningError(
-            f"planner {planner!r}: the taut path's segment {int(np.argmin(ok))} is not free "
-            "at the verification resolution"
+            f"planner {planner!r}: no taut path is free at the verification resolution"
         )
     return ShortestPath(
-        xy=taut,
-        length_cm=polyline_length(taut),
+        xy=found.xy,
+        length_cm=found.length_cm,
         grid_length_cm=route.length_cm,
-        pulled_length_cm=polyline_length(pulled),
-        sweeps=sweeps,
+        pulled_length_cm=found.pulled_length_cm,
+        sweeps=found.sweeps,
         nodes=route.nodes,
         checks=space.checks + check.checks,
         margin_cm=margin,
+        stuck=found.stuck,
     )
+
+
+@dataclass(frozen=True)
+class _Pulled:
+    """One route pulled taut and verified."""
+
+    xy: FloatArray
+    length_cm: float
+    pulled_length_cm: float
+    sweeps: int
+    stuck: int
+
+
+def _taut_route(
+    space: FreeSpace, check: FreeSpace, route: GridRoute, s: TautSettings
+) -> _Pulled | None:
+    """String-pull and tighten a grid route; the result, verified at ``check``'s margin at
+    :data:`VERIFY_STEP_CM`, or None. A refinement that fails is rerun REFINE_AGAIN times
+    finer."""
+    pulled = string_pull(space, route.xy, 2.0 * s.check_step_cm)
+    sweeps = 0
+    for tries in (s, _finer(s)):
+        taut = tighten(space, pulled, tries)
+        sweeps += taut.sweeps
+        if check.segments_free(taut.xy[:-1], taut.xy[1:], VERIFY_STEP_CM).all():
+            return _Pulled(
+                taut.xy, polyline_length(taut.xy), polyline_length(pulled), sweeps, taut.stuck
+            )
+    return None
 
 
 class TipGridPlanner(Planner):
