@@ -98,9 +98,22 @@ class Fields:
             self.fail(key, "must be true or false", value)
         return value
 
-    def number(self, key: str, default: Any = _MISSING, *, positive: bool = False) -> float:
-        """A finite number; optionally > 0."""
-        return self._check_number(key, self.raw(key, default), positive)
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        positive: bool = False,
+        minimum: float | None = None,
+        maximum: float | None = None,
+    ) -> float:
+        """A finite number; optionally > 0, at least ``minimum`` and at most ``maximum``."""
+        value = self._check_number(key, self.raw(key, default), positive)
+        if minimum is not None and value < minimum:
+            self.fail(key, f"must be at least {minimum:g}", value)
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be at most {maximum:g}", value)
+        return value
 
     def _check_number(self, key: str, value: Any, positive: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -128,6 +141,15 @@ class Fields:
         if maximum is not None and value > maximum:
             self.fail(key, f"must be at most {maximum:,}", value)
         return int(value)
+
+    def optional_integer(
+        self, key: str, *, minimum: int | None = None, maximum: int | None = None
+    ) -> int | None:
+        """A whole number as :meth:`integer` checks it, or None when the table lacks ``key``."""
+        if key not in self.data:
+            self._read.add(key)
+            return None
+        return self.integer(key, minimum=minimum, maximum=maximum)
 
     def samples(self, key: str, default: Any = _MISSING) -> int:
         """A number of path samples, between :data:`MIN_SAMPLES` and :data:`MAX_SAMPLES`."""

@@ -85,10 +85,13 @@ COLUMNS: tuple[tuple[str, pa.DataType, str], ...] = (
     ("planner_kind", pa.string(), "planner kind"),
     ("planner_options", pa.string(), "the planner's table, JSON"),
     ("budget_s", pa.float64(), "planning budget [s]"),
+    ("budget_checks", pa.int64(), "work budget in pose validity checks, 0 if none"),
+    ("budget_iterations", pa.int64(), "work budget in planner iterations, 0 if none"),
     ("seed", pa.int64(), "planning seed"),
     ("success", pa.bool_(), "a certified collision-free trajectory was produced"),
     ("failure_reason", pa.string(), "'' on success, else a reason word"),
     ("failure_detail", pa.string(), "one sentence"),
+    ("budget_ended", pa.string(), "which budget ended a no_path_budget run: time, work; else ''"),
     ("length_cm", pa.float64(), "tip path length, polyline through the samples [cm]"),
     ("arc_length_cm", pa.float64(), "true arc length of a curve planner [cm], else NaN"),
     ("gap_pct", pa.float64(), "length over the reference, minus one [%]"),
@@ -183,12 +186,20 @@ RunFn = Callable[[Scenario, str, int], dict[str, Any]]
 
 
 class RunFailed(Exception):
-    """A run that ended without a trajectory, with its reason word and one sentence."""
+    """A run that ended without a trajectory, with its reason word and one sentence.
 
-    def __init__(self, reason: str, detail: str) -> None:
+    Attributes:
+        reason: the ``failure_reason`` word.
+        detail: the ``failure_detail`` sentence.
+        budget_ended: for ``no_path_budget``, which budget ended it ("time" or "work");
+            else "".
+    """
+
+    def __init__(self, reason: str, detail: str, *, budget_ended: str = "") -> None:
         super().__init__(f"{reason}: {detail}")
         self.reason = reason
         self.detail = detail
+        self.budget_ended = budget_ended
 
 
 def tip_curvature(xy: np.ndarray) -> tuple[float, float]:
@@ -245,7 +256,7 @@ def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, A
         trajectory = trajectory_from_path(scenario.arm, check.q, path.xy, meta)
         motion = certify_trajectory(scenario, planner_name, trajectory)
     except NoPath as e:
-        raise RunFailed(f"no_path_{e.reason}", str(e)) from None
+        raise RunFailed(f"no_path_{e.reason}", str(e), budget_ended=e.budget_kind) from None
     except PathRejected as e:
         raise RunFailed("path_rejected", str(e)) from None
     except TrajectoryCollides as e:
@@ -312,6 +323,11 @@ def _base_row(spec: RunSpec, scenario: Scenario | None, suite: str, commit: str)
     table = scenario.planners.get(spec.planner) if scenario is not None else None
     options = dict(table.table) if table is not None else {}
     budget = options.get("budget_s", 1.0)
+
+    def work(key: str) -> int:
+        v = options.get(key, 0)
+        return v if isinstance(v, int) and not isinstance(v, bool) else -1
+
     env = _environment()
     versions = json.loads(env["versions"])
     versions["planar2r_commit"] = commit
@@ -333,6 +349,8 @@ def _base_row(spec: RunSpec, scenario: Scenario | None, suite: str, commit: str)
         "planner_kind": str(options.get("kind", spec.planner)),
         "planner_options": json.dumps(options, sort_keys=True, default=str),
         "budget_s": float(budget) if isinstance(budget, int | float) else math.nan,
+        "budget_checks": work("budget_checks"),
+        "budget_iterations": work("budget_iterations"),
         "seed": spec.seed,
         "success": False,
         "failure_reason": "",
@@ -350,7 +368,12 @@ def _outcome(run_fn: RunFn, scenario: Scenario, spec: RunSpec) -> dict[str, Any]
     try:
         out = dict(run_fn(scenario, spec.planner, spec.seed))
     except RunFailed as e:
-        out = {"success": False, "failure_reason": e.reason, "failure_detail": e.detail}
+        out = {
+            "success": False,
+            "failure_reason": e.reason,
+            "failure_detail": e.detail,
+            "budget_ended": e.budget_ended,
+        }
     except ScenarioError as e:
         out = {"success": False, "failure_reason": "bad_planner_table", "failure_detail": str(e)}
     except MemoryError:

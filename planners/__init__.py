@@ -8,6 +8,7 @@ exposes it as ``PLANNER``. The scenario keeps each ``[planners.NAME]`` table as 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 import pkgutil
@@ -16,7 +17,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,8 +34,16 @@ if TYPE_CHECKING:
     from harness.scenario import Scenario
 
 __all__ = [
+    "BUDGET_KINDS",
     "DEFAULT_BUDGET_S",
+    "MAX_BUDGET_CHECKS",
+    "MAX_BUDGET_ITERATIONS",
+    "MAX_BUDGET_S",
+    "MAX_SEEDS",
     "NO_PATH_REASONS",
+    "WORK_UNITS",
+    "Budget",
+    "BudgetTracker",
     "NoPath",
     "PathCheck",
     "PathRejected",
@@ -55,8 +64,20 @@ FloatArray = NDArray[np.float64]
 ENDPOINT_TOLERANCE_CM = 1e-6
 FK_TOLERANCE_CM = 1e-6
 DEFAULT_BUDGET_S = 1.0
+#: Longest wall-clock budget a planner table may ask for: an hour [s].
+MAX_BUDGET_S = 3600.0
+#: Largest work budgets a planner table may ask for: a billion pose checks (hours of the
+#: slowest checker) and a hundred million iterations of a planner's main loop.
+MAX_BUDGET_CHECKS = 1_000_000_000
+MAX_BUDGET_ITERATIONS = 100_000_000
+#: Most seeds one planner table may run.
+MAX_SEEDS = 10_000
 RANDOMISED_SEEDS = 20
 NO_PATH_REASONS = ("budget", "start_enclosed", "goal_enclosed", "disconnected", "clearance")
+#: Which budget ended a run that spent one: the wall clock, or a count of work.
+BUDGET_KINDS = ("time", "work")
+#: The work units a budget can count: pose validity checks, main-loop iterations.
+WORK_UNITS = ("checks", "iterations")
 
 
 class PlanningError(HarnessError):
@@ -73,16 +94,158 @@ class NoPath(PlanningError):
             ``"disconnected"`` (start and goal lie in different parts of the free space),
             ``"clearance"`` (the required clearance margin leaves no room).
         detail: one human sentence, or "".
+        budget_kind: for reason ``"budget"``, which budget ended the run: ``"time"`` (the
+            wall clock, ``budget_s``) or ``"work"`` (a count of checks or iterations, which
+            does not depend on the machine's load); "" for every other reason. A budget
+            NoPath raised without a kind is a wall-clock one.
     """
 
-    def __init__(self, planner: str, reason: str, detail: str = "") -> None:
+    def __init__(
+        self, planner: str, reason: str, detail: str = "", *, budget_kind: str = ""
+    ) -> None:
         if reason not in NO_PATH_REASONS:
             raise ValueError(f"reason must be one of {', '.join(NO_PATH_REASONS)} (got {reason!r})")
+        if reason == "budget":
+            budget_kind = budget_kind or "time"
+            if budget_kind not in BUDGET_KINDS:
+                raise ValueError(
+                    f"budget_kind must be one of {', '.join(BUDGET_KINDS)} (got {budget_kind!r})"
+                )
+        elif budget_kind:
+            raise ValueError(f"only reason 'budget' has a budget_kind (got {budget_kind!r})")
         self.planner = planner
         self.reason = reason
         self.detail = detail
-        tail = f" ({detail})" if detail else ""
+        self.budget_kind = budget_kind
+        label = f"{budget_kind} budget spent" if budget_kind else ""
+        tail = ": ".join(part for part in (label, detail) if part)
+        tail = f" ({tail})" if tail else ""
         super().__init__(f"planner {planner!r}: no path: {reason}{tail}")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What one planning run may spend; the run ends on whichever limit comes first.
+
+    The work limits count what the planner computes, not how fast the machine computes it:
+    a deterministic planner (or a randomised one with a fixed seed) stopped by a work limit
+    gives the same result on an idle and on a loaded machine. The wall clock stays as a
+    backstop.
+
+    Attributes:
+        time_s: wall-clock budget [s], in (0, :data:`MAX_BUDGET_S`].
+        checks: pose validity checks the run may perform (the unit of
+            :attr:`PlanStats.collision_checks`) [checks], or None for no such limit.
+        iterations: iterations of the planner's main loop (expansions, optimiser steps or
+            epochs; the unit of :attr:`PlanStats.iterations`), or None for no such limit.
+    """
+
+    time_s: float = DEFAULT_BUDGET_S
+    checks: int | None = None
+    iterations: int | None = None
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.time_s) and 0.0 < self.time_s <= MAX_BUDGET_S):
+            raise ValueError(
+                f"time_s must be a number of seconds in (0, {MAX_BUDGET_S:g}] (got {self.time_s!r})"
+            )
+        for name, most in (("checks", MAX_BUDGET_CHECKS), ("iterations", MAX_BUDGET_ITERATIONS)):
+            v = getattr(self, name)
+            if v is not None and (
+                isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= most
+            ):
+                raise ValueError(
+                    f"{name} must be None or a whole number in [1, {most:,}] (got {v!r})"
+                )
+
+    @property
+    def work(self) -> tuple[str, ...]:
+        """The work units this budget limits, a subset of :data:`WORK_UNITS`."""
+        return tuple(u for u in WORK_UNITS if getattr(self, u) is not None)
+
+    def describe(self) -> str:
+        """The limits in words, e.g. ``"20,000 checks or 30 s"``."""
+        parts = [f"{getattr(self, u):,} {u}" for u in self.work]
+        return " or ".join([*parts, f"{self.time_s:g} s"])
+
+
+class BudgetTracker:
+    """The clock and the work limits of one planning run: the one place a budget is judged.
+
+    A planner makes one with :meth:`Planner.track_budget` when its run starts and calls
+    :meth:`check` with its counters wherever it can stop (after each expansion, round or
+    phase); with only the counts at the end, one call there makes the work budget exact
+    all the same, since the counts of a deterministic run do not depend on the load.
+
+    Attributes:
+        planner: the planner's name, for the NoPath.
+        budget: the run's limits.
+        t0: when the run started (``time.perf_counter()``) [s].
+    """
+
+    def __init__(self, planner: str, budget: Budget) -> None:
+        self.planner = planner
+        self.budget = budget
+        self.t0 = time.perf_counter()
+
+    def elapsed_s(self) -> float:
+        """Wall-clock time since the run started [s]."""
+        return time.perf_counter() - self.t0
+
+    def time_left_s(self) -> float:
+        """Wall-clock budget left [s]; <= 0 when spent."""
+        return self.budget.time_s - self.elapsed_s()
+
+    def checks_left(self, used: int) -> int | None:
+        """Checks left after ``used`` of them (may be <= 0), or None without a check limit."""
+        return None if self.budget.checks is None else self.budget.checks - used
+
+    def iterations_left(self, used: int) -> int | None:
+        """Iterations left after ``used``, or None without an iteration limit."""
+        return None if self.budget.iterations is None else self.budget.iterations - used
+
+    def spent(self, *, checks: int = 0, iterations: int = 0) -> str:
+        """Which budget the counts so far overrun: "work", else "time", else "".
+
+        Work is judged first, so that a run over both always says "work", whatever the load.
+
+        Args:
+            checks: pose validity checks performed so far [checks].
+            iterations: main-loop iterations so far.
+        """
+        b = self.budget
+        if (b.checks is not None and checks > b.checks) or (
+            b.iterations is not None and iterations > b.iterations
+        ):
+            return "work"
+        return "time" if self.elapsed_s() > b.time_s else ""
+
+    def check(self, *, checks: int = 0, iterations: int = 0) -> None:
+        """End the run with a budget NoPath if :meth:`spent` says a budget is overrun.
+
+        Raises:
+            NoPath: reason ``"budget"`` with ``budget_kind`` "work" or "time".
+        """
+        kind = self.spent(checks=checks, iterations=iterations)
+        if kind:
+            self.fail(kind, checks=checks, iterations=iterations)
+
+    def fail(self, kind: str, *, checks: int = 0, iterations: int = 0, why: str = "") -> NoReturn:
+        """Raise the budget NoPath of ``kind`` ("time" or "work"), with the counts in words.
+
+        Raises:
+            NoPath: always.
+        """
+        b = self.budget
+        if kind == "work":
+            used = [f"{checks:,} checks of {b.checks:,}"] if b.checks is not None else []
+            if b.iterations is not None:
+                used.append(f"{iterations:,} iterations of {b.iterations:,}")
+            detail = ", ".join(used)
+        else:
+            detail = f"took {self.elapsed_s():.3g} s of {b.time_s:g} s"
+        detail = f"{why}; {detail}" if why else detail
+        raise NoPath(self.planner, "budget", detail, budget_kind=kind)
 
 
 class PathRejected(PlanningError):
@@ -285,19 +448,47 @@ class Planner(ABC):
     budget nor a seed, :meth:`generate`, which the default :meth:`solve` times. A planner never
     reads files or draws.
 
+    A planner that honours a work budget lists its units in ``work_units`` (a subset of
+    :data:`WORK_UNITS`) and judges it with :meth:`track_budget`; the table's
+    ``budget_checks`` / ``budget_iterations`` are refused for a planner that does not.
+
     Attributes:
         name: the planner's name in the scenario.
-        budget_s: the planning time budget from the table's ``budget_s`` [s].
+        budget: the run's limits from the table's ``budget_s``, ``budget_checks`` and
+            ``budget_iterations``.
         seeds: how many seeds the benchmark table runs, from the table's ``seeds``.
     """
 
     kind: ClassVar[str]
     deterministic: ClassVar[bool] = True
+    work_units: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self.budget_s = DEFAULT_BUDGET_S
+        self.budget = Budget()
         self.seeds = 1 if self.deterministic else RANDOMISED_SEEDS
+
+    @property
+    def budget_s(self) -> float:
+        """The wall-clock budget of :attr:`budget` [s]."""
+        return self.budget.time_s
+
+    @budget_s.setter
+    def budget_s(self, value: float) -> None:
+        self.budget = dataclasses.replace(self.budget, time_s=value)
+
+    def accepted_work_units(self) -> tuple[str, ...]:
+        """The work units this configured planner can stop on (``work_units`` by default)."""
+        return type(self).work_units
+
+    def track_budget(self, budget_s: float) -> BudgetTracker:
+        """Start judging one run: :attr:`budget`'s work limits, ``budget_s`` [s] of wall clock.
+
+        Call it when the run starts (the clock starts here), then
+        ``tracker.check(checks=..., iterations=...)`` with the run's counters wherever the
+        run can stop, and at its end.
+        """
+        return BudgetTracker(self.name, dataclasses.replace(self.budget, time_s=budget_s))
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -397,9 +588,13 @@ def planner_class(kind: str) -> type[Planner]:
 def build_planner(scenario: Scenario, name: str) -> Planner:
     """Build the planner of the scenario's ``[planners.NAME]`` table.
 
-    The registry reads ``kind`` and the options common to every planner, ``budget_s`` (> 0,
-    default :data:`DEFAULT_BUDGET_S`) and ``seeds`` (>= 1; default 1, or 20 for a randomised
-    planner); the planner class reads the rest, and any key nobody read is an error.
+    The registry reads ``kind`` and the options common to every planner: ``budget_s`` (the
+    wall-clock budget [s], in (0, :data:`MAX_BUDGET_S`], default :data:`DEFAULT_BUDGET_S`),
+    ``budget_checks`` and ``budget_iterations`` (work budgets, from 1 to
+    :data:`MAX_BUDGET_CHECKS` / :data:`MAX_BUDGET_ITERATIONS`, default none; only for a
+    planner whose ``work_units`` name them) and ``seeds`` (1 to :data:`MAX_SEEDS`; default 1,
+    or 20 for a randomised planner); the planner class reads the rest, and any key nobody
+    read is an error.
 
     Raises:
         ScenarioError: no such planner, an unknown kind, or a bad field, naming the file,
@@ -412,12 +607,26 @@ def build_planner(scenario: Scenario, name: str) -> Planner:
         cls = planner_class(kind)
     except KeyError as e:
         fields.fail("kind", str(e.args[0]), kind)
-    budget = fields.number("budget_s", DEFAULT_BUDGET_S, positive=True)
+    time_s = fields.number("budget_s", DEFAULT_BUDGET_S, positive=True, maximum=MAX_BUDGET_S)
+    checks = fields.optional_integer("budget_checks", minimum=1, maximum=MAX_BUDGET_CHECKS)
+    iterations = fields.optional_integer(
+        "budget_iterations", minimum=1, maximum=MAX_BUDGET_ITERATIONS
+    )
     default_seeds = 1 if cls.deterministic else RANDOMISED_SEEDS
-    seeds = fields.integer("seeds", default_seeds, minimum=1)
+    seeds = fields.integer("seeds", default_seeds, minimum=1, maximum=MAX_SEEDS)
     planner = cls.from_fields(name, fields)
     fields.finish()
-    planner.budget_s, planner.seeds = budget, seeds
+    budget = Budget(time_s, checks, iterations)
+    accepted = planner.accepted_work_units()
+    for unit in budget.work:
+        if unit not in accepted:
+            known = ", ".join(f"budget_{u}" for u in accepted) or "none: only budget_s"
+            fields.fail(
+                f"budget_{unit}",
+                f"this {kind} planner cannot stop on {unit}; its work budgets: {known}",
+                getattr(budget, unit),
+            )
+    planner.budget, planner.seeds = budget, seeds
     return planner
 
 

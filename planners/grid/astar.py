@@ -9,11 +9,10 @@ shortest on that graph. It is reported as found, without smoothing: the gap betw
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 from harness.scenario import Scenario
-from planners import NoPath, PlanStats, SampledPath, Solution
+from planners import PlanStats, SampledPath, Solution
 from planners.grid._freespace import FreeSpace, Grid
 from planners.grid.shortest import TipGridPlanner, grid_route, resample
 
@@ -28,22 +27,30 @@ class AStarPlanner(TipGridPlanner):
     Scenario inputs (``[planners.NAME]`` with ``kind = "astar"``), all optional:
     ``resolution_cm`` (grid spacing, default 0.5), ``connectivity`` (8 or 16, default 8),
     ``safety_cm`` (clearance kept on top of ``[task] min_clearance_cm``, default 0.01),
-    ``sample_step_cm`` (output sample spacing, default 0.1).
+    ``sample_step_cm`` (output sample spacing, default 0.1); work budgets
+    ``budget_checks`` (tip points classified: the grid, then the segment tests) and
+    ``budget_iterations`` (nodes expanded, summed over the lazy-validation rounds).
     """
 
     kind = "astar"
+    work_units = ("checks", "iterations")
     default_resolution_cm = DEFAULT_RESOLUTION_CM
     default_connectivity = 8
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         """Search the grid; deterministic, so ``seed`` is unused.
 
+        The work budget is judged after the grid is classified and after the search, on the
+        counted checks and expansions, so a run over it ends the same way on any machine.
+
         Raises:
-            NoPath: no route on the grid, or ``budget`` when the search outlasts ``budget_s``.
+            NoPath: no route on the grid, or ``budget`` when the search outlasts ``budget_s``
+                (kind "time") or its work budget (kind "work").
         """
-        t0 = time.perf_counter()
+        tracker = self.track_budget(budget_s)
         space = FreeSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
         grid = Grid.build(space, self.resolution_cm)
+        tracker.check(checks=space.checks)
         route = grid_route(
             scenario,
             space,
@@ -52,9 +59,8 @@ class AStarPlanner(TipGridPlanner):
             connectivity=self.connectivity,
             search="astar",
         )
-        elapsed = time.perf_counter() - t0
-        if elapsed > budget_s:
-            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        tracker.check(checks=space.checks, iterations=route.expanded)
+        elapsed = tracker.elapsed_s()
         u, xy = resample(route.xy, self.sample_step_cm)
         stats = PlanStats(
             time_s=elapsed,

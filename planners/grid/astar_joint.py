@@ -12,7 +12,6 @@ through the stretched arm. Length is reported in tip space [cm] and joint space 
 from __future__ import annotations
 
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -87,10 +86,13 @@ class JointAStarPlanner(Planner):
     Scenario inputs (``[planners.NAME]`` with ``kind = "astar_joint"``), all optional:
     ``resolution_rad`` (grid spacing, default 0.02), ``safety_cm`` (clearance kept on top of
     ``[task] min_clearance_cm``, default 0.01), ``sample_step_rad`` (output sample spacing
-    along each joint, default 0.005).
+    along each joint, default 0.005); work budgets ``budget_checks`` (poses tested: the
+    grid, the end links and the lazy segment tests) and ``budget_iterations`` (nodes
+    expanded over the lazy rounds), judged after the grid and after every search round.
     """
 
     kind = "astar_joint"
+    work_units = ("checks", "iterations")
 
     def __init__(
         self,
@@ -119,9 +121,10 @@ class JointAStarPlanner(Planner):
         """Search the joint grid; deterministic, so ``seed`` is unused.
 
         Raises:
-            NoPath: no route on the grid, or ``budget`` when it outlasts ``budget_s``.
+            NoPath: no route on the grid, or ``budget`` when it outlasts ``budget_s`` (kind
+                "time") or its work budget (kind "work").
         """
-        t0 = time.perf_counter()
+        tracker = self.track_budget(budget_s)
         arm = scenario.arm
         space = JointSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
         a1, wrap1 = _axis(*arm.shoulder_limits, self.resolution_rad)
@@ -129,6 +132,7 @@ class JointAStarPlanner(Planner):
         g1, g2 = np.meshgrid(a1, a2)
         nodes_q = np.stack([g1.ravel(), g2.ravel()], axis=1)
         free = space.free(nodes_q).reshape(g1.shape)
+        tracker.check(checks=space.checks)
         d1 = float(a1[1] - a1[0])
         d2 = float(a2[1] - a2[0])
         graph = grid_graph(free, (d1, d2), connectivity=8, wrap=(wrap1, wrap2))
@@ -171,10 +175,12 @@ class JointAStarPlanner(Planner):
                 )
             found = astar(graph.matrix(), n, n + 1, heuristic)
             expanded += found.expanded
+            tracker.check(checks=space.checks, iterations=expanded)
             if not math.isfinite(found.cost):
                 raise NoPath(self.name, "disconnected", "no route on the joint grid")
             q = _unwrap(points[found.nodes], wrap1, wrap2)
             ok = space.segments_free(q[:-1], q[1:], CHECK_STEP_RAD)
+            tracker.check(checks=space.checks, iterations=expanded)
             if ok.all():
                 break
             bad = {(int(found.nodes[k]), int(found.nodes[k + 1])) for k in np.flatnonzero(~ok)}
@@ -182,9 +188,7 @@ class JointAStarPlanner(Planner):
             graph = graph.without_edges(
                 np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
             )
-        elapsed = time.perf_counter() - t0
-        if elapsed > budget_s:
-            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        elapsed = tracker.elapsed_s()
         q_path = _resample_joint(q, self.sample_step_rad)
         _, tip = forward_kinematics(arm, q_path)
         tip[0], tip[-1] = scenario.start, scenario.goal

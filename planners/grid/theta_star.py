@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 from typing import Any
 
 import numpy as np
@@ -19,7 +18,7 @@ from numpy.typing import NDArray
 
 from harness.fields import Fields
 from harness.scenario import Scenario
-from planners import NoPath, Planner, PlanStats, SampledPath, Solution
+from planners import BudgetTracker, NoPath, Planner, PlanStats, SampledPath, Solution
 from planners.grid._freespace import FreeSpace, Grid
 from planners.grid._graph import grid_graph
 from planners.grid.shortest import DEFAULT_SAFETY_CM, DEFAULT_SAMPLE_STEP_CM, resample
@@ -39,14 +38,26 @@ def theta_star(
     *,
     planner: str,
     step_cm: float = LINE_OF_SIGHT_STEP_CM,
+    tracker: BudgetTracker | None = None,
 ) -> tuple[FloatArray, int]:
     """Theta* from ``start`` to ``goal`` over the free nodes of ``grid`` (8-connected).
+
+    Args:
+        space: the free region (its ``checks`` count the tests).
+        grid: its classified grid.
+        start: the start tip point [cm].
+        goal: the goal tip point [cm].
+        planner: name for messages.
+        step_cm: sample spacing of the line-of-sight tests [cm].
+        tracker: the run's budget, judged after each expansion on ``space.checks`` and the
+            expansions so far; None: no budget.
 
     Returns:
         (the path's vertices, shape (K, 2) [cm]; nodes expanded).
 
     Raises:
-        NoPath: the start or goal sees no free node, or no route joins them.
+        NoPath: the start or goal sees no free node, or no route joins them; ``budget`` when
+            ``tracker`` says a budget is spent.
     """
     graph = grid_graph(grid.free, (grid.resolution_cm,) * 2, connectivity=8)
     m = graph.matrix()
@@ -84,6 +95,8 @@ def theta_star(
             continue
         closed.add(k)
         expanded += 1
+        if tracker is not None:
+            tracker.check(checks=space.checks, iterations=expanded)
         if k == g_node:
             chain = [k]
             while chain[-1] != s_node:
@@ -109,10 +122,13 @@ class ThetaStarPlanner(Planner):
 
     Scenario inputs (``[planners.NAME]`` with ``kind = "theta_star"``), all optional:
     ``resolution_cm`` (grid spacing, default 0.5), ``safety_cm`` (clearance kept on top of
-    ``[task] min_clearance_cm``, default 0.01), ``sample_step_cm`` (output spacing, 0.1).
+    ``[task] min_clearance_cm``, default 0.01), ``sample_step_cm`` (output spacing, 0.1);
+    work budgets ``budget_checks`` (tip points classified) and ``budget_iterations`` (nodes
+    expanded), judged after the grid and after every expansion.
     """
 
     kind = "theta_star"
+    work_units = ("checks", "iterations")
 
     def __init__(
         self,
@@ -141,15 +157,18 @@ class ThetaStarPlanner(Planner):
         """Search the grid; deterministic, so ``seed`` is unused.
 
         Raises:
-            NoPath: no route, or ``budget`` when the search outlasts ``budget_s``.
+            NoPath: no route, or ``budget`` when the search outlasts ``budget_s`` (kind
+                "time") or its work budget (kind "work").
         """
-        t0 = time.perf_counter()
+        tracker = self.track_budget(budget_s)
         space = FreeSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
         grid = Grid.build(space, self.resolution_cm)
-        xy, expanded = theta_star(space, grid, scenario.start, scenario.goal, planner=self.name)
-        elapsed = time.perf_counter() - t0
-        if elapsed > budget_s:
-            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        tracker.check(checks=space.checks)
+        xy, expanded = theta_star(
+            space, grid, scenario.start, scenario.goal, planner=self.name, tracker=tracker
+        )
+        tracker.check(checks=space.checks, iterations=expanded)
+        elapsed = tracker.elapsed_s()
         u, samples = resample(xy, self.sample_step_cm)
         stats = PlanStats(
             time_s=elapsed,

@@ -90,10 +90,16 @@ class OptimisedCurvePlanner(Planner):
       move [cm], default 4);
     - ``constraint_samples``: windows of 8 curve samples where the clearance is imposed
       (default 32); ``margin_cm``: extra clearance at those samples so the certificate can
-      close between them [cm] (default 0.02); ``samples``: points of the returned path.
+      close between them [cm] (default 0.02); ``samples``: points of the returned path;
+    - work budgets: ``budget_iterations`` (SLSQP steps or metaheuristic epochs, summed over
+      the rounds; each round gets at most what is left) and ``budget_checks`` (the counted
+      clearance samples, ``evaluations x constraint samples`` plus the certificate's
+      intervals), judged after every optimiser round and certificate. The rounds are work
+      too: a curve not certified in ``MAX_ROUNDS`` rounds is a work-budget NoPath.
     """
 
     kind = "optimised"  # overridden by each planner module
+    work_units = ("checks", "iterations")
 
     def __init__(
         self,
@@ -218,16 +224,33 @@ class OptimisedCurvePlanner(Planner):
         return dataclasses.replace(problem, active=problem.window_constraints(theta0) < SCREEN_CM)
 
     def _optimise(
-        self, problem: CurveProblem, theta0: FloatArray, budget_s: float, seed: int
+        self,
+        problem: CurveProblem,
+        theta0: FloatArray,
+        budget_s: float,
+        seed: int,
+        *,
+        iterations_left: int | None = None,
+        evaluations_left: int | None = None,
     ) -> OptimiserRun:
+        """One optimiser round, its iterations and evaluations capped by what is left."""
+
+        def cap(n: int) -> int:
+            return n if iterations_left is None else min(n, iterations_left)
+
         if self.optimizer == "slsqp":
-            return run_slsqp(problem, theta0, max_iterations=SLSQP_ITERATIONS, budget_s=budget_s)
+            return run_slsqp(
+                problem, theta0, max_iterations=cap(SLSQP_ITERATIONS), budget_s=budget_s
+            )
+        evaluations = self.evaluations
+        if evaluations_left is not None:
+            evaluations = max(1, min(evaluations, evaluations_left))
         return run_metaheuristic(
             problem,
             theta0,
             self.optimizer,
-            epochs=self.epochs,
-            evaluations=self.evaluations,
+            epochs=cap(self.epochs),
+            evaluations=evaluations,
             population=self.population,
             budget_s=budget_s,
             seed=seed,
@@ -240,13 +263,15 @@ class OptimisedCurvePlanner(Planner):
 
         Raises:
             NoPath: ``"budget"`` when no certified curve was found in ``MAX_ROUNDS`` rounds
-                or within the budget; the reference's own reason when it has no path.
+                or within the work budget (kind "work") or within ``budget_s`` (kind
+                "time"); the reference's own reason when it has no path.
         """
         with single_blas_thread():
             return self._solve(scenario, budget_s=budget_s, seed=seed)
 
     def _solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         t0 = time.perf_counter()
+        tracker = self.track_budget(budget_s)
         self.curve, self.certificate = None, None
         try:
             reference = self.reference(scenario)
@@ -263,32 +288,56 @@ class OptimisedCurvePlanner(Planner):
         cert_time = 0.0
         cert: CurveCertificate | None = None
         run: OptimiserRun | None = None
+        checks = 0  # clearance samples of the rounds so far, and certificate intervals
+        ended = "work"  # what ends the loop without a certified curve: its rounds, or time
         for _ in range(MAX_ROUNDS):
             left = budget_s - (time.perf_counter() - t0)
             if left <= 0.0:
+                ended = "time"
+                break
+            iterations_left = tracker.iterations_left(iterations)
+            checks_left = tracker.checks_left(checks)
+            if (iterations_left is not None and iterations_left <= 0) or (
+                checks_left is not None and checks_left <= 0
+            ):
                 break
             rounds += 1
             problem = self._problem(scenario, model, theta, required + margin, k)
             t_run = time.perf_counter() - t0
-            run = self._optimise(problem, theta, left, seed)
+            run = self._optimise(
+                problem,
+                theta,
+                left,
+                seed,
+                iterations_left=iterations_left,
+                evaluations_left=None if checks_left is None else checks_left // (k * WINDOW),
+            )
             for t, length in run.history:
                 if not history or length < history[-1][1]:
                     history.append((t_run + t, length))
             iterations += run.iterations
             evaluations += run.evaluations
+            checks += run.evaluations * k * WINDOW
+            tracker.check(checks=checks, iterations=iterations)
             theta = run.theta
             if problem.worst(theta) < -0.5 * margin:
                 continue  # a sample left out by the screening came to bind: screen again
             t_cert = time.perf_counter()
             cert = certify_curve(model, theta, scenario.arm, scenario.obstacles, required)
             cert_time += time.perf_counter() - t_cert
+            checks += cert.intervals
+            tracker.check(checks=checks, iterations=iterations)
             if cert.ok:
                 break
             margin, k = 2.0 * margin, 2 * k
         elapsed = time.perf_counter() - t0
         if cert is None or run is None or not cert.ok:
             why = cert.reason if cert is not None else "no optimiser round fitted the budget"
-            raise NoPath(self.name, "budget", f"{self.optimizer}: {why}")
+            if ended == "work" and cert is not None and rounds == MAX_ROUNDS:
+                why = f"not certified in {MAX_ROUNDS} rounds ({why})"
+            tracker.fail(
+                ended, checks=checks, iterations=iterations, why=f"{self.optimizer}: {why}"
+            )
         if not history or run.length_cm < history[-1][1]:
             history.append((elapsed, run.length_cm))  # the certified result itself
         self.curve = model.curve(theta)
@@ -301,7 +350,7 @@ class OptimisedCurvePlanner(Planner):
             time_s=elapsed,
             iterations=iterations,
             states=0,
-            collision_checks=evaluations * k * WINDOW + cert.intervals,
+            collision_checks=checks,
             deterministic=self.optimizer == "slsqp",
             history=tuple(history),
             extra={

@@ -12,7 +12,10 @@ Scenario inputs (``[planners.NAME]`` with ``kind = "ompl"``):
 - ``safety_cm``: clearance kept on top of ``[task] min_clearance_cm`` (default 0.01, as
   ``shortest`` keeps), so that the timed trajectory, which cuts the samples' corners by
   micrometres, stays clear where a simplified path hugs an obstacle;
-- plus the common ``budget_s`` and ``seeds``.
+- plus the common ``budget_s``, ``seeds`` and ``budget_checks``: a work budget of state
+  validity checks during planning (the simplifier's come after it, as its time does); with
+  it a run for a seed ends on the same check whatever the load, so it repeats exactly.
+  ``prm_star`` cannot take it (its solution thread cannot run a Python condition).
 
 The path comes back sampled at most 0.25 cm apart at the tip (joint space: at any link
 point), with joint angles ``q`` in joint space. No exact solution within the budget is
@@ -26,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from harness.kinematics import forward_kinematics
-from planners import NoPath, Planner, PlanStats, SampledPath, Solution
+from planners import Planner, PlanStats, SampledPath, Solution
 from planners.sampling._ompl_adapter import (
     ANYTIME,
     PLANNERS,
@@ -61,6 +64,7 @@ class OmplPlanner(Planner):
 
     kind = "ompl"
     deterministic = False
+    work_units = ("checks",)
 
     def __init__(
         self,
@@ -108,6 +112,10 @@ class OmplPlanner(Planner):
             safety_cm=safety,
         )
 
+    def accepted_work_units(self) -> tuple[str, ...]:
+        """Checks, except for prm_star (see :func:`run_ompl`'s ``max_checks``)."""
+        return () if self.planner == "prm_star" else self.work_units
+
     def inputs(self) -> dict[str, Any]:
         """The OMPL planner, space, simplification switch, motion resolution and safety gap."""
         return {
@@ -119,16 +127,20 @@ class OmplPlanner(Planner):
         }
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
-        """Plan with OMPL under ``budget_s`` [s] (simplification after it) and ``seed``.
+        """Plan with OMPL under ``budget_s`` [s] and the check budget (simplification after
+        them) and ``seed``.
 
         ``stats.time_s`` is the time in OMPL's planner and simplifier; building the problem
         (and the kernels' one-time load) is left out.
 
         Raises:
-            NoPath: reason "budget" when OMPL has no exact solution when the budget is spent.
+            NoPath: reason "budget" when OMPL has no exact solution when the budget is spent:
+                kind "work" when the check budget stopped it, else "time".
         """
         if not budget_s > 0.0:
             raise ValueError(f"budget_s must be positive (got {budget_s!r})")
+        tracker = self.track_budget(budget_s)
+        max_checks = self.budget.checks if "checks" in self.accepted_work_units() else None
         run = run_ompl(
             scenario,
             planner=self.planner,
@@ -138,13 +150,17 @@ class OmplPlanner(Planner):
             seed=seed,
             simplify=self.simplify,
             safety_cm=self.safety_cm,
+            max_checks=max_checks,
         )
         if not run.solved:
-            raise NoPath(
-                self.name,
-                "budget",
-                f"OMPL {self.planner} in {self.space} space has no exact solution after "
-                f"{run.solve_time_s:.3g} s ({run.status}, {run.checks} checks)",
+            kind = "work" if max_checks is not None and run.checks >= max_checks else "time"
+            # A work-ended detail holds counts only, so that it repeats on any machine.
+            after = f"{run.checks:,} checks" if kind == "work" else f"{run.solve_time_s:.3g} s"
+            tracker.fail(
+                kind,
+                checks=run.checks,
+                why=f"OMPL {self.planner} in {self.space} space has no exact solution after "
+                f"{after} ({run.status})",
             )
         path, extra = self._sampled(scenario, run)
         stats = PlanStats(
