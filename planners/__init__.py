@@ -50,6 +50,7 @@ __all__ = [
     "PlanResult",
     "PlanStats",
     "Planner",
+    "PlannerFields",
     "PlanningError",
     "SampledPath",
     "Solution",
@@ -541,6 +542,24 @@ class Planner(ABC):
         return PlanResult(self.name, self.kind, sol.path, check, sol.stats)
 
 
+class PlannerFields(Fields):
+    """The :class:`Fields` of one ``[planners.NAME]`` table, with the scenario it belongs to.
+
+    Options whose bounds follow from the scenario (a grid spacing, from the workspace size)
+    read ``scenario``; a table read without one (a planner built from defaults) is bounded
+    by the default workspace.
+
+    Attributes:
+        scenario: the scenario whose table this is.
+    """
+
+    def __init__(self, scenario: Scenario, name: str) -> None:
+        super().__init__(
+            scenario.planner(name).table, file=scenario.source, path=f"planners.{name}"
+        )
+        self.scenario = scenario
+
+
 def _family_modules() -> list[str]:
     """Dotted names of every planner module here and in subpackages, skipping ``_`` names."""
     names = []
@@ -591,27 +610,30 @@ def build_planner(scenario: Scenario, name: str) -> Planner:
     The registry reads ``kind`` and the options common to every planner: ``budget_s`` (the
     wall-clock budget [s], in (0, :data:`MAX_BUDGET_S`], default :data:`DEFAULT_BUDGET_S`),
     ``budget_checks`` and ``budget_iterations`` (work budgets, from 1 to
-    :data:`MAX_BUDGET_CHECKS` / :data:`MAX_BUDGET_ITERATIONS`, default none; only for a
-    planner whose ``work_units`` name them) and ``seeds`` (1 to :data:`MAX_SEEDS`; default 1,
-    or 20 for a randomised planner); the planner class reads the rest, and any key nobody
-    read is an error.
+    :data:`MAX_BUDGET_CHECKS` / :data:`MAX_BUDGET_ITERATIONS`, default none; read only for
+    a planner whose ``work_units`` name them, unknown keys elsewhere) and ``seeds`` (1 to
+    :data:`MAX_SEEDS`; default 1, or 20 for a randomised planner); the planner class reads
+    the rest, and any key nobody read is an error.
 
     Raises:
         ScenarioError: no such planner, an unknown kind, or a bad field, naming the file,
             the field and the value.
     """
-    spec = scenario.planner(name)
-    fields = Fields(spec.table, file=scenario.source, path=f"planners.{name}")
+    fields = PlannerFields(scenario, name)
     kind = fields.string("kind", name)
     try:
         cls = planner_class(kind)
     except KeyError as e:
         fields.fail("kind", str(e.args[0]), kind)
     time_s = fields.number("budget_s", DEFAULT_BUDGET_S, positive=True, maximum=MAX_BUDGET_S)
-    checks = fields.optional_integer("budget_checks", minimum=1, maximum=MAX_BUDGET_CHECKS)
-    iterations = fields.optional_integer(
-        "budget_iterations", minimum=1, maximum=MAX_BUDGET_ITERATIONS
-    )
+    # A planner without a work budget does not read its fields: they are unknown keys there.
+    checks = iterations = None
+    if "checks" in cls.work_units:
+        checks = fields.optional_integer("budget_checks", minimum=1, maximum=MAX_BUDGET_CHECKS)
+    if "iterations" in cls.work_units:
+        iterations = fields.optional_integer(
+            "budget_iterations", minimum=1, maximum=MAX_BUDGET_ITERATIONS
+        )
     default_seeds = 1 if cls.deterministic else RANDOMISED_SEEDS
     seeds = fields.integer("seeds", default_seeds, minimum=1, maximum=MAX_SEEDS)
     planner = cls.from_fields(name, fields)

@@ -22,6 +22,12 @@ from harness.fields import Fields
 from harness.kinematics import forward_kinematics, inverse_kinematics
 from harness.scenario import Scenario
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners.grid._bounds import (
+    axis_size,
+    read_joint_resolution,
+    read_safety,
+    read_sample_step_rad,
+)
 from planners.grid._graph import astar, grid_graph
 from planners.grid.shortest import DEFAULT_SAFETY_CM, MAX_LAZY_ROUNDS
 
@@ -73,10 +79,9 @@ class JointSpace:
 
 def _axis(lo: float, hi: float, step: float) -> tuple[FloatArray, bool]:
     """Grid values over [lo, hi]; a range of a full turn or more wraps round."""
+    n = axis_size(lo, hi, step)
     if hi - lo >= 2.0 * math.pi - 1e-12:
-        n = max(round(2.0 * math.pi / step), 3)
         return np.asarray(lo + (2.0 * math.pi / n) * np.arange(n), dtype=np.float64), True
-    n = math.floor((hi - lo) / step + 1e-9) + 1
     return np.asarray(lo + step * np.arange(n), dtype=np.float64), False
 
 
@@ -109,12 +114,11 @@ class JointAStarPlanner(Planner):
 
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> JointAStarPlanner:
-        """Read ``resolution_rad``, ``safety_cm`` and ``sample_step_rad``."""
-        res = fields.number("resolution_rad", DEFAULT_RESOLUTION_RAD, positive=True)
-        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
-        if safety < 0.0:
-            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
-        step = fields.number("sample_step_rad", DEFAULT_SAMPLE_STEP_RAD, positive=True)
+        """Read ``resolution_rad``, ``safety_cm`` and ``sample_step_rad`` within the bounds of
+        :mod:`planners.grid._bounds` (the joint grid holds at most ``MAX_GRID_POINTS``)."""
+        res = read_joint_resolution(fields, "resolution_rad", DEFAULT_RESOLUTION_RAD)
+        safety = read_safety(fields, DEFAULT_SAFETY_CM)
+        step = read_sample_step_rad(fields, DEFAULT_SAMPLE_STEP_RAD)
         return cls(name, resolution_rad=res, safety_cm=safety, sample_step_rad=step)
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:

@@ -335,15 +335,17 @@ class TipGridPlanner(Planner):
 
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> Self:
-        """Read ``resolution_cm``, ``connectivity``, ``safety_cm`` and ``sample_step_cm``."""
-        res = fields.number("resolution_cm", cls.default_resolution_cm, positive=True)
+        """Read ``resolution_cm``, ``connectivity``, ``safety_cm`` and ``sample_step_cm``,
+        each within the bounds of :mod:`planners.grid._bounds` (the grid over the workspace
+        holds at most ``MAX_GRID_POINTS`` nodes)."""
+        from planners.grid._bounds import read_safety, read_sample_step_cm, read_tip_resolution
+
+        res = read_tip_resolution(fields, "resolution_cm", cls.default_resolution_cm)
         conn = fields.integer("connectivity", cls.default_connectivity)
         if conn not in (8, 16):
             fields.fail("connectivity", "must be 8 or 16", conn)
-        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
-        if safety < 0.0:
-            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
-        step = fields.number("sample_step_cm", DEFAULT_SAMPLE_STEP_CM, positive=True)
+        safety = read_safety(fields, DEFAULT_SAFETY_CM)
+        step = read_sample_step_cm(fields, DEFAULT_SAMPLE_STEP_CM)
         return cls(
             name, resolution_cm=res, connectivity=conn, safety_cm=safety, sample_step_cm=step
         )

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from harness.fields import Fields
 from harness.scenario import Scenario
 from planners import BudgetTracker, NoPath, Planner, PlanStats, SampledPath, Solution
+from planners.grid._bounds import read_safety, read_sample_step_cm, read_tip_resolution
 from planners.grid._freespace import FreeSpace, Grid
 from planners.grid._graph import grid_graph
 from planners.grid.shortest import DEFAULT_SAFETY_CM, DEFAULT_SAMPLE_STEP_CM, resample
@@ -145,12 +146,11 @@ class ThetaStarPlanner(Planner):
 
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> ThetaStarPlanner:
-        """Read ``resolution_cm``, ``safety_cm`` and ``sample_step_cm``."""
-        res = fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True)
-        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
-        if safety < 0.0:
-            fields.fail("safety_cm", "must be >= 0 [cm]", safety)
-        step = fields.number("sample_step_cm", DEFAULT_SAMPLE_STEP_CM, positive=True)
+        """Read ``resolution_cm``, ``safety_cm`` and ``sample_step_cm`` within the bounds of
+        :mod:`planners.grid._bounds`."""
+        res = read_tip_resolution(fields, "resolution_cm", DEFAULT_RESOLUTION_CM)
+        safety = read_safety(fields, DEFAULT_SAFETY_CM)
+        step = read_sample_step_cm(fields, DEFAULT_SAMPLE_STEP_CM)
         return cls(name, resolution_cm=res, safety_cm=safety, sample_step_cm=step)
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.fields import MAX_SAMPLES
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
 from planners.optimised._blas import single_blas_thread
 from planners.optimised._clearance import CurveCertificate, certify_curve
@@ -54,6 +55,17 @@ DEFAULT_EVALUATIONS = 300
 DEFAULT_POPULATION = 15
 DEFAULT_SEARCH_RADIUS_CM = 4.0
 SLSQP_ITERATIONS = 100
+#: Bounds on the options (see :meth:`OptimisedCurvePlanner.common_options`). Epochs and
+#: evaluations: a metaheuristic run of hours at about a millisecond an evaluation;
+#: population: the evaluations of ten epochs at most; constraint windows: doubled by each
+#: of MAX_ROUNDS rounds, 1,024 make 262,144 samples an evaluation in the last; search radius
+#: and margin: the paper's 100 cm workspace width and half its 20 cm link.
+MAX_EPOCHS = 100_000
+MAX_EVALUATIONS = 10_000_000
+MAX_POPULATION = 10_000
+MAX_CONSTRAINT_SAMPLES = 1024
+MAX_SEARCH_RADIUS_CM = 100.0
+MAX_MARGIN_CM = 10.0
 WINDOW = 8  # samples per constraint window
 SCREEN_CM = 1.5  # SLSQP imposes only the sampled constraints this close to binding
 
@@ -154,20 +166,30 @@ class OptimisedCurvePlanner(Planner):
         optimizer = fields.string("optimizer", "slsqp")
         if optimizer not in OPTIMIZERS:
             fields.fail("optimizer", f"must be one of {', '.join(OPTIMIZERS)}", optimizer)
-        margin = fields.number("margin_cm", DEFAULT_MARGIN_CM, positive=True)
+        margin = fields.number("margin_cm", DEFAULT_MARGIN_CM, positive=True, maximum=MAX_MARGIN_CM)
         return {
             "optimizer": optimizer,
-            "epochs": fields.integer("epochs", DEFAULT_EPOCHS, minimum=1),
-            "evaluations": fields.integer("evaluations", DEFAULT_EVALUATIONS, minimum=1),
-            "population": fields.integer("population", DEFAULT_POPULATION, minimum=5),
+            "epochs": fields.integer("epochs", DEFAULT_EPOCHS, minimum=1, maximum=MAX_EPOCHS),
+            "evaluations": fields.integer(
+                "evaluations", DEFAULT_EVALUATIONS, minimum=1, maximum=MAX_EVALUATIONS
+            ),
+            "population": fields.integer(
+                "population", DEFAULT_POPULATION, minimum=5, maximum=MAX_POPULATION
+            ),
             "search_radius_cm": fields.number(
-                "search_radius_cm", DEFAULT_SEARCH_RADIUS_CM, positive=True
+                "search_radius_cm",
+                DEFAULT_SEARCH_RADIUS_CM,
+                positive=True,
+                maximum=MAX_SEARCH_RADIUS_CM,
             ),
             "constraint_samples": fields.integer(
-                "constraint_samples", DEFAULT_CONSTRAINT_SAMPLES, minimum=8
+                "constraint_samples",
+                DEFAULT_CONSTRAINT_SAMPLES,
+                minimum=8,
+                maximum=MAX_CONSTRAINT_SAMPLES,
             ),
             "margin_cm": margin,
-            "samples": fields.integer("samples", DEFAULT_SAMPLES, minimum=2),
+            "samples": fields.integer("samples", DEFAULT_SAMPLES, minimum=2, maximum=MAX_SAMPLES),
         }
 
     def inputs(self) -> dict[str, Any]:

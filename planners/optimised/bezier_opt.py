@@ -15,12 +15,14 @@ if TYPE_CHECKING:
 __all__ = ["PLANNER", "OptimisedBezierPlanner", "RandomisedBezierPlanner", "bezier_planner"]
 
 DEFAULT_DEGREE = 6
+#: Highest degree: 29 free control points, beyond which the Bernstein basis loses digits.
+MAX_DEGREE = 30
 
 
 class OptimisedBezierPlanner(OptimisedCurvePlanner):
     """A rational Bezier curve of ``degree`` (default 6, so 5 free control points).
 
-    Scenario inputs (``[planners.NAME]`` with ``kind = "bezier_opt"``): ``degree`` (>= 2)
+    Scenario inputs (``[planners.NAME]`` with ``kind = "bezier_opt"``): ``degree`` (2 to 30)
     and the options of :class:`OptimisedCurvePlanner`.
     """
 
@@ -35,7 +37,7 @@ class OptimisedBezierPlanner(OptimisedCurvePlanner):
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> OptimisedBezierPlanner:
         """Read ``degree`` and the common options."""
-        degree = fields.integer("degree", DEFAULT_DEGREE, minimum=2)
+        degree = fields.integer("degree", DEFAULT_DEGREE, minimum=2, maximum=MAX_DEGREE)
         return bezier_planner(name, degree=degree, **cls.common_options(fields))
 
     def model(self, scenario: Scenario) -> CurveModel:

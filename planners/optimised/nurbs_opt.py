@@ -16,14 +16,17 @@ __all__ = ["PLANNER", "OptimisedNurbsPlanner", "RandomisedNurbsPlanner", "nurbs_
 
 DEFAULT_ORDER = 4
 DEFAULT_POINTS = 8
+#: Highest order (degree 9) and most control points: far past any path of the paper's scenes.
+MAX_ORDER = 10
+MAX_POINTS = 100
 
 
 class OptimisedNurbsPlanner(OptimisedCurvePlanner):
     """A NURBS of ``order`` (default 4, cubic) over ``control_points`` points (default 8).
 
     The knot vector is open uniform. Scenario inputs (``[planners.NAME]`` with
-    ``kind = "nurbs_opt"``): ``order`` (>= 2), ``control_points`` (a count, >= order and
-    >= 3) and the options of :class:`OptimisedCurvePlanner`.
+    ``kind = "nurbs_opt"``): ``order`` (2 to 10), ``control_points`` (a count, >= order,
+    3 to 100) and the options of :class:`OptimisedCurvePlanner`.
     """
 
     kind = "nurbs_opt"
@@ -44,8 +47,8 @@ class OptimisedNurbsPlanner(OptimisedCurvePlanner):
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> OptimisedNurbsPlanner:
         """Read ``order``, ``control_points`` and the common options."""
-        order = fields.integer("order", DEFAULT_ORDER, minimum=2)
-        n_points = fields.integer("control_points", DEFAULT_POINTS, minimum=3)
+        order = fields.integer("order", DEFAULT_ORDER, minimum=2, maximum=MAX_ORDER)
+        n_points = fields.integer("control_points", DEFAULT_POINTS, minimum=3, maximum=MAX_POINTS)
         if n_points < order:
             fields.fail(
                 "control_points",

@@ -7,9 +7,10 @@ Scenario inputs (``[planners.NAME]`` with ``kind = "ompl"``):
 - ``space``: ``"tip"`` (R^2 in the workspace, poses on the scenario's IK branch; default) or
   ``"joint"`` (the joint-limit box, either branch);
 - ``simplify``: run OMPL's path simplifier after planning (default true);
-- ``resolution_cm``: motion-validation step [cm] (default 0.1): the largest tip motion
-  (tip space) or link-point motion (joint space) between two checked states;
-- ``safety_cm``: clearance kept on top of ``[task] min_clearance_cm`` (default 0.01, as
+- ``resolution_cm``: motion-validation step [cm] (default 0.1, from 0.001 to 10): the
+  largest tip motion (tip space) or link-point motion (joint space) between two checked
+  states;
+- ``safety_cm``: clearance kept on top of ``[task] min_clearance_cm`` (0 to 10 cm; default 0.01, as
   ``shortest`` keeps), so that the timed trajectory, which cuts the samples' corners by
   micrometres, stays clear where a simplified path hugs an obstacle;
 - plus the common ``budget_s``, ``seeds`` and ``budget_checks``: a work budget of state
@@ -49,6 +50,12 @@ __all__ = ["PLANNER", "OmplPlanner"]
 
 DEFAULT_RESOLUTION_CM = 0.1
 DEFAULT_SAFETY_CM = 0.01
+#: Bounds on the motion-validation step [cm]: the finest checks a motion across the
+#: paper's 112 cm workspace diagonal 112,000 times; the coarsest is a fifth of a link.
+MIN_RESOLUTION_CM = 0.001
+MAX_RESOLUTION_CM = 10.0
+#: Largest extra clearance [cm]: half the paper's 20 cm link; more leaves no free space.
+MAX_SAFETY_CM = 10.0
 
 
 class OmplPlanner(Planner):
@@ -100,15 +107,20 @@ class OmplPlanner(Planner):
         space = fields.string("space", "tip")
         if space not in SPACES:
             fields.fail("space", f"unknown space; known: {', '.join(SPACES)}", space)
-        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM)
+        safety = fields.number("safety_cm", DEFAULT_SAFETY_CM, maximum=MAX_SAFETY_CM)
         if safety < 0.0:
             fields.fail("safety_cm", "must be >= 0 [cm]", safety)
+        resolution = fields.number(
+            "resolution_cm", DEFAULT_RESOLUTION_CM, positive=True, maximum=MAX_RESOLUTION_CM
+        )
+        if resolution < MIN_RESOLUTION_CM:
+            fields.fail("resolution_cm", f"must be at least {MIN_RESOLUTION_CM:g} [cm]", resolution)
         return cls(
             name,
             planner=planner,
             space=space,
             simplify=fields.boolean("simplify", True),
-            resolution_cm=fields.number("resolution_cm", DEFAULT_RESOLUTION_CM, positive=True),
+            resolution_cm=resolution,
             safety_cm=safety,
         )
 

@@ -194,7 +194,7 @@ def test_a_table_sets_the_work_budget_and_a_planner_without_one_refuses_it(
         '[planners.prm]\nkind = "ompl"\nplanner = "prm_star"\nbudget_checks = 10\n',
     )
     assert build_planner(sc, "a").budget == Budget(30.0, checks=5000, iterations=7)
-    with pytest.raises(ScenarioError, match=r"budgets.toml: planners.line.budget_checks: .*only"):
+    with pytest.raises(ScenarioError, match=r"budgets.toml: planners.line.budget_checks: unknown"):
         build_planner(sc, "line")
     with pytest.raises(ScenarioError, match=r"planners.prm.budget_checks: this ompl planner"):
         build_planner(sc, "prm")
