@@ -38,6 +38,12 @@ class InputFileError(HarnessError):
     """An input data file is unreadable or one of its fields is invalid.
 
     The message names the file, the dotted field path and the offending value.
+
+    Attributes:
+        file: the file, or "<input>".
+        field: the dotted field path, or "" for the whole file.
+        message: what is wrong, without the file, field and value.
+        value: the offending value, or ``...`` when none is shown.
     """
 
     def __init__(
@@ -50,6 +56,7 @@ class InputFileError(HarnessError):
     ) -> None:
         self.file = str(file) if file is not None else "<input>"
         self.field = field
+        self.message = message
         self.value = value
         where = f"{self.file}: {field}" if field else self.file
         shown = "" if value is ... else f" (got {_show(value)})"

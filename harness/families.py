@@ -32,11 +32,11 @@ from typing import Any
 
 import numpy as np
 
-from harness.errors import InputFileError
+from harness.errors import InputFileError, ScenarioError
 from harness.fields import Fields, is_plain_name
 from harness.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
 from harness.kinematics import Arm
-from harness.scenario import MAX_FILE_BYTES, Scenario, Workspace, parse_scenario
+from harness.scenario import Scenario, Workspace, parse_scenario, read_toml_file
 from harness.workspace import PointClass, analyse_workspace, classify_points
 
 __all__ = [
@@ -46,6 +46,7 @@ __all__ = [
     "Reference",
     "Suite",
     "SuiteError",
+    "check_suite_planners",
     "generate_scenario",
     "load_suite",
     "reference_path",
@@ -157,23 +158,18 @@ class Suite:
 def load_suite(path: str | Path) -> Suite:
     """Read and check a suite file.
 
+    The suite is checked whole, before anything is generated: the file keeps the limits of
+    a scenario file (size, nesting), and every planner table is built as a generated
+    scenario will carry it (:func:`check_suite_planners`).
+
     Raises:
-        SuiteError: naming the file, the field and the value: unreadable or not TOML, an
-            unknown family (the known ones are listed), a count <= 0, a seed that is not a
-            whole number from 0 to 2**63 - 1, a planner name that is not a plain word, an
-            unknown planner kind.
+        SuiteError: naming the file, the field and the value: unreadable, too large, nested
+            too deeply or not TOML, an unknown family (the known ones are listed), a count
+            <= 0, a seed that is not a whole number from 0 to 2**63 - 1, a planner name that
+            is not a plain word, an unknown planner kind, or any bad planner option.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise SuiteError(path, "", f"cannot read the file: {e.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise SuiteError(path, "", f"is larger than {MAX_FILE_BYTES:,} bytes")
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise SuiteError(path, "", f"not valid TOML: {e}") from None
+    raw, data = read_toml_file(path, error=SuiteError, what="a suite is a few lines of TOML")
     from planners import planner_class
 
     top = Fields(data, file=path, error=SuiteError)
@@ -214,7 +210,7 @@ def load_suite(path: str | Path) -> Suite:
     if not planners:
         top.fail("planners", "at least one [planners.NAME] table is needed")
     top.finish()
-    return Suite(
+    suite = Suite(
         name=name,
         description=description,
         seed=int(seed),
@@ -223,6 +219,31 @@ def load_suite(path: str | Path) -> Suite:
         source=path,
         digest=hashlib.sha256(raw).hexdigest(),
     )
+    check_suite_planners(suite)
+    return suite
+
+
+def check_suite_planners(suite: Suite) -> None:
+    """Build every planner table of the suite against a probe: its first family's first
+    scenario, drawn as the sweep will draw it but without the reference planner.
+
+    A bad option (an unknown key, a value out of bounds) is then found before any scenario
+    is generated, and named in the suite file: the ``planners.NAME.KEY`` of a scenario is
+    the same path in the suite.
+
+    Raises:
+        SuiteError: naming the suite file, the planner's field and the value.
+    """
+    from planners import build_planner
+
+    family = suite.counts[0][0]
+    probe = generate_scenario(suite, family, 0, reference=False)
+    scenario = parse_scenario(tomllib.loads(probe.toml), file=suite.source)
+    for name in suite.planners:
+        try:
+            build_planner(scenario, name)
+        except ScenarioError as e:
+            raise SuiteError(suite.source, e.field, e.message, value=e.value) from None
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from harness.errors import ScenarioError
+from harness.errors import InputFileError, ScenarioError
 from harness.fields import MAX_TABLES, Fields, is_plain_name
 from harness.geometry import Circle, ConvexPolygon, FieldError, Obstacle, Rectangle
 from harness.kinematics import Arm
@@ -31,6 +31,7 @@ __all__ = [
     "Workspace",
     "load_scenario",
     "parse_scenario",
+    "read_toml_file",
 ]
 
 SCENARIO_FORMAT = 1
@@ -352,6 +353,56 @@ def _bracket_depth(text: str) -> int:
     return deepest
 
 
+def read_toml_file(
+    path: str | Path,
+    *,
+    error: type[InputFileError] = ScenarioError,
+    what: str = "a scenario is a few kB of TOML",
+) -> tuple[bytes, dict[str, Any]]:
+    """Read a small TOML input file with the limits every input file here keeps.
+
+    The file is refused before parsing when it is larger than :data:`MAX_FILE_BYTES`, is not
+    UTF-8, or nests arrays or tables deeper than :data:`MAX_NESTING` (the parser recurses
+    once per level).
+
+    Args:
+        path: the file.
+        error: the error class to raise (a :class:`ScenarioError` by default).
+        what: what such a file usually holds, for the size message.
+
+    Returns:
+        (the file's bytes, the parsed TOML).
+
+    Raises:
+        InputFileError: of class ``error``, naming the file: unreadable, too large, not
+            UTF-8, nested too deeply or not valid TOML.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise error(path, "", f"cannot read the file: {e.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise error(path, "", f"is larger than {MAX_FILE_BYTES:,} bytes; {what}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise error(path, "", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
+    depth = _bracket_depth(text)
+    if depth > MAX_NESTING:
+        raise error(
+            path, "", f"nests arrays or tables {depth} deep; at most {MAX_NESTING} are accepted"
+        )
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(path, "", f"not valid TOML: {e}") from None
+    except RecursionError:
+        raise error(path, "", "nests arrays or tables too deeply") from None
+    return raw, data
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario TOML file.
 
@@ -365,29 +416,6 @@ def load_scenario(path: str | Path) -> Scenario:
         ScenarioError: the file is missing, not valid TOML, or a field is invalid.
     """
     path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise ScenarioError(path, "", f"cannot read the file: {e.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError(
-            path, "", f"is larger than {MAX_FILE_BYTES:,} bytes; a scenario is a few kB of TOML"
-        )
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ScenarioError(path, "", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
-    depth = _bracket_depth(text)
-    if depth > MAX_NESTING:
-        raise ScenarioError(
-            path, "", f"nests arrays or tables {depth} deep; at most {MAX_NESTING} are accepted"
-        )
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(path, "", f"not valid TOML: {e}") from None
-    except RecursionError:
-        raise ScenarioError(path, "", "nests arrays or tables too deeply") from None
+    raw, data = read_toml_file(path)
     scenario = parse_scenario(data, file=path)
     return dataclasses.replace(scenario, digest=hashlib.sha256(raw).hexdigest())
