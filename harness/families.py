@@ -279,6 +279,7 @@ def reference_path(scenario: Scenario) -> Reference:
     that planner is not installed, existence comes from the acceptable grid's connectivity
     and the length is NaN.
     """
+    from harness.warmup import warm_kernels
     from planners import NoPath, PlanningError, planner_class
 
     try:
@@ -287,6 +288,7 @@ def reference_path(scenario: Scenario) -> Reference:
         exists = _grid_connected(scenario)
         return Reference(exists, math.nan, "grid-connectivity", "" if exists else "disconnected")
     planner = cls.from_fields("reference", Fields({}, file=scenario.source, path="reference"))
+    warm_kernels([planner.kind])  # numba's compilation stays out of the reference's budget
     try:
         solution = planner.solve(scenario, budget_s=REFERENCE_BUDGET_S, seed=0)
     except NoPath as e:

@@ -13,6 +13,7 @@ from harness.continuous import MotionCertificate, certify_joint_path
 from harness.errors import HarnessError
 from harness.scenario import Scenario
 from harness.trajectory import Trajectory, trajectory_from_path
+from harness.warmup import warm_kernels
 from harness.workspace import WorkspaceMap, analyse_workspace
 from planners import Planner, PlanResult, PlanStats, build_planner, check_path
 
@@ -191,6 +192,8 @@ def plan_scenario(
         planner = build_planner(scenario, planner_name)
     budget = planner.budget_s if budget_s is None else budget_s
     built = planner
+    # numba's compilation (or cache load) is not planning: done here, outside the budget.
+    warm_kernels([planner.kind])
     times: dict[str, StageTime] = {}
     if workspace is None:
         _, times["workspace"] = time_stage(lambda: analyse_workspace(scenario), repeats)

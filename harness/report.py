@@ -272,10 +272,12 @@ def worst_runs(
 
 
 def _replan(scenario: Any, planner: str, seed: int) -> np.ndarray | None:
+    from harness.warmup import warm_kernels
     from planners import PlanningError, build_planner
 
     try:
         p = build_planner(scenario, planner)
+        warm_kernels([p.kind])
         return p.solve(scenario, budget_s=p.budget_s, seed=seed).path.xy
     except (PlanningError, ValueError):
         return None

@@ -491,6 +491,7 @@ def run_batch(
     Returns:
         One row per run, in the order of ``specs``.
     """
+    from harness.warmup import warm_kernels
     from planners import known_kinds
 
     # Import every planner module here, once per worker: the children inherit them, and
@@ -513,6 +514,9 @@ def run_batch(
         budget = rows[-1]["budget_s"]
         timeouts.append(limits.run_timeout_s(budget if math.isfinite(budget) else 1.0))
         todo.append((pos, spec, scenario))
+    # Compile (or load) the batch's numba kernels here, before any run's budget starts: the
+    # children inherit them, and a warm worker pays nothing for the next batch.
+    warm_kernels({rows[pos]["planner_kind"] for pos, _, _ in todo})
     while todo:
         pid, reader = _fork(run_fn, todo, limits.memory_mb)
         deadline = time.monotonic() + timeouts[todo[0][0]]
