@@ -51,6 +51,7 @@ class Verdict:
 
 
 _VERDICTS = pytest.StashKey[list[Verdict]]()
+_FIGURES = pytest.StashKey[list[str]]()
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -72,6 +73,11 @@ def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict
         for bench in sorted(output_json["benchmarks"], key=lambda b: b["name"])
     ]
     config.stash[_VERDICTS] = verdicts
+    config.stash[_FIGURES] = [
+        f"{bench['name']}: {bench['extra_info']['figure']}"
+        for bench in sorted(output_json["benchmarks"], key=lambda b: b["name"])
+        if "figure" in bench.get("extra_info", {})
+    ]
     stats = {bench["name"]: bench["stats"] for bench in output_json["benchmarks"]}
     rows = []
     for v in verdicts:
@@ -109,7 +115,13 @@ def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict
 
 @pytest.hookimpl(trylast=True)
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
-    """After pytest-benchmark's table: each missed target, or that all were met."""
+    """After pytest-benchmark's table: the figures benchmarks measured inside a process
+    (numba's first-run and warm times), then each missed target, or that all were met."""
+    figures = config.stash.get(_FIGURES, [])
+    if figures:
+        terminalreporter.section("first-run and warm planning times")
+        for line in figures:
+            terminalreporter.write_line(line)
     verdicts = config.stash.get(_VERDICTS, None)
     if verdicts is None:
         if not config.getoption("benchmark_disable", False):
