@@ -4,18 +4,23 @@
 ``summary.csv`` (per planner: success rate with a 95% Wilson interval over the problems that
 have a path, median gap to the reference, median and 90th percentile planning time, failure
 reasons), ``success_vs_clutter.png``, ``gap_boxplot.png``, ``performance_profile.png``
-(share of problems solved against planning time) and ``worst_cases.png`` (each planner's
-worst runs drawn on their workspace maps, the path re-planned with the run's seed).
+(share of problems solved against planning time), ``worst_cases.png`` (each planner's
+worst runs drawn on their workspace maps, the path re-planned with the run's seed), and
+``reference_check.md`` / ``.csv``: every run that beats the reference planner ``shortest``
+(a success where the reference has no path, or a path shorter than the reference's by more
+than :data:`REFERENCE_TOLERANCE_CM`), which should be empty when the reference is right.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import itertools
 import math
+import tomllib
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,11 +41,24 @@ from harness.scenario import load_scenario
 from harness.sweep import read_runs
 from harness.workspace import PointClass, analyse_workspace
 
-__all__ = ["PlannerSummary", "summarise", "wilson_interval", "write_report"]
+__all__ = [
+    "REFERENCE_TOLERANCE_CM",
+    "PlannerSummary",
+    "ReferenceIssue",
+    "SweepReport",
+    "reference_check",
+    "summarise",
+    "wilson_interval",
+    "write_report",
+]
 
 #: z of a two-sided 95% interval.
 Z95 = 1.959963984540054
 WORST_PER_PLANNER = 3
+#: A path shorter than the reference's by more than this beats the reference [cm].
+REFERENCE_TOLERANCE_CM = 0.01
+#: The kind of the reference planner every gap and "path exists" is measured against.
+REFERENCE_KIND = "shortest"
 
 
 def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -326,8 +344,233 @@ def worst_cases_figure(sweep_dir: Path, rows: Sequence[dict[str, Any]]) -> Figur
     return fig
 
 
-def write_report(sweep_dir: Path, out_dir: Path) -> list[Path]:
-    """Write the summary table and figures of a sweep folder to ``out_dir``.
+@dataclass(frozen=True)
+class ReferenceIssue:
+    """One successful run that beats the reference: a row of the reference check.
+
+    Attributes:
+        scene: the scenario's name.
+        family: the scenario's family.
+        planner: the planner's name.
+        seed: the run's seed.
+        problem: ``"no path"`` (the reference has none), ``"reference failed"`` (the sweep's
+            reference run ended otherwise: a timeout, a crash) or ``"shorter"`` (than the
+            reference).
+        reference: which reference says so: ``"scenario file"`` (the generator's verdict,
+            ``path_exists`` and ``reference_length_cm``, the one every gap and success rate
+            uses), ``"shortest run"`` (the sweep's own run of the reference planner), or
+            ``"scenario file + shortest run"`` when both do (the figures are the file's).
+        length_cm: the planner's tip path length [cm].
+        reference_length_cm: the reference's length [cm]; NaN where it has no path.
+        reference_reason: why the reference has no path, or "".
+        difference_cm: reference length minus the planner's [cm] (> tolerance); NaN where the
+            reference has no length.
+    """
+
+    scene: str
+    family: str
+    planner: str
+    seed: int
+    problem: str
+    reference: str
+    length_cm: float
+    reference_length_cm: float
+    reference_reason: str
+    difference_cm: float
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and math.isfinite(x)
+
+
+def _num(x: Any) -> float:
+    """A length from a row [cm]; NaN where it is missing."""
+    return float(x) if isinstance(x, int | float) else math.nan
+
+
+def _issue(
+    row: Mapping[str, Any], problem: str, source: str, ref_len: float, why: str
+) -> ReferenceIssue:
+    """The reference-check row of a successful run ``row``."""
+    length = _num(row.get("length_cm"))
+    return ReferenceIssue(
+        scene=row["scenario"],
+        family=str(row.get("family", "")),
+        planner=row["planner"],
+        seed=int(row["seed"]),
+        problem=problem,
+        reference=source,
+        length_cm=length,
+        reference_length_cm=ref_len,
+        reference_reason=why,
+        difference_cm=ref_len - length if problem == "shorter" else math.nan,
+    )
+
+
+def reference_check(
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    reasons: Mapping[str, str | None] | None = None,
+    tolerance_cm: float = REFERENCE_TOLERANCE_CM,
+) -> list[ReferenceIssue]:
+    """Every successful run that beats the reference, against two references.
+
+    The scenario file's verdict (each row's ``path_exists`` and ``reference_length_cm``)
+    and the sweep's own run of the reference planner (kind ``shortest``; its lowest seed)
+    on the same scene. A run beats a reference where the reference has no path, or where
+    its ``length_cm`` is shorter than the reference's by more than ``tolerance_cm``. The
+    reference run is not checked against itself, but it is against the scenario file.
+
+    Args:
+        rows: sweep rows (:data:`harness.sweep.COLUMNS`); a missing column counts as empty.
+        reasons: per scene, the scenario file's no-path reason; None where the file holds no
+            verdict (the generator ran no reference), which skips the scenario-file check of
+            that scene's "no path". A scene not given: ``"path_exists = false"``.
+        tolerance_cm: how much shorter than the reference a path may be [cm].
+
+    Returns:
+        The issues, one per run and problem, sorted by scene, planner, seed and reference.
+    """
+    reasons = reasons or {}
+    ref_names = list(
+        dict.fromkeys(r["planner"] for r in rows if r.get("planner_kind") == REFERENCE_KIND)
+    )
+    ref_name = REFERENCE_KIND if REFERENCE_KIND in ref_names else next(iter(ref_names), None)
+    ref_runs: dict[str, Mapping[str, Any]] = {}
+    for r in sorted((r for r in rows if r["planner"] == ref_name), key=lambda r: r["seed"]):
+        ref_runs.setdefault(r["scenario"], r)
+    issues = []
+    for r in rows:
+        if not r.get("success"):
+            continue
+        scene, length = r["scenario"], _num(r.get("length_cm"))
+        file_len = r.get("reference_length_cm", math.nan)
+        if not r.get("path_exists"):
+            why = reasons.get(scene, "path_exists = false")
+            if why is not None:
+                issues.append(_issue(r, "no path", "scenario file", math.nan, why))
+        elif _finite(file_len) and file_len - length > tolerance_cm:
+            issues.append(_issue(r, "shorter", "scenario file", float(file_len), ""))
+        ref = ref_runs.get(scene)
+        if ref is None or r["planner"] == ref_name:
+            continue
+        if not ref.get("success"):
+            why = str(ref.get("failure_reason") or "")
+            # A timeout or a crash of the reference is no verdict, but still no ground truth.
+            problem = "no path" if why.startswith("no_path") else "reference failed"
+            issues.append(_issue(r, problem, "shortest run", math.nan, why or "failed"))
+        elif _finite(ref.get("length_cm")) and ref["length_cm"] - length > tolerance_cm:
+            issues.append(_issue(r, "shorter", "shortest run", float(ref["length_cm"]), ""))
+    # Where both references say the same of a run, one row names both (the file's figures).
+    merged: dict[tuple[str, str, int, str], ReferenceIssue] = {}
+    for i in issues:
+        key = (i.scene, i.planner, i.seed, i.problem)
+        if key in merged:
+            first = merged[key]
+            both = f"{first.reference} + {i.reference}"
+            merged[key] = dataclasses.replace(first, reference=both)
+        else:
+            merged[key] = i
+    return sorted(merged.values(), key=lambda i: (i.scene, i.planner, i.seed, i.reference))
+
+
+def reference_check_line(issues: Sequence[ReferenceIssue], path: Path | str) -> str:
+    """The one-line verdict of the reference check, as the report command prints it."""
+    scenes = len({i.scene for i in issues})
+    return (
+        f"reference check: {scenes} scenes where a planner beats the reference "
+        f"({len(issues)} rows; {path})"
+    )
+
+
+def reference_check_markdown(
+    issues: Sequence[ReferenceIssue], tolerance_cm: float = REFERENCE_TOLERANCE_CM
+) -> str:
+    """The reference check as a Markdown table, with its verdict line first."""
+    buf = io.StringIO()
+    buf.write("# Reference check\n\n")
+    buf.write(reference_check_line(issues, "reference_check.md") + "\n\n")
+    buf.write(
+        f"Every successful run where the reference planner ({REFERENCE_KIND}) has no path, or "
+        f"whose tip path is shorter than the reference's by more than {tolerance_cm:g} cm. "
+        "'scenario file' is the generator's verdict that every gap and success rate of the "
+        "summary uses; 'shortest run' is this sweep's own run of the reference. Difference: "
+        "reference length minus the planner's [cm].\n\n"
+    )
+    if not issues:
+        buf.write("None: no planner beats the reference.\n")
+        return buf.getvalue()
+    buf.write(
+        "| scene | family | planner | seed | what is wrong | reference | length [cm] | "
+        "reference [cm] | difference [cm] |\n"
+        "| --- | --- | --- | ---: | --- | --- | ---: | ---: | ---: |\n"
+    )
+    for i in issues:
+        ref = i.reference_reason if i.problem != "shorter" else f"{i.reference_length_cm:.4f}"
+        buf.write(
+            f"| {i.scene} | {i.family} | {i.planner} | {i.seed} | {i.problem} | {i.reference} "
+            f"| {i.length_cm:.4f} | {ref} | {_fmt(i.difference_cm, '.4f')} |\n"
+        )
+    return buf.getvalue()
+
+
+def reference_check_csv(issues: Sequence[ReferenceIssue]) -> str:
+    """The reference check as CSV, one line per issue (floats round-trip)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "scene", "family", "planner", "seed", "problem", "reference", "length_cm",
+            "reference_length_cm", "reference_reason", "difference_cm",
+        ]
+    )  # fmt: skip
+    for i in issues:
+        w.writerow(
+            [
+                i.scene, i.family, i.planner, i.seed, i.problem, i.reference, repr(i.length_cm),
+                repr(i.reference_length_cm), i.reference_reason, repr(i.difference_cm),
+            ]
+        )  # fmt: skip
+    return buf.getvalue()
+
+
+def _no_path_reasons(sweep_dir: Path, rows: Sequence[Mapping[str, Any]]) -> dict[str, str | None]:
+    """The scenario file's no-path reason of each scene whose rows say it has no path."""
+    out: dict[str, str | None] = {}
+    for scene in dict.fromkeys(r["scenario"] for r in rows if not r.get("path_exists")):
+        try:
+            text = (sweep_dir / "scenarios" / f"{scene}.toml").read_text(encoding="utf-8")
+            g = tomllib.loads(text).get("generated", {})
+        except (OSError, tomllib.TOMLDecodeError):
+            continue
+        if g.get("reference_planner") == "none":
+            out[scene] = None  # generated without a reference: no verdict to check
+        else:
+            out[scene] = str(g.get("no_path_reason") or "path_exists = false")
+    return out
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What :func:`write_report` wrote.
+
+    Attributes:
+        written: every file written.
+        reference_issues: the rows of the reference check.
+        reference_check: the reference check's Markdown file.
+    """
+
+    written: list[Path]
+    reference_issues: list[ReferenceIssue]
+    reference_check: Path
+
+    def reference_line(self) -> str:
+        """The reference check's verdict in one line (see :func:`reference_check_line`)."""
+        return reference_check_line(self.reference_issues, self.reference_check)
+
+
+def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
+    """Write the summary table, the reference check and the figures of a sweep to ``out_dir``.
 
     Raises:
         SweepError: ``sweep_dir`` holds no sweep.
@@ -342,6 +585,14 @@ def write_report(sweep_dir: Path, out_dir: Path) -> list[Path]:
         ),
         _write_text(output_path(out_dir, "summary.csv"), summary_csv(summaries)),
     ]
+    issues = reference_check(rows, reasons=_no_path_reasons(sweep_dir, rows))
+    check_md = _write_text(
+        output_path(out_dir, "reference_check.md"), reference_check_markdown(issues)
+    )
+    written += [
+        check_md,
+        _write_text(output_path(out_dir, "reference_check.csv"), reference_check_csv(issues)),
+    ]
     for fname, fig in (
         ("success_vs_clutter.png", success_vs_clutter_figure(rows)),
         ("gap_boxplot.png", gap_boxplot_figure(rows)),
@@ -349,7 +600,7 @@ def write_report(sweep_dir: Path, out_dir: Path) -> list[Path]:
         ("worst_cases.png", worst_cases_figure(sweep_dir, rows)),
     ):
         written.append(save_figure(fig, output_path(out_dir, fname)))
-    return written
+    return SweepReport(written, issues, check_md)
 
 
 def _write_text(path: Path, text: str) -> Path:

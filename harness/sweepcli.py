@@ -52,8 +52,9 @@ def _sweep(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from harness.report import write_report
 
-    written = write_report(Path(args.sweep_dir), Path(args.out))
-    print(f"wrote {len(written)} files to {args.out}/")
+    report = write_report(Path(args.sweep_dir), Path(args.out))
+    print(f"wrote {len(report.written)} files to {args.out}/")
+    print(report.reference_line())
     return 0
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from harness.cli import main
 from harness.families import generate_scenario, load_suite
-from harness.report import summarise, wilson_interval, worst_runs
+from harness.report import reference_check, summarise, wilson_interval, worst_runs
 from harness.sweep import _write_part
 
 SUITE = """format = 1
@@ -135,3 +135,114 @@ def test_a_report_of_a_folder_without_a_sweep_is_refused(tmp_path, capsys) -> No
 
 def test_no_runs_have_no_interval() -> None:
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def _run(scene: str, planner: str, **fields) -> dict:
+    """One sweep row of a scene that has a path of reference length 30 cm."""
+    kind = "shortest" if planner == "shortest" else "line"
+    row = {
+        "run_id": f"{scene}/{planner}/0", "suite": "rep", "scenario": scene, "family": "open",
+        "planner": planner, "planner_kind": kind, "seed": 0, "success": True,
+        "failure_reason": "", "path_exists": True, "reference_length_cm": 30.0,
+        "length_cm": 30.0, "clutter": 0.0, "gap_pct": 0.0, "planning_time_s": 0.01,
+    }  # fmt: skip
+    row.update(fields)
+    return row
+
+
+def _check_rows() -> list[dict]:
+    """Hand-made rows, one scene per case of the reference check."""
+    return [
+        # Shorter than the scenario file's reference by 0.02 cm: listed.
+        _run("open_00000", "shortest"),
+        _run("open_00000", "line", length_cm=29.98),
+        # Shorter by 0.005 cm: within the tolerance, not listed.
+        _run("open_00001", "shortest"),
+        _run("open_00001", "line", length_cm=29.995),
+        # Successes where the scenario file says there is no path: both listed, the sweep's
+        # reference run too (it is checked against the file).
+        _run("open_00002", "shortest", path_exists=False, reference_length_cm=math.nan),
+        _run("open_00002", "line", path_exists=False, reference_length_cm=math.nan),
+        # A success where the sweep's own reference run found no path: listed.
+        _run("open_00003", "shortest", success=False, failure_reason="no_path_disconnected",
+             length_cm=math.nan),
+        _run("open_00003", "line"),
+        # Shorter than the sweep's reference run (31 cm) by 0.02 cm, equal to the file's.
+        _run("open_00004", "shortest", length_cm=31.0, reference_length_cm=30.98),
+        _run("open_00004", "line", length_cm=30.98, reference_length_cm=30.98),
+        # A failed run beats nothing.
+        _run("open_00005", "line", success=False, length_cm=math.nan, path_exists=False),
+    ]  # fmt: skip
+
+
+def test_the_reference_check_lists_the_runs_that_beat_the_reference() -> None:
+    found = reference_check(_check_rows(), reasons={"open_00002": "disconnected"})
+    got = [(i.scene, i.planner, i.problem, i.reference) for i in found]
+    assert got == [
+        ("open_00000", "line", "shorter", "scenario file + shortest run"),
+        ("open_00002", "line", "no path", "scenario file"),
+        ("open_00002", "shortest", "no path", "scenario file"),
+        ("open_00003", "line", "no path", "shortest run"),
+        ("open_00004", "line", "shorter", "shortest run"),
+    ]
+    shorter = found[0]
+    assert shorter.length_cm == 29.98 and shorter.reference_length_cm == 30.0
+    assert shorter.difference_cm == pytest.approx(0.02)
+    assert found[1].reference_reason == "disconnected" and math.isnan(found[1].difference_cm)
+    assert found[2].reference_reason == "disconnected"
+    assert found[3].reference_reason == "no_path_disconnected"
+    assert found[4].reference_length_cm == 31.0
+
+
+def test_the_reference_check_tolerance_and_unknown_verdicts() -> None:
+    rows = _check_rows()
+    # A looser tolerance drops the 0.02 cm cases; the no-path ones stay.
+    loose = reference_check(rows, tolerance_cm=0.03)
+    assert {i.problem for i in loose} == {"no path"}
+    # A scene generated without a reference has no verdict to check against.
+    unknown = reference_check(rows, reasons={"open_00002": None})
+    assert not [i for i in unknown if i.scene == "open_00002"]
+    # A reference run that timed out is no "no path", but the success is still listed.
+    timed_out = [_run("s", "shortest", success=False, failure_reason="timeout"), _run("s", "line")]
+    (issue,) = reference_check(timed_out)
+    assert issue.problem == "reference failed" and issue.reference_reason == "timeout"
+
+
+def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, capsys) -> None:
+    suite_file = tmp_path / "suite.toml"
+    suite_file.write_text(SUITE + '[planners.shortest]\nkind = "shortest"\n', encoding="utf-8")
+    suite = load_suite(suite_file)
+    sweep = tmp_path / "sweep"
+    (sweep / "scenarios").mkdir(parents=True)
+    rows = _check_rows()
+    for i in range(6):
+        g = generate_scenario(suite, "open", i, reference=False)
+        text = g.toml.replace('reference_planner = "none"', 'reference_planner = "shortest"')
+        if i == 2:
+            text = text.replace('no_path_reason = "unknown"', 'no_path_reason = "disconnected"')
+        (sweep / "scenarios" / f"{g.name}.toml").write_text(text, encoding="utf-8")
+    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
+    _write_part(sweep / "runs", "part-0.parquet", rows)
+    out = tmp_path / "report"
+    assert main(["report", str(sweep), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.strip().splitlines()
+    line = (
+        f"reference check: 4 scenes where a planner beats the reference "
+        f"(5 rows; {out / 'reference_check.md'})"
+    )
+    assert printed[-1] == line
+    md = (out / "reference_check.md").read_text(encoding="utf-8")
+    assert "reference check: 4 scenes where a planner beats the reference (5 rows;" in md
+    assert "| open_00000 | open | line | 0 | shorter | scenario file + shortest run | 29.9800 | " \
+        "30.0000 | 0.0200 |" in md  # fmt: skip
+    assert (
+        "| open_00002 | open | line | 0 | no path | scenario file | 30.0000 | disconnected |" in md
+    )
+    assert "open_00001" not in md
+    with (out / "reference_check.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["scene"], r["planner"], r["problem"]) for r in table] == [
+        (i.scene, i.planner, i.problem)
+        for i in reference_check(rows, reasons={"open_00002": "disconnected"})
+    ]
+    assert float(table[0]["difference_cm"]) == pytest.approx(0.02)
