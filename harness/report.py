@@ -474,12 +474,13 @@ def reference_check(
     return sorted(merged.values(), key=lambda i: (i.scene, i.planner, i.seed, i.reference))
 
 
-def reference_check_line(issues: Sequence[ReferenceIssue], path: Path | str) -> str:
-    """The one-line verdict of the reference check, as the report command prints it."""
+def reference_check_line(issues: Sequence[ReferenceIssue], path: Path | str | None = None) -> str:
+    """The one-line verdict of the reference check, naming its file when ``path`` is given."""
     scenes = len({i.scene for i in issues})
+    where = f"; {path}" if path is not None else ""
     return (
         f"reference check: {scenes} scenes where a planner beats the reference "
-        f"({len(issues)} rows; {path})"
+        f"({len(issues)} rows{where})"
     )
 
 
@@ -489,7 +490,7 @@ def reference_check_markdown(
     """The reference check as a Markdown table, with its verdict line first."""
     buf = io.StringIO()
     buf.write("# Reference check\n\n")
-    buf.write(reference_check_line(issues, "reference_check.md") + "\n\n")
+    buf.write(reference_check_line(issues) + "\n\n")
     buf.write(
         f"Every successful run where the reference planner ({REFERENCE_KIND}) has no path, or "
         f"whose tip path is shorter than the reference's by more than {tolerance_cm:g} cm. "

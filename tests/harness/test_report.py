@@ -232,7 +232,7 @@ def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, caps
     )
     assert printed[-1] == line
     md = (out / "reference_check.md").read_text(encoding="utf-8")
-    assert "reference check: 4 scenes where a planner beats the reference (5 rows;" in md
+    assert "\nreference check: 4 scenes where a planner beats the reference (5 rows)\n" in md
     assert "| open_00000 | open | line | 0 | shorter | scenario file + shortest run | 29.9800 | " \
         "30.0000 | 0.0200 |" in md  # fmt: skip
     assert (
