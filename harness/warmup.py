@@ -11,8 +11,9 @@ compiles nothing more).
 
 The kernels come in groups, warmed on demand:
 
-- ``"grid"``: the tip free-space and taut-string kernels of ``planners/grid`` (the grid
-  planners, and the optimised curves, which start from the ``shortest`` path);
+- ``"grid"``: the tip free-space and taut-string kernels of ``planners/grid`` and the serial
+  link-clearance batch its proof of disconnection uses (the grid planners, and the optimised
+  curves, which start from the ``shortest`` path);
 - ``"pose"``: the per-pose validity kernels of :mod:`harness.fastcheck` (the OMPL callbacks);
 - ``"batch"``: the batch methods of :class:`harness.fastcheck.FastChecker` (benchmarks and
   tests; no planner calls them). Two of them run in parallel threads, so a process that
@@ -143,6 +144,9 @@ def _warm_grid() -> None:
     space.segments_free(a, b, 1.0)
     space.bisect(a, np.array([[0.0, 1.0]]), np.zeros(1), np.ones(1), 2)
     _upper_hull(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0, 0.0]))
+    # The proof of disconnection (planners.grid._proof) measures link clearances in batches
+    # (a serial kernel: safe before a fork).
+    _checker().link_clearance(np.array([[0.5, -0.5]]))
 
 
 def _checker() -> FastChecker:

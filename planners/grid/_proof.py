@@ -194,11 +194,11 @@ def _witness_blocked(
     for d1, d2 in ((-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5), (0.5, 0.5)):
         corner = q + np.array([d1, d2]) * width
         pts = _link_point(arm, corner, link, rho)
-        sd = np.empty(len(q))
+        at_corner = np.empty(len(q))
         for j in np.unique(ob):
             sel = np.flatnonzero(ob == j)
-            sd[sel] = _point_signed_distance(scenario.obstacles[j], pts[sel])
-        worst = np.maximum(worst, sd)
+            at_corner[sel] = _point_signed_distance(scenario.obstacles[j], pts[sel])
+        worst = np.maximum(worst, at_corner)
     # Bilinear interpolation error of the point's path: widths squared over 8 times the
     # second derivatives, |d2x/dq1^2| <= l1 + rho (link 2) or rho (link 1), |d2x/dq2^2| <= rho.
     curl = np.where(
@@ -216,7 +216,7 @@ def _classify(
     half: tuple[float, float],
     margin_cm: float,
 ) -> NDArray[np.int8]:
-    """BLOCKED, MIXED or FREE for the cells centred at ``q`` (N, 2) [rad] of half-widths ``half``."""
+    """BLOCKED, MIXED or FREE for cells centred at ``q`` (N, 2) [rad], half-widths ``half``."""
     l1, l2 = scenario.arm.link_lengths
     d1 = l1 * half[0]
     d2 = l1 * half[0] + l2 * (half[0] + half[1])

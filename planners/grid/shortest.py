@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import functools
 import math
-import time
 from abc import abstractmethod
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -275,7 +274,9 @@ def _route(
     ``unresolved`` when even that proves nothing.
 
     Raises:
-        NoPath: ``disconnected`` (with the proof), ``clearance`` or ``unresolved``.
+        NoPath: ``disconnected`` (with the proof), ``clearance`` (a proof, where a route
+            exists without the scenario's margin or none is proved to keep the safety on
+            top of it) or ``unresolved``.
     """
     ladder = [resolution_cm]
     while (finer := ladder[-1] / REFINE_GRID) >= MIN_RESOLUTION_CM * (1 - 1e-9) and math.prod(
@@ -297,6 +298,15 @@ def _route(
         if k + 1 == min(PROVE_AFTER, len(ladder)):
             proof = prove_disconnected(scenario, scenario.min_clearance_cm)
             if proof is not None:
+                if scenario.min_clearance_cm > 0.0 and _route_without_margin(
+                    scenario, space, resolution_cm, connectivity, step_cm, planner
+                ):
+                    raise NoPath(
+                        planner,
+                        "clearance",
+                        "a route exists, but not with min_clearance_cm = "
+                        f"{scenario.min_clearance_cm:g} ({proof.describe()})",
+                    )
                 raise NoPath(planner, "disconnected", proof.describe())
     # An exhaustive search tests every edge of the grid, which costs more than the proof:
     # it runs only where the lazy rounds ran out and nothing was proved.
@@ -319,6 +329,31 @@ def _route(
         "unresolved",
         f"no route on grids of {searched}, and no proof that none exists",
     )
+
+
+def _route_without_margin(
+    scenario: Scenario,
+    space: FreeSpace,
+    resolution_cm: float,
+    connectivity: int,
+    step_cm: float,
+    planner: str,
+) -> bool:
+    """Whether a grid route exists with the safety alone, without the scenario's margin."""
+    bare = FreeSpace(scenario, space.margin_cm - scenario.min_clearance_cm)
+    try:
+        grid_route(
+            scenario,
+            bare,
+            Grid.build(bare, resolution_cm),
+            planner=planner,
+            connectivity=connectivity,
+            step_cm=step_cm,
+            exhaustive=False,
+        )
+    except NoPath:
+        return False
+    return True
 
 
 def shortest_path(
@@ -360,6 +395,7 @@ def shortest_path(
         # path longer than the shortest: start again from the route a finer grid finds.
         finer = route.resolution_cm / REFINE_GRID
         if math.prod(Grid.shape(scenario, finer)) <= MAX_GRID_NODES:
+            other: GridRoute | None
             try:
                 other = grid_route(
                     scenario,
@@ -372,7 +408,11 @@ def shortest_path(
             except NoPath:
                 other = None
             again = _taut_route(space, check, other, s) if other is not None else None
-            if again is not None and (found is None or again.length_cm < found.length_cm):
+            if (
+                other is not None
+                and again is not None
+                and (found is None or again.length_cm < found.length_cm)
+            ):
                 found, route = again, other
     if found is None:
         raise PlanningError(
@@ -478,14 +518,16 @@ class ShortestPlanner(TipGridPlanner):
     kind = "shortest"
     default_resolution_cm = DEFAULT_RESOLUTION_CM
     default_connectivity = 16
+    work_units = ("checks", "iterations")
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         """Find the shortest path; deterministic, so ``seed`` is unused.
 
         Raises:
-            NoPath: no free path, or ``budget`` when the search outlasts ``budget_s``.
+            NoPath: no free path, or ``budget`` when the search outlasts ``budget_s`` or its
+                work budget (tip points tested, refinement sweeps).
         """
-        t0 = time.perf_counter()
+        tracker = self.track_budget(budget_s)
         found = shortest_path(
             scenario,
             resolution_cm=self.resolution_cm,
@@ -493,9 +535,8 @@ class ShortestPlanner(TipGridPlanner):
             connectivity=self.connectivity,
             planner=self.name,
         )
-        elapsed = time.perf_counter() - t0
-        if elapsed > budget_s:
-            raise NoPath(self.name, "budget", f"took {elapsed:.3g} s of {budget_s:g} s")
+        tracker.check(checks=found.checks, iterations=found.sweeps)
+        elapsed = tracker.elapsed_s()
         u, xy = resample(found.xy, self.sample_step_cm)
         stats = PlanStats(
             time_s=elapsed,
@@ -509,6 +550,7 @@ class ShortestPlanner(TipGridPlanner):
                 "taut_length_cm": found.length_cm,
                 "margin_cm": found.margin_cm,
                 "resolution_cm": self.resolution_cm,
+                "stuck_corners": float(found.stuck),
             },
         )
         return Solution(SampledPath(u, xy), stats)

@@ -285,6 +285,7 @@ def test_a_refinement_that_fails_verification_is_rerun_finer(case1, monkeypatch)
     times finer, gives the same free path as an undisturbed run; cutting twice is an error."""
     from planners import PlanningError
     from planners.grid import shortest
+    from planners.grid._taut import Taut
 
     expected = shortest_path(case1)
     real = shortest.tighten
@@ -293,7 +294,7 @@ def test_a_refinement_that_fails_verification_is_rerun_finer(case1, monkeypatch)
     def cut_first(space, xy, settings):
         seen.append(settings.check_step_cm)
         if len(seen) == 1:
-            return np.asarray([xy[0], xy[-1]]), 1
+            return Taut(np.asarray([xy[0], xy[-1]]), 1, 0)
         return real(space, xy, settings)
 
     monkeypatch.setattr(shortest, "tighten", cut_first)
@@ -302,6 +303,6 @@ def test_a_refinement_that_fails_verification_is_rerun_finer(case1, monkeypatch)
     assert np.all(classify_points(case1, _dense(found.xy)).classes == PointClass.ACCEPTABLE)
     assert found.length_cm == pytest.approx(expected.length_cm, abs=1e-3)
 
-    monkeypatch.setattr(shortest, "tighten", lambda space, xy, s: (xy[[0, -1]], 1))
-    with pytest.raises(PlanningError, match="not free at the verification resolution"):
+    monkeypatch.setattr(shortest, "tighten", lambda space, xy, s: Taut(xy[[0, -1]], 1, 0))
+    with pytest.raises(PlanningError, match="no taut path is free at the verification resolution"):
         shortest_path(case1)
