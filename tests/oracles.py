@@ -223,14 +223,30 @@ def grid_shortest_bounds(
     i = np.concatenate([a, *extra_a])
     j = np.concatenate([b, *extra_b])
     w = np.concatenate([weights, *extra_w])
-    graph = coo_matrix((w, (i, j)), shape=(n + 2, n + 2)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=n, return_predecessors=True)
-    if not math.isfinite(dist[n + 1]):
-        raise ValueError("the oracle's grid joins no route from start to goal")
-    chain = [n + 1]
-    while chain[-1] != n:
-        chain.append(int(pred[chain[-1]]))
-    points = np.concatenate([nodes, ends])[chain[::-1]]
+    all_points = np.concatenate([nodes, ends])
+    # Edges tested coarsely can cross a thin forbidden sliver: test the route's edges at
+    # 0.01 cm, drop those that fail and search again, until the route is free.
+    for _ in range(200):
+        graph = coo_matrix((w, (i, j)), shape=(n + 2, n + 2)).tocsr()
+        dist, pred = dijkstra(graph, directed=False, indices=n, return_predecessors=True)
+        if not math.isfinite(dist[n + 1]):
+            raise ValueError("the oracle's grid joins no route from start to goal")
+        chain = [n + 1]
+        while chain[-1] != n:
+            chain.append(int(pred[chain[-1]]))
+        chain = chain[::-1]
+        points = all_points[chain]
+        fine = _segments_free_loop(scenario, points[:-1], points[1:], margin_cm, 0.01)
+        if fine.all():
+            break
+        c = np.asarray(chain)
+        u, v = c[:-1][~fine], c[1:][~fine]
+        size = n + 2
+        cut = np.concatenate([u * size + v, v * size + u])
+        keep = ~np.isin(i * size + j, cut)
+        i, j, w = i[keep], j[keep], w[keep]
+    else:
+        raise ValueError("the oracle's route kept crossing slivers")
     # Greedy shortcuts: from each kept vertex, the farthest later vertex it sees (screened
     # at 0.05 cm, the one kept tested at 0.01 cm: every kept segment is tested finely).
     kept, anchor = [points[0]], 0
