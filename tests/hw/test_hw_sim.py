@@ -14,13 +14,23 @@ from harness.trajectory import load_trajectory
 from hw.config import load_config
 from hw.errors import BoardResetError, HardwareError
 from hw.faultproxy import FaultyProxy
-from hw.link import Link
-from hw.plan import plan_steps
+from hw.link import Link, Status
+from hw.plan import TICK_HZ, plan_steps
 from hw.replay import run
 from hw.runner import configure_board, run_plan
-from hw.sim import SimulatedUno
+from hw.sim import SimulatedUno, read_pin_log
 from hw.stress import ramp_plan, run_stress, timing_errors_us
 from tests.conftest import PLANNED, ROOT
+from tests.hw.simwait import (
+    DEADLINE_S,
+    join_run,
+    sim_time_us,
+    stop_bytes_read_us,
+    wait_for,
+    wait_for_log,
+    wait_for_steps,
+    wait_until,
+)
 
 CONFIG = load_config()
 # Each pulse within this of its planned time: the plan's 4 us compression tolerance, plus
@@ -159,67 +169,105 @@ def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, pla
             assert f"at {counted} steps" in str(error)
 
 
+# The run is under way once the board reports each axis this far from its start (about
+# 0.8 s into case 1's and case 2's plans of 3.2 s and more).
+MOVED_STEPS = 150
+
+
 def _start_run(sim: SimulatedUno, plan):
+    """Run ``plan`` in a thread; ``moving`` is set once the board reports both axes moved."""
     from hw import protocol as p
 
     stream, link = _session(sim)
-    link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
-    stop = threading.Event()
+    start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
+    link.call(p.cmd_set_position(*start))
+    stop, moving = threading.Event(), threading.Event()
     box: dict = {}
+
+    def live(_elapsed_s: float, status: Status) -> None:
+        if status.state == "running" and all(
+            abs(status.position_steps[a] - start[a]) >= MOVED_STEPS for a in (0, 1)
+        ):
+            moving.set()
 
     def work() -> None:
         try:
-            box["report"] = run_plan(link, plan, stop=stop)
+            box["report"] = run_plan(link, plan, live=live, stop=stop)
         except BaseException as e:
             box["error"] = e
 
     thread = threading.Thread(target=work, daemon=True)
     thread.start()
-    return stream, stop, thread, box
+    return stream, link, stop, moving, thread, box
 
 
 def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
     traj = load_trajectory(planned["case1_bezier"])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
-        stream, stop, thread, box = _start_run(sim, plan)
-        time.sleep(1.2)
+        stream, link, stop, moving, thread, box = _start_run(sim, plan)
+        wait_for(moving, "the board reporting both axes moving")
         stop.set()
-        stopped_at = time.monotonic()
-        thread.join(10)
+        report = join_run(thread, box).get("report")
+        assert report is not None, box
+        got_stop = wait_for_log(
+            sim.pin_log,
+            lambda pins: stop_bytes_read_us(pins) is not None,
+            "the stop bytes",
+            link=link,
+        )
+        edge = stop_bytes_read_us(got_stop)
+        assert edge is not None
+        # Half a second of the board's own time after the stop: nothing may step in it.
+        later = wait_for_log(
+            sim.pin_log,
+            lambda pins: sim_time_us(pins) > edge + 0.5e6,
+            "0.5 s of simulated time after the stop",
+            link=link,
+        )
+        status = link.status()
         stream.close()
-        time.sleep(0.3)
         sim.close()
         pins = sim.pins()
-    report = box["report"]
     assert report.stopped and report.final.state == "error"
     assert report.final.errors & 0x22  # the stop bytes (e-stop) and the STOP frame
     assert not report.final.position_known  # an abrupt stop may have lost steps
     assert report.final.queue_depth == 0
+    # The counters stayed where the run left them, and so did the pulses on the pin log.
+    assert status.position_steps == report.final.position_steps and status.state == "error"
+    assert [later.step_us[a].size for a in (0, 1)] == [pins.step_us[a].size for a in (0, 1)]
+    planned_us = [ax.step_ticks / (TICK_HZ / 1e6) for ax in plan.axes]
+    first = int(np.argmin([planned_us[a][0] for a in (0, 1)]))  # the run's start, as planned
+    offset = pins.step_us[first][0] - planned_us[first][0]
     for a in (0, 1):
         counted = plan.axes[a].start_steps + pins.net_steps(a)
         assert report.final.position_steps[a] == counted
-        assert 0 < pins.step_us[a].size < plan.axes[a].step_ticks.size
-    # Nothing stepped after the stop: the last pulses of both axes are close together in time.
-    last = max(pins.step_us[0][-1], pins.step_us[1][-1])
-    assert time.monotonic() - stopped_at > 0.3 and last < pins.step_us[0][0] + 1.3e6
+        n = pins.step_us[a].size
+        assert 0 < n < plan.axes[a].step_ticks.size  # stopped mid-run
+        # Both at once, at the stop: each axis made every pulse planned before it (their
+        # times within the timing tolerance) and none after it (the receive interrupt's
+        # latency), so neither stopped early and neither ran on.
+        assert planned_us[a][n] + offset > edge - TIMING_TOLERANCE_US, (a, n)
+        assert pins.step_us[a][-1] < edge + TIMING_TOLERANCE_US, (a, pins.step_us[a][-1] - edge)
 
 
 def test_a_firmware_reset_mid_run_ends_the_run_with_a_clear_error(planned) -> None:
     traj = load_trajectory(planned["case2_nurbs"])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     with SimulatedUno() as sim:
-        stream, _, thread, box = _start_run(sim, plan)
-        time.sleep(1.0)
+        stream, _, _, moving, thread, box = _start_run(sim, plan)
+        wait_for(moving, "the board reporting both axes moving")
         sim.reset()
-        thread.join(10)
+        join_run(thread, box)
         stream.close()
         sim.close()
         pins = sim.pins()
     assert isinstance(box.get("error"), BoardResetError), box
     assert "reset during the run" in str(box["error"])
     assert pins.resets.size == 1
-    assert pins.step_us[0][pins.step_us[0] > pins.resets[0]].size == 0
+    for a in (0, 1):  # stepping until the reset, nothing after it
+        assert pins.step_us[a][pins.step_us[a] < pins.resets[0]].size >= MOVED_STEPS
+        assert pins.step_us[a][pins.step_us[a] > pins.resets[0]].size == 0
 
 
 def test_both_axes_at_10_khz_keep_every_pulse_within_20_us() -> None:
@@ -238,9 +286,8 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
         for axis in (0, 1):
             link.send(p.cmd_queue_move(axis, 2000, 50, 0, 0))
         link.send(p.cmd_start(1000))
-        link.flush(1.0)
-        time.sleep(0.3)
-        status = link.status()
+        link.flush(5.0)
+        status = wait_until(link, lambda s: s.state != "running")  # 50 ms of its time
         with pytest.raises(Exception, match="refused"):
             link.call(p.cmd_queue_move(0, 2000, 5, 0, 0))  # refused in the error state
         stream.close()
@@ -253,12 +300,14 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
     assert abs(pins.step_us[0][-1] - pins.step_us[1][-1]) < 20
 
 
-def test_ctrl_c_sends_a_stop_and_reads_the_counters_back(planned) -> None:
+def test_ctrl_c_sends_a_stop_and_reads_the_counters_back(planned, tmp_path) -> None:
     import os
     import signal
     import subprocess
     import sys
 
+    traj = load_trajectory(planned["case2_bezier"])
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -269,20 +318,29 @@ def test_ctrl_c_sends_a_stop_and_reads_the_counters_back(planned) -> None:
             "--quiet",
         ],
         cwd=ROOT,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "PLANAR2R_SIM_LOG_DIR": str(tmp_path)},
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
-    assert proc.stdout is not None
-    for line in proc.stdout:  # wait for the board to answer, then into the motion
-        if line.startswith("board:"):
-            break
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=20)
+    try:
+        # Into the motion: the simulated board has stepped (its pin log says so).
+        wait_for_steps(tmp_path / "pins.bin", 2 * MOVED_STEPS, proc=proc)
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, err = proc.communicate(timeout=DEADLINE_S)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(
+                f"hw.replay did not end within {DEADLINE_S:g} s of the Ctrl-C"
+            ) from None
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 130, err
     assert "stopped on request" in out and "board counted" in out
+    pins = read_pin_log(tmp_path / "pins.bin")
+    assert any(pins.step_us[a].size < plan.axes[a].step_ticks.size for a in (0, 1))
 
 
 def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> None:
@@ -293,7 +351,11 @@ def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> Non
         frame (the host's link resends on a loaded machine, and the board acknowledges the
         resend too) is not an answer to these frames and is left out."""
         got: list[bytes] = []
+        deadline = time.monotonic() + DEADLINE_S
         while len(got) < want:  # each frame sent is answered: wait for those answers
+            assert time.monotonic() < deadline, (
+                f"{len(got)} of {want} ACKs of frame {received_seq} within {DEADLINE_S:g} s"
+            )
             frames = parser.feed(stream.read(stream.in_waiting or 1))
             got += [
                 f.payload
@@ -320,9 +382,11 @@ def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> Non
         stream.write(p.encode_frame((seq + 1) & 0xFF, p.cmd_queue_move(1, 2000, 4, 0, 0x05)))
         (ack,) = replies(stream, parser, (seq + 1) & 0xFF, 1)
         assert ack[2] == (seq + 3) & 0xFF  # the gap filled: both run, in order
-        time.sleep(0.3)
+        link.next_seq = (seq + 3) & 0xFF  # the link goes on after the frames sent by hand
+        status = wait_until(link, lambda s: s.state != "running")
         stream.close()
         sim.close()
         pins = sim.pins()
+    assert status.state == "idle" and status.position_steps == (10, -4)
     assert pins.step_us[0].size == 10  # the duplicated move ran once
     assert pins.net_steps(1) == -4
