@@ -193,7 +193,7 @@ def test_a_close_and_reopen_while_the_simulator_is_not_running_is_still_a_reset(
 
     def booted(stream: serial.Serial) -> bool:  # our firmware's BOOT frame after a reset
         parser = p.FrameParser()
-        deadline = time.monotonic() + 30.0  # Optiboot first waits 1 s of simulated time
+        deadline = time.monotonic() + 60.0  # Optiboot first waits 1 s of simulated time
         while time.monotonic() < deadline:
             for frame in parser.feed(stream.read(stream.in_waiting or 1)):
                 if frame.payload[:1] == bytes([p.Rsp.BOOT]):
@@ -203,7 +203,7 @@ def test_a_close_and_reopen_while_the_simulator_is_not_running_is_still_a_reset(
     with BootloaderUno(firmware=ELF) as sim:
         first = serial.Serial(sim.port, CONFIG.baud, timeout=0.01)
         try:
-            assert booted(first)
+            assert booted(first), "no BOOT frame from the board within 60 s"
             sim.process.send_signal(signal.SIGSTOP)
         finally:
             first.close()
@@ -212,7 +212,7 @@ def test_a_close_and_reopen_while_the_simulator_is_not_running_is_still_a_reset(
         finally:
             sim.process.send_signal(signal.SIGCONT)
         try:
-            assert booted(second)
+            assert booted(second), "no BOOT frame from the board within 60 s"
         finally:
             second.close()
         sim.close()

@@ -25,6 +25,15 @@ from hw.replay import open_board
 from hw.runner import configure_board, run_plan
 from hw.sim import SimulatedUno, read_pin_log
 from tests.conftest import ROOT
+from tests.hw.simwait import (
+    DEADLINE_S,
+    first_line_starting,
+    join_run,
+    stop_bytes_read_us,
+    wait_for_log,
+    wait_for_steps,
+    wait_until,
+)
 
 CONFIG = load_config()
 US_PER_TICK = 0.5
@@ -50,32 +59,12 @@ def _session(sim: SimulatedUno, config=CONFIG):
     return stream, link
 
 
-def _wait_for_steps(log: Path, count: int, timeout_s: float = 30.0) -> None:
-    """Wait until the pin log (flushed every 20 ms of simulated time) holds `count` pulses."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if log.exists():
-            pins = read_pin_log(log)
-            if pins.step_us[0].size + pins.step_us[1].size >= count:
-                return
-        time.sleep(0.02)
-    raise AssertionError(f"fewer than {count} pulses in {timeout_s} s")
-
-
-def _wait_until(link, condition, timeout_s: float = 20.0):
-    """Poll the board's status until `condition(status)` holds; returns that status."""
-    deadline = time.monotonic() + timeout_s
-    while not condition(status := link.status()):
-        if time.monotonic() > deadline:
-            raise AssertionError(f"still {status} after {timeout_s} s")
-        link.poll(0.01)
-    return status
-
-
-def _replies(stream, parser, want: int, timeout_s: float = 5.0) -> list[bytes]:
+def _replies(stream, parser, want: int, timeout_s: float = DEADLINE_S) -> list[bytes]:
+    """The next `want` frames from the board, whatever they are."""
     got: list[bytes] = []
     deadline = time.monotonic() + timeout_s
-    while len(got) < want and time.monotonic() < deadline:
+    while len(got) < want:
+        assert time.monotonic() < deadline, f"{len(got)} of {want} replies within {timeout_s:g} s"
         got += [f.payload for f in parser.feed(stream.read(stream.in_waiting or 1))]
     return got
 
@@ -129,21 +118,19 @@ def test_a_host_killed_mid_run_leaves_both_axes_stopped_and_the_drivers_off(
         text=True,
     )
     assert proc.stdout is not None
-    sim_pid = None
-    for line in proc.stdout:
-        if line.startswith("simulated UNO"):
-            sim_pid = int(line.split("pid ")[1].rstrip(")\n"))
-            break
-    assert sim_pid is not None
-    _wait_for_steps(tmp_path / "pins.bin", 200)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    proc.stdout.close()
+    try:
+        line = first_line_starting(proc.stdout, "simulated UNO")
+        sim_pid = int(line.split("pid ")[1].rstrip(")\n"))
+        wait_for_steps(tmp_path / "pins.bin", 200, proc=proc)
+    finally:  # killed mid-run, or when a wait failed (its simulator then ends by itself)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        proc.stdout.close()
     # The simulator goes on as the board would, sees its parent gone, and ends by itself.
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + DEADLINE_S
     while time.monotonic() < deadline and _alive(sim_pid):
         time.sleep(0.05)
-    assert not _alive(sim_pid), "the simulator was left orphaned"
+    assert not _alive(sim_pid), f"the simulator was left orphaned (alive after {DEADLINE_S:g} s)"
     pins = read_pin_log(tmp_path / "pins.bin")
     assert pins.parent_gone_us is not None
     last_heard = pins.rx_us.max()
@@ -203,7 +190,7 @@ def test_an_endstop_stops_the_axis_outside_homing(tmp_path) -> None:
         link.call(p.cmd_set_position(60, 0))
         link.call(p.cmd_queue_move(0, 2000, 200, 0, p.FLAG_LAST | p.FLAG_DIR))
         link.call(p.cmd_start(1000))
-        status = _wait_until(link, lambda s: s.state != "running")
+        status = wait_until(link, lambda s: s.state != "running")
         stream.close()
         sim.close()
         pins = sim.pins()
@@ -234,12 +221,12 @@ def test_the_e_stop_halts_both_axes_within_one_step_period(how, planned) -> None
         stream, link = _session(sim)
         link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         thread, stop, box = _run_in_thread(link, plan)
-        _wait_for_steps(sim.pin_log, 300)
+        wait_for_steps(sim.pin_log, 300)
         if how == "pin":
             sim.toggle_estop()
         else:
             stop.set()  # the runner sends the stop bytes, then a STOP frame
-        thread.join(20)
+        join_run(thread, box)
         stream.close()
         sim.close()
         pins = sim.pins()
@@ -248,15 +235,10 @@ def test_the_e_stop_halts_both_axes_within_one_step_period(how, planned) -> None
         edge = pins.estop_us[pins.estop_levels == 1][0]
         slack_us = 20.0  # the INT0 interrupt's latency
     else:
-        assert box["report"].final.errors & p.ERR_ESTOP
-        rx = np.frombuffer(pins.rx_bytes, dtype=np.uint8)
-        second = np.flatnonzero((rx[1:] == p.STOP_BYTE) & (rx[:-1] == p.STOP_BYTE))[0] + 1
-        # The log holds the time each byte entered the UART; the receiver takes them in
-        # order, 40 us each (10 bits at 250000 baud): when the second stop byte was read.
-        done = 0.0
-        for t in pins.rx_us[: second + 1]:
-            done = max(done, t) + 40.0
-        edge = done
+        assert "report" in box and box["report"].final.errors & p.ERR_ESTOP, box
+        read = stop_bytes_read_us(pins)  # when the second stop byte was read
+        assert read is not None, "the board never received the stop bytes"
+        edge = read
         slack_us = 20.0  # its receive interrupt
     period_us = 2000.0 / 3.0  # the step ISR's period at this run's peak rate (757 steps/s: 1.3 ms)
     for a in (0, 1):
@@ -276,7 +258,7 @@ def test_a_first_interval_above_61500_ticks_is_timed_right() -> None:
         link.call(p.cmd_queue_move(0, 100, 10, 0, p.FLAG_LAST))
         link.call(p.cmd_queue_move(1, 64000, 2, 0, p.FLAG_LAST))
         link.call(p.cmd_start(4000))
-        _wait_until(link, lambda s: s.state == "idle")
+        wait_until(link, lambda s: s.state == "idle")
         stream.close()
         sim.close()
         pins = sim.pins()
@@ -290,10 +272,12 @@ def test_the_enable_pin_never_switches_the_drivers_on_at_boot() -> None:
         stream, link = _session(sim)  # boot, a session, no ENABLE
         link.status()
         sim.reset()
-        link.identify()  # answered: the board booted again
+        wait_for_log(sim.pin_log, lambda pins: pins.resets.size == 1, "the reset")
+        link.identify(timeout_s=DEADLINE_S)  # answered: the board booted again
         stream.close()
         sim.close()
         pins = sim.pins()
+    assert pins.resets.size == 1
     assert pins.enable_us.size > 0  # the pin was configured (as off) at each boot
     assert not np.any(pins.enable_levels == 0)  # never low (drivers on), not even briefly
 
@@ -304,7 +288,7 @@ def test_the_drivers_go_off_after_the_idle_time() -> None:
         link.call(p.cmd_times(CONFIG.watchdog_ms, 300, 1))
         link.call(p.cmd_enable(True))
         # Heartbeats keep the watchdog quiet: only the idle time ends it.
-        status = _wait_until(link, lambda s: not s.drivers_enabled)
+        status = wait_until(link, lambda s: not s.drivers_enabled)
         stream.close()
         sim.close()
         pins = sim.pins()

@@ -17,6 +17,7 @@ from hw.plan import TICK_HZ, plan_steps
 from hw.sim import F_CPU, PIN_DIR, PIN_RESET, PIN_STEP, RECORD, PinLog
 from hw.twin import compare, executed_motion, simulate
 from tests.conftest import ROOT
+from tests.hw.simwait import wait_until
 
 CONFIG = load_config()
 PER_RAD = np.array([ax.steps_per_rad for ax in CONFIG.axes])
@@ -145,7 +146,6 @@ def test_a_run_cut_short_by_an_emergency_stop_shows_where_the_arm_stopped(case1)
 
 
 def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clear(case1) -> None:
-    import time
 
     from hw import protocol as p
     from hw.link import Link
@@ -169,9 +169,7 @@ def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clea
                 link.send(p.cmd_queue_move(a, interval, count, add, flags & ~FLAG_LAST))
         link.send(p.cmd_start(4000))
         link.flush(2.0)
-        deadline = time.monotonic() + 20.0
-        while (status := link.status()).state != "error":  # the board's state, not a sleep
-            assert time.monotonic() < deadline, status
+        status = wait_until(link, lambda s: s.state == "error")  # the queue runs dry
         stream.close()
         sim.close()
         pins = sim.pins()
