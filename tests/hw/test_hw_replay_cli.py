@@ -154,10 +154,13 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
     from hw.config import load_config
     from hw.sim import SimulatedUno
 
-    fast = tmp_path / "fast.toml"  # faster homing, so the test is short
+    # Faster homing, so the test is short; a 1 s watchdog, so that a host starved of the
+    # CPU for a quarter second on a loaded machine does not end it (test_hw_safety tests it).
+    fast = tmp_path / "fast.toml"
     fast.write_text(
         (ROOT / "hw" / "steppers.toml")
         .read_text()
+        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
         .replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
         .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
         .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")

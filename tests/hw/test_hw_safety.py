@@ -40,10 +40,13 @@ US_PER_TICK = 0.5
 
 
 def _fast_config(tmp_path: Path):
+    """Faster homing, and a 1 s watchdog: a host starved of the CPU for a quarter second on
+    a loaded machine must not end a homing test (the watchdog's own test kills a host)."""
     path = tmp_path / "fast.toml"
     path.write_text(
         (ROOT / "hw" / "steppers.toml")
         .read_text()
+        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
         .replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
         .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
         .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
