@@ -251,6 +251,37 @@ def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
         assert pins.step_us[a][-1] < edge + TIMING_TOLERANCE_US, (a, pins.step_us[a][-1] - edge)
 
 
+def test_a_stop_with_a_move_still_in_flight_ends_as_a_stop_not_a_failure(planned) -> None:
+    """The board the stop bytes stopped refuses a move that reaches it after them (on a
+    loaded machine one often is still on the line): the run still ends as a stop on
+    request, with the counters read back."""
+    from hw import protocol as p
+
+    traj = load_trajectory(planned["case1_bezier"])
+    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    with SimulatedUno() as sim:
+        stream, link, stop, moving, thread, box = _start_run(sim, plan)
+        stop_bytes = link.send_stop_bytes
+
+        def then_a_move() -> None:  # a move behind the stop bytes, as if sent just before
+            stop_bytes()
+            link.send(p.cmd_queue_move(0, 2000, 5, 0, 0))
+
+        link.send_stop_bytes = then_a_move  # type: ignore[method-assign]
+        wait_for(moving, "the board reporting both axes moving")
+        stop.set()
+        join_run(thread, box)
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    report = box.get("report")
+    assert report is not None, box
+    assert report.stopped and report.final.state == "error"
+    assert report.final.errors & p.ERR_STOPPED  # the STOP frame got through too
+    for a in (0, 1):
+        assert report.final.position_steps[a] == plan.axes[a].start_steps + pins.net_steps(a)
+
+
 def test_a_firmware_reset_mid_run_ends_the_run_with_a_clear_error(planned) -> None:
     traj = load_trajectory(planned["case2_nurbs"])
     plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
