@@ -207,8 +207,9 @@ def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> 
                 low, high = wilson_interval(k, len(inb))
                 xs.append(100 * (a + b) / 2)
                 ys.append(100 * k / len(inb))
-                lo.append(ys[-1] - 100 * low)
-                hi.append(100 * high - ys[-1])
+                # Rounding can put an end of the interval a hair inside the rate itself.
+                lo.append(max(ys[-1] - 100 * low, 0.0))
+                hi.append(max(100 * high - ys[-1], 0.0))
             ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
     ax.set_xlabel("clutter: obstacle area / reachable area [%]")
     ax.set_ylabel("success rate [%] (problems with a path)")

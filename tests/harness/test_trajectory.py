@@ -167,3 +167,29 @@ def test_a_file_that_is_not_an_npz_is_refused(tmp_path) -> None:
         load_trajectory(path)
     with pytest.raises(TrajectoryFileError, match="no such file"):
         load_trajectory(tmp_path / "missing.npz")
+
+
+def test_a_reference_path_along_the_shoulder_limit_is_timed_inside_the_limits() -> None:
+    # Large-suite scene sparse_00019: the shortest path rides the shoulder's upper limit,
+    # and the time law's spline once overshot it by 3.5e-7 rad, so the motion certificate
+    # refused the reference's own trajectory.
+    import tomllib
+    from pathlib import Path
+
+    from harness.families import generate_scenario, load_suite
+    from harness.pipeline import certify_trajectory
+    from harness.scenario import parse_scenario
+    from harness.trajectory import trajectory_from_path
+    from planners import build_planner, check_path
+
+    root = Path(__file__).resolve().parents[2]
+    made = generate_scenario(
+        load_suite(root / "suites" / "large.toml"), "sparse", 19, reference=False
+    )
+    scenario = parse_scenario(tomllib.loads(made.toml), file="<sparse_00019>")
+    path = build_planner(scenario, "shortest").solve(scenario, budget_s=30.0, seed=0).path
+    check = check_path(scenario, "shortest", path)
+    assert np.isclose(check.q[:, 0].max(), scenario.arm.shoulder_limits[1], atol=1e-6)
+    trajectory = trajectory_from_path(scenario.arm, check.q, path.xy, {})
+    assert scenario.arm.within_limits(trajectory.q_rad).all()
+    assert certify_trajectory(scenario, "shortest", trajectory).min_clearance_cm > 0.0
