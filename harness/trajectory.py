@@ -295,9 +295,9 @@ def time_parameterise(
     # The spline through the samples can overshoot a joint limit that the path touches (a
     # reference path along the shoulder's limit): the motion stays inside the limits, and
     # the motion certificate checks the clearance of what is written.
-    lo = np.array([arm.shoulder_limits[0], arm.elbow_limits[0]])
-    hi = np.array([arm.shoulder_limits[1], arm.elbow_limits[1]])
-    return t, np.clip(q_t, lo, hi)
+    q_lo = np.array([arm.shoulder_limits[0], arm.elbow_limits[0]])
+    q_hi = np.array([arm.shoulder_limits[1], arm.elbow_limits[1]])
+    return t, np.clip(q_t, q_lo, q_hi)
 
 
 def _resample(
