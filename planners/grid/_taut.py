@@ -191,11 +191,10 @@ def _profiles(
     return out
 
 
-REFINE = 8
 #: Heights per normal where a sliver hid: slivers down to 1/128 of a corner's height show.
 DENSE_LEVELS = 128
-#: Rounds of profiling again under the failing hull segments.
-SLIVER_ROUNDS = 4
+#: Rounds of profiling again where hull segments are not free.
+SLIVER_ROUNDS = 8
 
 
 def _hulls(
@@ -240,18 +239,14 @@ def _free_hulls(
     """The free hull chain of each corner that has one.
 
     A hull chord can cut a sharp forbidden corner between two profile samples, or a
-    forbidden sliver between two profile heights: such corners are profiled again, finer
-    along the chord, then with :data:`DENSE_LEVELS` heights; a corner that still fails is
-    left out, so that it keeps its old vertices and the path stays free.
+    forbidden sliver between two profile heights: such corners are profiled again where
+    their hull is not free (:func:`_sliver_hull`); a corner that still fails is left out,
+    so that it keeps its old vertices and the path stays free.
     """
     pieces: dict[int, FloatArray] = {}
-    todo = spans
-    for step in (s.profile_step_cm, s.profile_step_cm / REFINE):
-        found = _hulls(space, path, todo, step, s.levels, s)
-        pieces.update({g: c for g, c in found.items() if c is not None})
-        todo = [span for span in todo if span[0] in found and found[span[0]] is None]
-        if not todo:
-            return pieces
+    found = _hulls(space, path, spans, s.profile_step_cm, s.levels, s)
+    pieces.update({g: c for g, c in found.items() if c is not None})
+    todo = [span for span in spans if span[0] in found and found[span[0]] is None]
     for g, lo, hi in todo:
         chain = _sliver_hull(space, path, lo, hi, s)
         if chain is not None:
@@ -264,28 +259,39 @@ def _sliver_hull(
 ) -> FloatArray | None:
     """The free hull chain of one corner whose profile missed a forbidden sliver, or None.
 
-    Only the samples under the hull segments that fail are profiled again, with
-    :data:`DENSE_LEVELS` heights, and the hull rebuilt; up to :data:`SLIVER_ROUNDS` times.
+    Where a hull segment is not free, its blocked test points are projected on the chord and
+    profiled there with :data:`DENSE_LEVELS` heights, which finds the sliver's top; the hull
+    is rebuilt with those samples, up to :data:`SLIVER_ROUNDS` times.
     """
-    c = _corner(path, lo, hi, s.profile_step_cm / REFINE)
+    c = _corner(path, lo, hi, s.profile_step_cm)
     if c is None:
         return None
-    h = _profiles(space, [c], s, s.levels)[0]
-    tt = np.concatenate([[0.0], c.t, [c.length]])
+    t, h = c.t, _profiles(space, [c], s, s.levels)[0]
+    step = 0.5 * s.check_step_cm
     for _ in range(SLIVER_ROUNDS):
+        tt = np.concatenate([[0.0], t, [c.length]])
         hh = np.concatenate([[0.0], h, [0.0]])
         hull = _upper_hull(tt, hh)
         full = c.a + tt[hull, None] * c.e + hh[hull, None] * c.n
-        ok = space.segments_free(full[:-1], full[1:], 0.5 * s.check_step_cm)
+        ok = space.segments_free(full[:-1], full[1:], step)
         if ok.all():
             return np.asarray(full[1:-1])
-        bad = np.zeros(c.t.size, dtype=bool)
+        where = []
         for k in np.flatnonzero(~ok):
-            bad |= (c.t >= tt[hull[k]]) & (c.t <= tt[hull[k + 1]])
-        if not bad.any():
+            n = max(int(np.ceil(np.hypot(*(full[k + 1] - full[k])) / step)), 1)
+            pts = full[k] + np.linspace(0.0, 1.0, n + 1)[:, None] * (full[k + 1] - full[k])
+            blocked = pts[~space.free(pts)]
+            where.append((blocked - c.a) @ c.e)
+        new_t = np.unique(np.concatenate(where))
+        new_t = new_t[(new_t > 0.0) & (new_t < c.length) & ~np.isin(new_t, t)]
+        if not new_t.size:
             return None
-        sub = _Corner(c.a, c.e, c.n, c.t[bad], c.top[bad], c.length)
-        h[bad] = np.maximum(h[bad], _profiles(space, [sub], s, DENSE_LEVELS)[0])
+        top = np.interp(new_t, c.t, c.top)
+        sub = _Corner(c.a, c.e, c.n, new_t, top, c.length)
+        new_h = _profiles(space, [sub], s, DENSE_LEVELS)[0]
+        order = np.argsort(np.concatenate([t, new_t]), kind="stable")
+        t = np.concatenate([t, new_t])[order]
+        h = np.concatenate([h, new_h])[order]
     return None
 
 

@@ -390,9 +390,9 @@ def shortest_path(
     # margin half the safety below the one searched with.
     check = FreeSpace(scenario, scenario.min_clearance_cm + 0.5 * safety_cm)
     found = _taut_route(space, check, route, s)
-    if found is None or found.stuck:
-        # A corner the refinement could not pull (a sliver its profile missed) may leave the
-        # path longer than the shortest: start again from the route a finer grid finds.
+    if found is None:
+        # No refinement of this route is free at the verification resolution (a sliver the
+        # exact tests missed): start again from the route a finer grid finds.
         finer = route.resolution_cm / REFINE_GRID
         if math.prod(Grid.shape(scenario, finer)) <= MAX_GRID_NODES:
             other: GridRoute | None
@@ -408,11 +408,7 @@ def shortest_path(
             except NoPath:
                 other = None
             again = _taut_route(space, check, other, s) if other is not None else None
-            if (
-                other is not None
-                and again is not None
-                and (found is None or again.length_cm < found.length_cm)
-            ):
+            if other is not None and again is not None:
                 found, route = again, other
     if found is None:
         raise PlanningError(
