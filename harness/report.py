@@ -485,13 +485,67 @@ def reference_check_line(issues: Sequence[ReferenceIssue], path: Path | str | No
     )
 
 
+@dataclass(frozen=True)
+class ReferenceRuns:
+    """How the reference planner's own runs of a sweep went.
+
+    Attributes:
+        runs: its runs.
+        verdicts: how many ended each way ("path", or a failure status such as
+            ``no_path_disconnected``), most first.
+        median_ms: median planning time [ms].
+        p90_ms: 90th percentile of the planning time [ms].
+        max_ms: the longest planning time [ms].
+    """
+
+    runs: int
+    verdicts: tuple[tuple[str, int], ...]
+    median_ms: float
+    p90_ms: float
+    max_ms: float
+
+    def line(self) -> str:
+        """One line: the verdicts and the planning times."""
+        told = ", ".join(f"{k} {n}" for k, n in self.verdicts)
+        return (
+            f"reference planning time: median {self.median_ms:.1f} ms, p90 {self.p90_ms:.1f} ms, "
+            f"max {self.max_ms:.1f} ms over {self.runs} runs ({told})"
+        )
+
+
+def reference_runs(rows: Sequence[Mapping[str, Any]]) -> ReferenceRuns | None:
+    """The reference planner's verdicts and planning times in a sweep's rows, or None."""
+    mine = [r for r in rows if r.get("planner_kind") == REFERENCE_KIND or (
+        not r.get("planner_kind") and r["planner"] == REFERENCE_KIND
+    )]  # fmt: skip
+    if not mine:
+        return None
+    counts = Counter("path" if r["success"] else str(r["failure_reason"]) for r in mine)
+    times = np.array([float(r["planning_time_s"]) for r in mine], dtype=float)
+    times = times[np.isfinite(times)] * 1e3
+    if not times.size:
+        times = np.array([math.nan])
+    return ReferenceRuns(
+        len(mine),
+        tuple(counts.most_common()),
+        float(np.median(times)),
+        float(np.percentile(times, 90)),
+        float(times.max()),
+    )
+
+
 def reference_check_markdown(
-    issues: Sequence[ReferenceIssue], tolerance_cm: float = REFERENCE_TOLERANCE_CM
+    issues: Sequence[ReferenceIssue],
+    tolerance_cm: float = REFERENCE_TOLERANCE_CM,
+    runs: ReferenceRuns | None = None,
 ) -> str:
-    """The reference check as a Markdown table, with its verdict line first."""
+    """The reference check as a Markdown table, with its verdict line first (and, given the
+    reference's own runs, their verdicts and planning times)."""
     buf = io.StringIO()
     buf.write("# Reference check\n\n")
     buf.write(reference_check_line(issues) + "\n\n")
+    if runs is not None:
+        buf.write(runs.line() + "\n\n")
     buf.write(
         f"Every successful run where the reference planner ({REFERENCE_KIND}) has no path, or "
         f"whose tip path is shorter than the reference's by more than {tolerance_cm:g} cm. "
@@ -565,6 +619,7 @@ class SweepReport:
     written: list[Path]
     reference_issues: list[ReferenceIssue]
     reference_check: Path
+    reference_runs: ReferenceRuns | None = None
 
     def reference_line(self) -> str:
         """The reference check's verdict in one line (see :func:`reference_check_line`)."""
@@ -588,8 +643,10 @@ def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
         _write_text(output_path(out_dir, "summary.csv"), summary_csv(summaries)),
     ]
     issues = reference_check(rows, reasons=_no_path_reasons(sweep_dir, rows))
+    ref_runs = reference_runs(rows)
     check_md = _write_text(
-        output_path(out_dir, "reference_check.md"), reference_check_markdown(issues)
+        output_path(out_dir, "reference_check.md"),
+        reference_check_markdown(issues, runs=ref_runs),
     )
     written += [
         check_md,
@@ -602,7 +659,7 @@ def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
         ("worst_cases.png", worst_cases_figure(sweep_dir, rows)),
     ):
         written.append(save_figure(fig, output_path(out_dir, fname)))
-    return SweepReport(written, issues, check_md)
+    return SweepReport(written, issues, check_md, ref_runs)
 
 
 def _write_text(path: Path, text: str) -> Path:

@@ -48,7 +48,7 @@ BASE_CELLS = 96
 #: The finest level's displacement bound [cm]: no proof is tried beyond it.
 FINEST_BOUND_CM = 0.01
 #: Most cells of one level (a dense array of that many int8 is allocated).
-MAX_CELLS = 1 << 24
+MAX_CELLS = 1 << 23
 _FOUR = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]])
 
 

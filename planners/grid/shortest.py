@@ -39,14 +39,17 @@ DEFAULT_SAFETY_CM = 0.01
 DEFAULT_SAMPLE_STEP_CM = 0.1
 VERIFY_STEP_CM = 0.02
 MAX_LAZY_ROUNDS = 20
+#: Lazy rounds of a search that may give up (``exhaustive=False``): its caller has proofs
+#: and an exhaustive search to fall back on.
+QUICK_LAZY_ROUNDS = 6
 REFINE_AGAIN = 4
 #: Each retried grid search is this many times finer than the one before.
 REFINE_GRID = 2
 #: The finest grid searched [cm].
 MIN_RESOLUTION_CM = 0.125
-#: Grid searches that fail before the proof is tried (a narrow passage is usually found
-#: by the second, which costs less than the proof).
-PROVE_AFTER = 2
+#: Grid searches that fail before the proofs are tried (a narrow passage is usually found
+#: by the second or third grid, which cost less than the proofs).
+PROVE_AFTER = 3
 #: Most grid nodes one search builds (the bound of ``harness analyse``).
 MAX_GRID_NODES = MAX_GRID_POINTS
 
@@ -156,7 +159,7 @@ def grid_route(
     gx, gy = scenario.goal
     px, py = points[:, 0].tolist(), points[:, 1].tolist()
     expanded = 0
-    for rounds in range(1, MAX_LAZY_ROUNDS + 1):
+    for rounds in range(1, (MAX_LAZY_ROUNDS if exhaustive else QUICK_LAZY_ROUNDS) + 1):
         matrix = graph.matrix()
         if search == "astar":
             found = astar(matrix, start, goal, lambda k: math.hypot(px[k] - gx, py[k] - gy))
@@ -179,7 +182,7 @@ def grid_route(
             np.isin(graph.i.astype(np.int64) * graph.n_nodes + graph.j, keys)
         )
     if not exhaustive:
-        raise NoPath(planner, "unresolved", f"{MAX_LAZY_ROUNDS} lazy rounds found no free route")
+        raise NoPath(planner, "unresolved", f"{QUICK_LAZY_ROUNDS} lazy rounds found no free route")
     # Clutter can hide more failing edges than lazy rounds are worth: test every edge left
     # once, so that the last search sees only free edges and its answer stands.
     ok = space.segments_free(points[graph.i], points[graph.j], step_cm)
@@ -267,11 +270,10 @@ def _route(
     A grid search that finds no route proves nothing: a passage narrower than the grid has
     no free nodes. So the search is rerun on grids :data:`REFINE_GRID` times finer, down to
     :data:`MIN_RESOLUTION_CM`, and after :data:`PROVE_AFTER` tries the joint-space proof of
-    :mod:`planners.grid._proof` runs at the scenario's own clearance. Its verdict
-    ends the search only when it proves that no path exists. When every grid fails and
-    nothing was proved at the scenario's clearance, the proof runs once more at the margin
-    searched with (the scenario's plus the safety): ``clearance`` when that closes the way,
-    ``unresolved`` when even that proves nothing.
+    :mod:`planners.grid._proof` runs (:func:`_prove`): at the scenario's own clearance, then
+    at the margin searched with (the scenario's plus the safety). A proof ends the search;
+    without one the finer grids are searched, then (where lazy rounds ran out) searched
+    testing every edge, and only then is the answer ``unresolved``.
 
     Raises:
         NoPath: ``disconnected`` (with the proof), ``clearance`` (a proof, where a route
@@ -296,19 +298,8 @@ def _route(
             if e.reason == "unresolved":
                 unsure.append(res)
         if k + 1 == min(PROVE_AFTER, len(ladder)):
-            proof = prove_disconnected(scenario, scenario.min_clearance_cm)
-            if proof is not None:
-                if scenario.min_clearance_cm > 0.0 and _route_without_margin(
-                    scenario, space, resolution_cm, connectivity, step_cm, planner
-                ):
-                    raise NoPath(
-                        planner,
-                        "clearance",
-                        "a route exists, but not with min_clearance_cm = "
-                        f"{scenario.min_clearance_cm:g} ({proof.describe()})",
-                    )
-                raise NoPath(planner, "disconnected", proof.describe())
-    # An exhaustive search tests every edge of the grid, which costs more than the proof:
+            _prove(scenario, space, resolution_cm, connectivity, step_cm, planner)
+    # An exhaustive search tests every edge of the grid, which costs more than the proofs:
     # it runs only where the lazy rounds ran out and nothing was proved.
     for res in unsure:
         try:
@@ -316,6 +307,40 @@ def _route(
         except NoPath as e:
             tried.append(f"{res:g} cm with every edge tested: {e.reason}")
     searched = "; ".join(tried)
+    raise NoPath(
+        planner,
+        "unresolved",
+        f"no route on grids of {searched}, and no proof that none exists",
+    )
+
+
+def _prove(
+    scenario: Scenario,
+    space: FreeSpace,
+    resolution_cm: float,
+    connectivity: int,
+    step_cm: float,
+    planner: str,
+) -> None:
+    """Try the proofs: at the scenario's clearance, then at the margin searched with.
+
+    Raises:
+        NoPath: ``disconnected`` when no path keeps the scenario's clearance (``clearance``
+            when a route exists without it); ``clearance`` when none keeps the safety on
+            top of it, which is all a search on ``space`` can find.
+    """
+    proof = prove_disconnected(scenario, scenario.min_clearance_cm)
+    if proof is not None:
+        if scenario.min_clearance_cm > 0.0 and _route_without_margin(
+            scenario, space, resolution_cm, connectivity, step_cm, planner
+        ):
+            raise NoPath(
+                planner,
+                "clearance",
+                "a route exists, but not with min_clearance_cm = "
+                f"{scenario.min_clearance_cm:g} ({proof.describe()})",
+            )
+        raise NoPath(planner, "disconnected", proof.describe())
     proof = prove_disconnected(scenario, space.margin_cm)
     if proof is not None:
         raise NoPath(
@@ -324,11 +349,6 @@ def _route(
             f"no path keeps {space.margin_cm:g} cm (the required clearance plus the safety); "
             f"{proof.describe()}; one with less clearance is not ruled out",
         )
-    raise NoPath(
-        planner,
-        "unresolved",
-        f"no route on grids of {searched}, and no proof that none exists",
-    )
 
 
 def _route_without_margin(
