@@ -54,9 +54,9 @@ def _report(args: argparse.Namespace) -> int:
 
     report = write_report(Path(args.sweep_dir), Path(args.out))
     print(f"wrote {len(report.written)} files to {args.out}/")
-    print(report.reference_line())
     if report.reference_runs is not None:
         print(report.reference_runs.line())
+    print(report.reference_line())
     return 0
 
 
