@@ -41,15 +41,15 @@ VERIFY_STEP_CM = 0.02
 MAX_LAZY_ROUNDS = 20
 #: Lazy rounds of a search that may give up (``exhaustive=False``): its caller has proofs
 #: and an exhaustive search to fall back on.
-QUICK_LAZY_ROUNDS = 6
+QUICK_LAZY_ROUNDS = 4
 REFINE_AGAIN = 4
 #: Each retried grid search is this many times finer than the one before.
 REFINE_GRID = 2
 #: The finest grid searched [cm].
 MIN_RESOLUTION_CM = 0.125
 #: Grid searches that fail before the proofs are tried (a narrow passage is usually found
-#: by the second or third grid, which cost less than the proofs).
-PROVE_AFTER = 3
+#: by the second grid, which costs less than the proofs).
+PROVE_AFTER = 2
 #: Most grid nodes one search builds (the bound of ``harness analyse``).
 MAX_GRID_NODES = MAX_GRID_POINTS
 
@@ -269,7 +269,7 @@ def _route(
 
     A grid search that finds no route proves nothing: a passage narrower than the grid has
     no free nodes. So the search is rerun on grids :data:`REFINE_GRID` times finer, down to
-    :data:`MIN_RESOLUTION_CM`, and after :data:`PROVE_AFTER` tries the joint-space proof of
+    :data:`MIN_RESOLUTION_CM`, and after :data:`PROVE_AFTER` grids the joint-space proof of
     :mod:`planners.grid._proof` runs (:func:`_prove`): at the scenario's own clearance, then
     at the margin searched with (the scenario's plus the safety). A proof ends the search;
     without one the finer grids are searched, then (where lazy rounds ran out) searched
