@@ -54,6 +54,7 @@ benchmark: firmware  ## plan and replay every case: Table 3, the planner table, 
 		--benchmark-columns=min,median,iqr,max,rounds --benchmark-sort=name \
 		--benchmark-json=.benchmarks/speed.json -p no:cacheprovider -q
 	@# The sweep report's reference check, again at the very end (issue 14).
+	@echo  # OMPL's bindings end their leak report without a newline
 	@grep -m1 '^reference planning time:' results/sweep/reference_check.md
 	@grep -m1 '^reference check:' results/sweep/reference_check.md | \
 		sed 's|)$$|; results/sweep/reference_check.md)|'
