@@ -9,7 +9,6 @@ taut refinement of :mod:`planners.grid._taut`, whose result does not depend on t
 
 from __future__ import annotations
 
-import functools
 import math
 from abc import abstractmethod
 from dataclasses import dataclass, replace
@@ -257,123 +256,123 @@ def _finer(s: TautSettings) -> TautSettings:
     )
 
 
-def _route(
-    scenario: Scenario,
-    space: FreeSpace,
-    resolution_cm: float,
-    connectivity: int,
-    step_cm: float,
-    planner: str,
-) -> GridRoute:
-    """The grid route, refined where the grid is too coarse; "no path" only with a proof.
+@dataclass(frozen=True)
+class _Search:
+    """The reference's search for a route: the problem, its free region, the grid settings.
 
-    A grid search that finds no route proves nothing: a passage narrower than the grid has
-    no free nodes. So the search is rerun on grids :data:`REFINE_GRID` times finer, down to
-    :data:`MIN_RESOLUTION_CM`, and after :data:`PROVE_AFTER` grids the joint-space proof of
-    :mod:`planners.grid._proof` runs (:func:`_prove`): at the scenario's own clearance, then
-    at the margin searched with (the scenario's plus the safety). A proof ends the search;
-    without one the finer grids are searched, then (where lazy rounds ran out) searched
-    testing every edge, and only then is the answer ``unresolved``.
-
-    Raises:
-        NoPath: ``disconnected`` (with the proof), ``clearance`` (a proof, where a route
-            exists without the scenario's margin or none is proved to keep the safety on
-            top of it) or ``unresolved``.
+    Attributes:
+        scenario: the problem.
+        space: the free region searched (the scenario's clearance plus the safety).
+        resolution_cm: the first grid's spacing [cm].
+        connectivity: 8 or 16.
+        step_cm: sample spacing of the exact segment tests [cm].
+        planner: name for messages.
     """
-    ladder = [resolution_cm]
-    while (finer := ladder[-1] / REFINE_GRID) >= MIN_RESOLUTION_CM * (1 - 1e-9) and math.prod(
-        Grid.shape(scenario, finer)
-    ) <= MAX_GRID_NODES:
-        ladder.append(finer)
-    tried: list[str] = []
-    unsure: list[float] = []
-    build = functools.partial(
-        grid_route, scenario, space, planner=planner, connectivity=connectivity, step_cm=step_cm
-    )
-    for k, res in enumerate(ladder):
-        try:
-            return build(Grid.build(space, res), exhaustive=False)
-        except NoPath as e:
-            tried.append(f"{res:g} cm: {e.reason}")
-            if e.reason == "unresolved":
-                unsure.append(res)
-        if k + 1 == min(PROVE_AFTER, len(ladder)):
-            _prove(scenario, space, resolution_cm, connectivity, step_cm, planner)
-    # An exhaustive search tests every edge of the grid, which costs more than the proofs:
-    # it runs only where the lazy rounds ran out and nothing was proved.
-    for res in unsure:
-        try:
-            return build(Grid.build(space, res), exhaustive=True)
-        except NoPath as e:
-            tried.append(f"{res:g} cm with every edge tested: {e.reason}")
-    searched = "; ".join(tried)
-    raise NoPath(
-        planner,
-        "unresolved",
-        f"no route on grids of {searched}, and no proof that none exists",
-    )
 
+    scenario: Scenario
+    space: FreeSpace
+    resolution_cm: float
+    connectivity: int
+    step_cm: float
+    planner: str
 
-def _prove(
-    scenario: Scenario,
-    space: FreeSpace,
-    resolution_cm: float,
-    connectivity: int,
-    step_cm: float,
-    planner: str,
-) -> None:
-    """Try the proofs: at the scenario's clearance, then at the margin searched with.
+    def grid(
+        self, resolution_cm: float, *, exhaustive: bool, space: FreeSpace | None = None
+    ) -> GridRoute:
+        """:func:`grid_route` on a grid of this spacing [cm] over ``space`` (default: ours)."""
+        space = self.space if space is None else space
+        return grid_route(
+            self.scenario,
+            space,
+            Grid.build(space, resolution_cm),
+            planner=self.planner,
+            connectivity=self.connectivity,
+            step_cm=self.step_cm,
+            exhaustive=exhaustive,
+        )
 
-    Raises:
-        NoPath: ``disconnected`` when no path keeps the scenario's clearance (``clearance``
-            when a route exists without it); ``clearance`` when none keeps the safety on
-            top of it, which is all a search on ``space`` can find.
-    """
-    proof = prove_disconnected(scenario, scenario.min_clearance_cm)
-    if proof is not None:
-        if scenario.min_clearance_cm > 0.0 and _route_without_margin(
-            scenario, space, resolution_cm, connectivity, step_cm, planner
-        ):
+    def route(self) -> GridRoute:
+        """The grid route, refined where the grid is too coarse; "no path" only with a proof.
+
+        A grid search that finds no route proves nothing: a passage narrower than the grid
+        has no free nodes. So the search is rerun on grids :data:`REFINE_GRID` times finer,
+        down to :data:`MIN_RESOLUTION_CM`, and after :data:`PROVE_AFTER` grids the
+        joint-space proof of :mod:`planners.grid._proof` runs (:meth:`prove`): at the
+        scenario's own clearance, then at the margin searched with (the scenario's plus the
+        safety). A proof ends the search; without one the finer grids are searched, then
+        (where lazy rounds ran out) searched testing every edge, and only then is the answer
+        ``unresolved``.
+
+        Raises:
+            NoPath: ``disconnected`` (with the proof), ``clearance`` (a proof, where a route
+                exists without the scenario's margin or none is proved to keep the safety
+                on top of it) or ``unresolved``.
+        """
+        ladder = [self.resolution_cm]
+        while (finer := ladder[-1] / REFINE_GRID) >= MIN_RESOLUTION_CM * (1 - 1e-9) and math.prod(
+            Grid.shape(self.scenario, finer)
+        ) <= MAX_GRID_NODES:
+            ladder.append(finer)
+        tried: list[str] = []
+        unsure: list[float] = []
+        for k, res in enumerate(ladder):
+            try:
+                return self.grid(res, exhaustive=False)
+            except NoPath as e:
+                tried.append(f"{res:g} cm: {e.reason}")
+                if e.reason == "unresolved":
+                    unsure.append(res)
+            if k + 1 == min(PROVE_AFTER, len(ladder)):
+                self.prove()
+        # An exhaustive search tests every edge of the grid, which costs more than the
+        # proofs: it runs only where the lazy rounds ran out and nothing was proved.
+        for res in unsure:
+            try:
+                return self.grid(res, exhaustive=True)
+            except NoPath as e:
+                tried.append(f"{res:g} cm with every edge tested: {e.reason}")
+        raise NoPath(
+            self.planner,
+            "unresolved",
+            f"no route on grids of {'; '.join(tried)}, and no proof that none exists",
+        )
+
+    def prove(self) -> None:
+        """Try the proofs: at the scenario's clearance, then at the margin searched with.
+
+        Raises:
+            NoPath: ``disconnected`` when no path keeps the scenario's clearance
+                (``clearance`` when a grid route exists without it); ``clearance`` when none
+                keeps the safety on top of it, which is all a search of ``space`` can find.
+        """
+        sc, planner = self.scenario, self.planner
+        proof = prove_disconnected(sc, sc.min_clearance_cm)
+        if proof is not None:
+            if sc.min_clearance_cm > 0.0 and self._route_without_margin():
+                raise NoPath(
+                    planner,
+                    "clearance",
+                    "a route exists, but not with min_clearance_cm = "
+                    f"{sc.min_clearance_cm:g} ({proof.describe()})",
+                )
+            raise NoPath(planner, "disconnected", proof.describe())
+        proof = prove_disconnected(sc, self.space.margin_cm)
+        if proof is not None:
             raise NoPath(
                 planner,
                 "clearance",
-                "a route exists, but not with min_clearance_cm = "
-                f"{scenario.min_clearance_cm:g} ({proof.describe()})",
+                f"no path keeps {self.space.margin_cm:g} cm (the required clearance plus the "
+                f"safety); {proof.describe()}; one with less clearance is not ruled out",
             )
-        raise NoPath(planner, "disconnected", proof.describe())
-    proof = prove_disconnected(scenario, space.margin_cm)
-    if proof is not None:
-        raise NoPath(
-            planner,
-            "clearance",
-            f"no path keeps {space.margin_cm:g} cm (the required clearance plus the safety); "
-            f"{proof.describe()}; one with less clearance is not ruled out",
-        )
 
-
-def _route_without_margin(
-    scenario: Scenario,
-    space: FreeSpace,
-    resolution_cm: float,
-    connectivity: int,
-    step_cm: float,
-    planner: str,
-) -> bool:
-    """Whether a grid route exists with the safety alone, without the scenario's margin."""
-    bare = FreeSpace(scenario, space.margin_cm - scenario.min_clearance_cm)
-    try:
-        grid_route(
-            scenario,
-            bare,
-            Grid.build(bare, resolution_cm),
-            planner=planner,
-            connectivity=connectivity,
-            step_cm=step_cm,
-            exhaustive=False,
-        )
-    except NoPath:
-        return False
-    return True
+    def _route_without_margin(self) -> bool:
+        """Whether a grid route exists with the safety alone, without the scenario's margin."""
+        bare = FreeSpace(self.scenario, self.space.margin_cm - self.scenario.min_clearance_cm)
+        try:
+            self.grid(self.resolution_cm, exhaustive=False, space=bare)
+        except NoPath:
+            return False
+        return True
 
 
 def shortest_path(
@@ -405,7 +404,8 @@ def shortest_path(
     s = settings or TautSettings()
     margin = scenario.min_clearance_cm + safety_cm
     space = FreeSpace(scenario, margin)
-    route = _route(scenario, space, resolution_cm, connectivity, s.check_step_cm, planner)
+    search = _Search(scenario, space, resolution_cm, connectivity, s.check_step_cm, planner)
+    route = search.route()
     # The hull's chords are tested only at the profile samples: test them finely, at a
     # margin half the safety below the one searched with.
     check = FreeSpace(scenario, scenario.min_clearance_cm + 0.5 * safety_cm)
@@ -417,14 +417,7 @@ def shortest_path(
         if math.prod(Grid.shape(scenario, finer)) <= MAX_GRID_NODES:
             other: GridRoute | None
             try:
-                other = grid_route(
-                    scenario,
-                    space,
-                    Grid.build(space, finer),
-                    planner=planner,
-                    connectivity=connectivity,
-                    step_cm=s.check_step_cm,
-                )
+                other = search.grid(finer, exhaustive=True)
             except NoPath:
                 other = None
             again = _taut_route(space, check, other, s) if other is not None else None
