@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from harness.scenario import Scenario
+from harness.core.scenario import Scenario
 
 #: Iterations of the busy run: about 10 ms of pure Python on this machine.
 BUSY_ITERATIONS = 200_000

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.scenario import load_scenario
-from harness.workspace import classify_points
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import classify_points
 from planners import build_planner
 from planners.grid._freespace import FreeSpace
 

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from ompl import base as ob
 
-from harness.collision import clearance
-from harness.fastcheck import FastChecker
-from harness.scenario import load_scenario
-from harness.workspace import PointClass, classify_points
+from harness.core.checker import FastChecker
+from harness.core.collision import clearance
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass, classify_points
 from planners.grid.shortest import ShortestPlanner
 from planners.sampling._ompl_adapter import _CountingValidity, _state_space, run_ompl
 from planners.sampling.ompl_planner import DEFAULT_SAFETY_CM

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from harness.scenario import Scenario, load_scenario
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario
 from planners import NoPath
 from planners.optimised._optimise import METAHEURISTICS, OPTIMIZER_SOURCES
 from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference

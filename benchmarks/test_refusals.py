@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.errors import HarnessError
-from harness.scenario import load_scenario
-from harness.trajectory import load_trajectory
+from harness.core.errors import HarnessError
+from harness.core.scenario_file import load_scenario
+from harness.core.trajectory import load_trajectory
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

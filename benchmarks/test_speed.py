@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from harness.scenario import load_scenario
-from harness.workspace import analyse_workspace
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import analyse_workspace
 from planners import build_planner
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
@@ -38,7 +38,7 @@ def test_plan_and_validate(benchmark, scenario, planner: str) -> None:
 
 
 def test_build_mujoco_model(benchmark, scenario) -> None:
-    from harness.mujoco_model import build_model
+    from harness.sim.model import build_model
 
     benchmark(build_model, scenario)
 
@@ -46,9 +46,9 @@ def test_build_mujoco_model(benchmark, scenario) -> None:
 def test_kinematic_replay_10k_samples(benchmark, scenario) -> None:
     import numpy as np
 
-    from harness.kinematics import inverse_kinematics
-    from harness.mujoco_model import build_model
-    from harness.replay import kinematic_replay
+    from harness.core.kinematics import inverse_kinematics
+    from harness.sim.model import build_model
+    from harness.sim.replay import kinematic_replay
 
     arm_model = build_model(scenario)
     xy = build_planner(scenario, "bezier").plan(scenario).path.xy
@@ -61,8 +61,8 @@ def test_kinematic_replay_10k_samples(benchmark, scenario) -> None:
 def test_render_30_frames(benchmark, scenario) -> None:
     import numpy as np
 
-    from harness.mujoco_model import build_model
-    from harness.video import render_frames
+    from harness.sim.model import build_model
+    from harness.sim.video import render_frames
 
     arm_model = build_model(scenario)
     t = np.linspace(0.0, 1.0, 31)

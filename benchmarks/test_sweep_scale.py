@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from benchmarks import sweep_runs
-from harness.families import generate_scenario, load_suite
-from harness.sweep import Limits, Progress, RunSpec, _execute, run_planner
+from harness.sweep.engine import Limits, Progress, RunSpec, _execute, run_planner
+from harness.sweep.suite import generate_scenario, load_suite
 
 distributed = pytest.importorskip("distributed")
 psutil = pytest.importorskip("psutil")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from harness.replay import load_replay_inputs
+from harness.sim.replay import load_replay_inputs
 from hw.config import load_config
 from hw.plan import plan_steps
 from hw.twin import compare, simulate

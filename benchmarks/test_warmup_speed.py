@@ -1,7 +1,7 @@
 """First-run and warm planning times: numba's warm-up, cold and cached, and the solves after it.
 
 Each round is a fresh process (``NUMBA_CACHE_DIR`` empty for the cold figure, filled for the
-cached one) that times :func:`harness.warmup.warm_kernels` for the ``shortest`` planner,
+cached one) that times :func:`planners.warmup.warm_kernels` for the ``shortest`` planner,
 then case1's first solve in the process and the median of five more. The benchmark's own
 time is the whole process; the figures inside it are printed at the end of `make benchmark`
 ("first-run and warm planning times") and stored in each benchmark's extra_info. No targets.
@@ -26,8 +26,8 @@ STEADY_SOLVES = 5
 _PROBE = """
 import json, statistics, sys, time
 t0 = time.perf_counter()
-from harness.scenario import load_scenario
-from harness.warmup import warm_kernels
+from harness.core.scenario_file import load_scenario
+from planners.warmup import warm_kernels
 from planners import build_planner
 scenario = load_scenario(sys.argv[1])
 planner = build_planner(scenario, "shortest")
@@ -91,9 +91,9 @@ def test_warm_kernels_cached(benchmark, tmp_path_factory: pytest.TempPathFactory
 
 
 def test_shortest_solve_after_warm_up(benchmark) -> None:
-    from harness.scenario import load_scenario
-    from harness.warmup import warm_kernels
+    from harness.core.scenario_file import load_scenario
     from planners import build_planner
+    from planners.warmup import warm_kernels
 
     scenario = load_scenario(SCENARIOS / "case1.toml")
     planner = build_planner(scenario, "shortest")

@@ -1,4 +1,8 @@
-"""Command line: ``python -m harness {analyse,plan,planners,benchmark,replay,view}``."""
+"""Command line: ``python -m harness``, its subcommands, and the one place each starts.
+
+Subcommands: analyse, plan, planners, benchmark, replay, view, sweep, report, ompl-log. Each
+imports what it needs when it runs, so ``--help`` loads none of the heavy libraries.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +12,13 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-from harness.atomic import output_path
-from harness.errors import HarnessError
+from harness.core.atomic import output_path
+from harness.core.errors import HarnessError
 
 if TYPE_CHECKING:
-    from harness.scenario import Scenario
+    from harness.core.scenario import Scenario
 
 __all__ = ["main"]
 
@@ -52,7 +56,7 @@ class Progress:
 def load_checked(path: str | Path) -> Scenario:
     """Load a scenario and build each of its planners, so that a bad planner table is
     refused (file, field, value) before any command runs or writes."""
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
     from planners import build_planners
 
     scenario = load_scenario(path)
@@ -61,8 +65,9 @@ def load_checked(path: str | Path) -> Scenario:
 
 
 def _analyse(args: argparse.Namespace) -> int:
-    from harness import figures
-    from harness.workspace import analyse_workspace
+    from harness.bench import figures
+    from harness.core.workspace import analyse_workspace
+    from harness.sim.draw import save_figure
 
     scenario = load_checked(args.scenario)
     t0 = time.perf_counter()
@@ -77,7 +82,7 @@ def _analyse(args: argparse.Namespace) -> int:
         print(f"  obstacle {i + 1}: {n:,} points forbidden")
     out = Path(args.out)
     npz = wsmap.save(output_path(out, f"{scenario.name}_workspace.npz"))
-    png = figures.save_figure(
+    png = save_figure(
         figures.workspace_figure(scenario, wsmap),
         output_path(out, f"{scenario.name}_workspace.png"),
     )
@@ -86,8 +91,9 @@ def _analyse(args: argparse.Namespace) -> int:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    from harness import figures
-    from harness.pipeline import plan_scenario
+    from harness.bench import figures
+    from harness.bench.run import plan_scenario
+    from harness.sim.draw import save_figure
     from planners import NoPath, build_planner, known_kinds
 
     scenario = load_checked(args.scenario)
@@ -115,14 +121,14 @@ def _plan(args: argparse.Namespace) -> int:
     )
     stem = f"{scenario.name}_{args.planner}"
     npz = run.trajectory.save(output_path(out, f"{stem}.npz"))
-    figures.save_figure(figures.path_figure(run), output_path(out, f"{stem}_path.png"))
-    figures.save_figure(figures.joints_figure(run), output_path(out, f"{stem}_joints.png"))
+    save_figure(figures.path_figure(run), output_path(out, f"{stem}_path.png"))
+    save_figure(figures.joints_figure(run), output_path(out, f"{stem}_joints.png"))
     print(f"wrote {npz} and its figures")
     return 0
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from harness.benchmark import (
+    from harness.bench.table3 import (
         default_scenarios,
         run_benchmark,
         table3_planners,
@@ -150,8 +156,8 @@ def _benchmark(args: argparse.Namespace) -> int:
 
 
 def _planners(args: argparse.Namespace) -> int:
-    from harness.benchmark import default_scenarios, table3_planners
-    from harness.planner_table import run_planner_table, write_planner_table
+    from harness.bench.planner_table import run_planner_table, write_planner_table
+    from harness.bench.table3 import default_scenarios, table3_planners
 
     paths = [Path(p) for p in args.scenarios] or default_scenarios(REPO_ROOT)
     if not paths:
@@ -176,8 +182,8 @@ def _planners(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from harness.replay import dynamic_replay, kinematic_replay, load_replay_inputs
-    from harness.video import render_videos
+    from harness.sim.replay import dynamic_replay, kinematic_replay, load_replay_inputs
+    from harness.sim.video import render_videos
 
     trajectory, scenario, arm_model = load_replay_inputs(args.trajectory)
     kin = kinematic_replay(arm_model, scenario, trajectory.q_rad)
@@ -203,7 +209,7 @@ def _replay(args: argparse.Namespace) -> int:
 def _view(args: argparse.Namespace) -> int:
     import os
 
-    from harness.replay import load_replay_inputs
+    from harness.sim.replay import load_replay_inputs
 
     trajectory, _, arm_model = load_replay_inputs(args.trajectory)
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
@@ -242,6 +248,91 @@ def _view(args: argparse.Namespace) -> int:
         if thread is not threading.current_thread():
             thread.join(timeout=5.0)
     return 0
+
+
+#: Address space one run may add to its worker [MiB] (harness.sweep.engine.DEFAULT_MEMORY_MB).
+DEFAULT_MEMORY_MB = 2048
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from harness.sweep.engine import Limits, run_sweep
+    from harness.sweep.suite import load_suite
+
+    suite = load_suite(args.suite)
+    out = Path(args.out) if args.out else Path("results") / "sweeps" / suite.name
+    limits = Limits(args.timeout, args.memory_mb)
+    try:
+        s = run_sweep(
+            args.suite,
+            out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
+            batch=args.batch,
+            limits=limits,
+            stream=None if args.quiet else sys.stderr,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"\ninterrupted: every finished run is stored in {out}/runs; "
+            "`--resume` finishes the rest",
+            file=sys.stderr,
+        )
+        return 130
+    print(
+        f"sweep {s.out}: {s.ran:,} runs this time ({s.failed:,} failed), {s.skipped:,} already "
+        f"stored, {s.total:,} in all, on {s.workers} worker(s) in {s.wall_s:.1f} s"
+    )
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from harness.sweep.report import write_report
+
+    report = write_report(Path(args.sweep_dir), Path(args.out))
+    print(f"wrote {len(report.written)} files to {args.out}/")
+    if report.reference_runs is not None:
+        print(report.reference_runs.line())
+    print(report.reference_line())
+    return 0
+
+
+def _ompl_log(args: argparse.Namespace) -> int:
+    from harness.sweep.ompl_log import export_ompl_logs
+
+    written = export_ompl_logs(Path(args.sweep_dir), Path(args.out))
+    print(
+        f"wrote {len(written)} OMPL benchmark logs to {args.out}/ "
+        "(ompl_benchmark_statistics.py turns them into Planner Arena's database)"
+    )
+    return 0
+
+
+def _add_sweep_parsers(sub: Any) -> None:
+    """Add ``sweep``, ``report`` and ``ompl-log``; their modules load only when they run."""
+    p = sub.add_parser("sweep", help="planners x generated scenarios x seeds on Dask, a row a run")
+    p.add_argument("suite", help="suite TOML file (suites/default.toml)")
+    p.add_argument("--out", help="sweep folder (results/sweeps/SUITE)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp://HOST:PORT)")
+    p.add_argument("--workers", type=int, help="LocalCluster worker processes (one per core)")
+    p.add_argument("--resume", action="store_true", help="run only the runs the folder lacks")
+    p.add_argument("--batch", type=int, help="runs per Dask task (automatic)")
+    p.add_argument("--timeout", type=float, help="hard timeout of one run [s] (3 x budget + 10)")
+    p.add_argument(
+        "--memory-mb", type=int, default=DEFAULT_MEMORY_MB, help="memory of one run [MiB]"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_sweep)
+
+    p = sub.add_parser("report", help="summary table and figures of a sweep folder")
+    p.add_argument("sweep_dir", help="a folder written by `python -m harness sweep`")
+    p.add_argument("--out", default="results/sweep", help="output folder (results/sweep)")
+    p.set_defaults(func=_report)
+
+    p = sub.add_parser("ompl-log", help="export a sweep folder as OMPL benchmark log files")
+    p.add_argument("sweep_dir", help="a folder written by `python -m harness sweep`")
+    p.add_argument("--out", default="results/sweep/ompl", help="output folder")
+    p.set_defaults(func=_ompl_log)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -296,9 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-video", action="store_true", help="skip the offscreen videos")
     p.set_defaults(func=_benchmark)
 
-    from harness.sweepcli import add_parsers  # issue 9: sweep, report, ompl-log
-
-    add_parsers(sub)
+    _add_sweep_parsers(sub)
     return parser
 
 

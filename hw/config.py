@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.fields import Fields
+from harness.core.fields import Fields
 from hw.errors import ConfigError
 
 __all__ = [

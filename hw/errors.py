@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from harness.errors import HarnessError, InputFileError
+from harness.core.errors import HarnessError, InputFileError
 
 __all__ = [
     "BoardResetError",

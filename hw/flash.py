@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from harness.errors import HarnessError
+from harness.core.errors import HarnessError
 from hw import protocol as p
 from hw.build import HEX, build_all, firmware_build_id
 from hw.config import DEFAULT_CONFIG, load_config

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 
-from harness.errors import HarnessError
+from harness.core.errors import HarnessError
 from hw import protocol as p
 from hw.config import DEFAULT_CONFIG, StepperConfig, homing_intervals, load_config, radians_to_steps
 from hw.errors import HardwareError

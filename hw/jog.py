@@ -17,7 +17,7 @@ from contextlib import ExitStack
 
 import numpy as np
 
-from harness.errors import HarnessError
+from harness.core.errors import HarnessError
 from hw import protocol as p
 from hw.config import AXES, DEFAULT_CONFIG, load_config, radians_to_steps
 from hw.errors import HardwareError

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.errors import HarnessError
-from harness.kinematics import Arm
-from harness.trajectory import Trajectory, load_trajectory
+from harness.core.errors import HarnessError
+from harness.core.kinematics import Arm
+from harness.core.trajectory import Trajectory, load_trajectory
 from hw import protocol as p
 from hw.config import DEFAULT_CONFIG, StepperConfig, load_config
 from hw.errors import HardwareError, PortError
@@ -109,9 +109,9 @@ def approach_trajectory(
     Raises:
         HardwareError: the move would hit an obstacle or leave the joint limits.
     """
-    from harness.continuous import certify_joint_path
-    from harness.kinematics import forward_kinematics
-    from harness.scenario import load_scenario
+    from harness.core.certificate import certify_joint_path
+    from harness.core.kinematics import forward_kinematics
+    from harness.core.scenario_file import load_scenario
 
     q0 = np.array([s / ax.steps_per_rad for s, ax in zip(current_steps, config.axes, strict=True)])
     t, q = rest_to_rest(config, q0, trajectory.q_rad[0])
@@ -140,11 +140,11 @@ def execution_margin_cm(arm: Arm, config: StepperConfig) -> float:
 
     Each joint stands within half a micro-step of its planned angle (``hw.plan`` steps where
     the planned angle crosses a half-step), plus its peak speed times the pulse timing
-    error; the displacement bound of :mod:`harness.continuous` turns that into a distance.
+    error; the displacement bound of :mod:`harness.core.certificate` turns that into a distance.
     A trajectory that keeps less clearance than this could touch an obstacle on the real arm
     even though its plan does not.
     """
-    from harness.continuous import link_displacement_bound
+    from harness.core.certificate import link_displacement_bound
 
     dq = np.array(
         [
@@ -174,8 +174,8 @@ def check_collision_free(
             or the scenario file is missing and ``allow_unchecked`` is not set.
         TrajectoryFileError: the scenario named by the file is invalid or changed since.
     """
-    from harness.continuous import certify_joint_path
-    from harness.trajectory import trajectory_scenario
+    from harness.core.certificate import certify_joint_path
+    from harness.core.trajectory import trajectory_scenario
 
     source = trajectory.scenario_file
     if source is None or not source.is_file():

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.kinematics import forward_kinematics
-from harness.replay import KinematicReport, kinematic_replay
-from harness.scenario import Scenario
-from harness.trajectory import Trajectory
+from harness.core.kinematics import forward_kinematics
+from harness.core.scenario import Scenario
+from harness.core.trajectory import Trajectory
+from harness.sim.replay import KinematicReport, kinematic_replay
 from hw.config import StepperConfig
 from hw.plan import TICK_HZ, StepPlan
 from hw.sim import PinLog
@@ -250,7 +250,7 @@ def compare(
         pins: the simulator's pin log of the run.
         config: the stepper configuration.
         scenario: the trajectory's scenario (obstacles, the arm).
-        arm_model: the scenario's MuJoCo model (``harness.mujoco_model.build_model``).
+        arm_model: the scenario's MuJoCo model (``harness.sim.model.build_model``).
     """
     start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
     motion = executed_motion(pins, config, start, offset_us=run_start_us(plan, pins))
@@ -383,7 +383,7 @@ def executed_trajectory(
     t = np.linspace(0.0, end, round(end / dt_s) + 1)
     q = report.motion.at(t)
     meta = {**planned.meta, "planner": f"{planned.meta.get('planner', '?')} (executed)"}
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
 
     arm = load_scenario(planned.scenario_file).arm if planned.scenario_file else None
     if arm is None:
@@ -400,12 +400,12 @@ def write_picture(report: TwinReport, planned: Trajectory, scenario: Scenario, p
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from harness.atomic import write_atomic
-    from harness.figures import _draw_obstacles
+    from harness.core.atomic import write_atomic
+    from harness.sim.draw import draw_obstacles
 
     _, tip_exec = forward_kinematics(scenario.arm, report.motion.q_rad)
     fig, (ax, dev) = plt.subplots(1, 2, figsize=(11, 5), width_ratios=(1.2, 1))
-    _draw_obstacles(ax, scenario.obstacles)
+    draw_obstacles(ax, scenario.obstacles)
     ax.plot(
         planned.xy_cm[:, 0], planned.xy_cm[:, 1], color="tab:blue", lw=3, alpha=0.5, label="planned"
     )
@@ -449,13 +449,13 @@ def write_video(
     report: TwinReport, planned: Trajectory, planned_path: Path, out_dir: Path
 ) -> list[str]:
     """A GIF of the executed motion beside the planned one (left planned, right executed),
-    each rendered by ``harness.video`` offscreen (EGL, then OSMesa). Returns lines to print."""
+    each rendered by ``harness.sim.video`` offscreen (EGL, then OSMesa). Returns lines to print."""
     import tempfile
 
     from PIL import Image, ImageDraw
 
-    from harness.atomic import write_atomic
-    from harness.video import FPS, render_videos
+    from harness.core.atomic import write_atomic
+    from harness.sim.video import FPS, render_videos
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="planar2r-twin-", dir=out_dir) as tmp:
@@ -509,8 +509,8 @@ def twin_of_simulated_run(
     Raises:
         HardwareError: the trajectory's scenario is missing (the twin needs its obstacles).
     """
-    from harness.mujoco_model import build_model
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
+    from harness.sim.model import build_model
     from hw.errors import HardwareError
     from hw.plan import plan_steps
 
@@ -564,9 +564,9 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
 
-    from harness.atomic import write_atomic
-    from harness.errors import HarnessError
-    from harness.replay import load_replay_inputs
+    from harness.core.atomic import write_atomic
+    from harness.core.errors import HarnessError
+    from harness.sim.replay import load_replay_inputs
     from hw.config import DEFAULT_CONFIG, load_config
 
     parser = argparse.ArgumentParser(

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from harness.pipeline import plan_scenario
-from harness.scenario import Scenario, load_scenario
+from harness.bench.run import plan_scenario
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"

@@ -16,8 +16,8 @@ import numpy as np
 from geomdl import NURBS
 from scipy.integrate import quad
 
-from harness.scenario import Scenario
-from harness.workspace import PointClass
+from harness.core.scenario import Scenario
+from harness.core.workspace import PointClass
 
 
 def geomdl_curve(
@@ -139,7 +139,7 @@ DETOUR_16 = 1.0 / math.cos(0.5 * math.atan(0.5))
 
 def _free_points(scenario: Scenario, xy: np.ndarray, margin_cm: float) -> np.ndarray:
     """The numpy classifier's free test: acceptable, in the rectangle, clearance >= margin."""
-    from harness.workspace import classify_points
+    from harness.core.workspace import classify_points
 
     (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
     c = classify_points(scenario, xy)

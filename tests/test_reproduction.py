@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from harness.pipeline import plan_scenario
+from harness.bench.run import plan_scenario
 from tests.conftest import SCENARIOS
 from tests.oracles import scenario_arc_length
 

@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from harness.fields import Fields
-from harness.geometry import FieldError
-from harness.scenario import Scenario
+from harness.core.fields import Fields
+from harness.core.geometry import FieldError
+from harness.core.scenario import Scenario
 from planners import Planner, SampledPath
 from planners.curves._rational import RationalCurve, bezier_knots
 

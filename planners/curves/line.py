@@ -9,8 +9,8 @@ import numpy as np
 from planners import Planner, SampledPath
 
 if TYPE_CHECKING:
-    from harness.fields import Fields
-    from harness.scenario import Scenario
+    from harness.core.fields import Fields
+    from harness.core.scenario import Scenario
 
 __all__ = ["PLANNER", "StraightLinePlanner"]
 

@@ -1,7 +1,7 @@
 """Bounds on the grid planners' options, read from a planner table: every grid fits in memory.
 
 A grid spacing is bounded below by the grid it makes over the scenario: at most
-:data:`harness.workspace.MAX_GRID_POINTS` nodes, the bound ``harness analyse`` keeps (tip
+:data:`harness.core.workspace.MAX_GRID_POINTS` nodes, the bound ``harness analyse`` keeps (tip
 space: over the workspace rectangle; joint space: over the joint-limit box). Tables read
 without a scenario (a planner built from defaults) are bounded by the default workspace and
 by a full turn of each joint.
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import math
 
-from harness.fields import MAX_SAMPLES, Fields
-from harness.scenario import Scenario, Workspace
-from harness.workspace import MAX_GRID_POINTS
+from harness.core.fields import MAX_SAMPLES, Fields
+from harness.core.scenario import Scenario, WorkspaceBounds
+from harness.core.workspace import MAX_GRID_POINTS
 from planners import PlannerFields
 
 __all__ = [
@@ -75,7 +75,7 @@ def read_tip_resolution(fields: Fields, key: str, default: float) -> float:
     :meth:`planners.grid._freespace.Grid.build` lays it out)."""
     res = fields.number(key, default, positive=True, maximum=MAX_RESOLUTION_CM)
     scenario = _scenario(fields)
-    ws = scenario.workspace if scenario is not None else Workspace()
+    ws = scenario.workspace if scenario is not None else WorkspaceBounds()
     (x0, x1), (y0, y1) = ws.x_range, ws.y_range
     nodes = _nodes(x0, x1, res) * _nodes(y0, y1, res)
     _too_many(fields, key, res, nodes, f"{x1 - x0:g} x {y1 - y0:g} cm workspace")

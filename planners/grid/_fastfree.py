@@ -1,6 +1,6 @@
 """A compiled (numba) test of tip points against the free region: the numpy classifier, fused.
 
-:func:`harness.workspace.classify_points` costs about half a millisecond per call before the
+:func:`harness.core.workspace.classify_points` costs about half a millisecond per call before the
 first point; the grid planners call it in many small batches (bisections, segment checks), so
 this kernel does the same arithmetic per point in one compiled loop. It applies the same rules
 in the same order (reach, inner zone, IK branch, joint limits, link clearance) and
@@ -16,9 +16,9 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.geometry import Circle, ConvexPolygon, Rectangle
-from harness.kinematics import Elbow
-from harness.scenario import Scenario
+from harness.core.geometry import Circle, ConvexPolygon, Rectangle
+from harness.core.kinematics import Elbow
+from harness.core.scenario import Scenario
 
 __all__ = ["CompiledScene", "compile_scene"]
 

@@ -2,7 +2,7 @@
 
 With the scenario's IK branch fixed, every tip point has one pose, so the free space is the
 acceptable region of the workspace map (inside the workspace rectangle), shrunk by the
-clearance margin. Every test goes through :func:`harness.workspace.classify_points`, the exact
+clearance margin. Every test goes through :func:`harness.core.workspace.classify_points`, the exact
 geometry, and is counted.
 """
 
@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.scenario import Scenario
-from harness.workspace import PointClass, classify_points
+from harness.core.scenario import Scenario
+from harness.core.workspace import PointClass, classify_points
 from planners.grid._fastfree import compile_scene
 
 __all__ = ["FreeSpace", "Grid", "polyline_length"]

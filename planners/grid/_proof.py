@@ -31,11 +31,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from harness.collision import link_clearance
-from harness.fastcheck import FastChecker
-from harness.geometry import Circle, ConvexPolygon, Obstacle, Rectangle, point_segment_distance
-from harness.kinematics import Arm, Elbow, forward_kinematics, inverse_kinematics
-from harness.scenario import Scenario
+from harness.core.checker import FastChecker
+from harness.core.collision import link_clearance
+from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle, point_segment_distance
+from harness.core.kinematics import Arm, Elbow, forward_kinematics, inverse_kinematics
+from harness.core.scenario import Scenario
 
 __all__ = ["Disconnection", "prove_disconnected"]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from harness.scenario import Scenario
+from harness.core.scenario import Scenario
 from planners import PlanStats, SampledPath, Solution
 from planners.grid._freespace import FreeSpace, Grid
 from planners.grid.shortest import TipGridPlanner, grid_route, resample

@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.collision import clearance
-from harness.fields import Fields
-from harness.kinematics import forward_kinematics, inverse_kinematics
-from harness.scenario import Scenario
+from harness.core.collision import clearance
+from harness.core.fields import Fields
+from harness.core.kinematics import forward_kinematics, inverse_kinematics
+from harness.core.scenario import Scenario
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
 from planners.grid._bounds import (
     axis_size,

@@ -18,9 +18,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from harness.fields import Fields
-from harness.scenario import Scenario
-from harness.workspace import MAX_GRID_POINTS
+from harness.core.fields import Fields
+from harness.core.scenario import Scenario
+from harness.core.workspace import MAX_GRID_POINTS
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
 from planners.grid._freespace import FreeSpace, Grid, polyline_length
 from planners.grid._graph import astar, grid_graph

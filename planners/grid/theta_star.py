@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.fields import Fields
-from harness.scenario import Scenario
+from harness.core.fields import Fields
+from harness.core.scenario import Scenario
 from planners import BudgetTracker, NoPath, Planner, PlanStats, SampledPath, Solution
 from planners.grid._bounds import read_safety, read_sample_step_cm, read_tip_resolution
 from planners.grid._freespace import FreeSpace, Grid

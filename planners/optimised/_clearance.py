@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.collision import clearance
-from harness.geometry import Circle, Obstacle
-from harness.kinematics import Arm, inverse_kinematics
+from harness.core.collision import clearance
+from harness.core.geometry import Circle, Obstacle
+from harness.core.kinematics import Arm, inverse_kinematics
 from planners.optimised._model import CurveModel
 
 __all__ = [

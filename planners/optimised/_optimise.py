@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from harness.geometry import Obstacle
-from harness.kinematics import Arm
+from harness.core.geometry import Obstacle
+from harness.core.kinematics import Arm
 from planners.optimised._clearance import tip_constraints
 from planners.optimised._model import CurveModel
 

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.fields import MAX_SAMPLES
+from harness.core.fields import MAX_SAMPLES
 from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
 from planners.optimised._blas import single_blas_thread
 from planners.optimised._clearance import CurveCertificate, certify_curve
@@ -39,8 +39,8 @@ from planners.optimised._optimise import (
 )
 
 if TYPE_CHECKING:
-    from harness.fields import Fields
-    from harness.scenario import Scenario
+    from harness.core.fields import Fields
+    from harness.core.scenario import Scenario
 
 __all__ = ["OptimisedCurvePlanner", "ReferenceFn", "shortest_reference"]
 
@@ -76,7 +76,7 @@ def shortest_reference(scenario: Scenario) -> FloatArray:
     Raises:
         PlanningError: no ``shortest`` planner is installed.
     """
-    from harness.fields import Fields
+    from harness.core.fields import Fields
     from planners import planner_class
 
     try:

@@ -9,8 +9,8 @@ from planners.optimised._optimise import METAHEURISTICS
 from planners.optimised._planner import OptimisedCurvePlanner, ReferenceFn
 
 if TYPE_CHECKING:
-    from harness.fields import Fields
-    from harness.scenario import Scenario
+    from harness.core.fields import Fields
+    from harness.core.scenario import Scenario
 
 __all__ = ["PLANNER", "OptimisedNurbsPlanner", "RandomisedNurbsPlanner", "nurbs_planner"]
 

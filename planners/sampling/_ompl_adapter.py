@@ -2,7 +2,7 @@
 
 OMPL sees the problem as its planners expect it (a bounded R^2 state space, a state validity
 checker and OMPL's discrete motion validator at a stated resolution) and never the scenario.
-Validity is :mod:`harness.fastcheck`, called once per state through a Python callable.
+Validity is :mod:`harness.core.checker`, called once per state through a Python callable.
 
 Two state spaces:
 
@@ -31,11 +31,11 @@ from ompl import base as ob  # type: ignore[import-untyped]
 from ompl import geometric as og
 from ompl import util as ou
 
-from harness.fastcheck import FastChecker, joint_valid, tip_valid
-from harness.kinematics import forward_kinematics, inverse_kinematics
+from harness.core.checker import FastChecker, joint_valid, tip_valid
+from harness.core.kinematics import forward_kinematics, inverse_kinematics
 
 if TYPE_CHECKING:
-    from harness.scenario import Scenario
+    from harness.core.scenario import Scenario
 
 __all__ = [
     "ANYTIME",

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from harness.kinematics import forward_kinematics
+from harness.core.kinematics import forward_kinematics
 from planners import Planner, PlanStats, SampledPath, Solution
 from planners.sampling._ompl_adapter import (
     ANYTIME,
@@ -43,8 +43,8 @@ from planners.sampling._ompl_adapter import (
 )
 
 if TYPE_CHECKING:
-    from harness.fields import Fields
-    from harness.scenario import Scenario
+    from harness.core.fields import Fields
+    from harness.core.scenario import Scenario
 
 __all__ = ["PLANNER", "OmplPlanner"]
 

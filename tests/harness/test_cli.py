@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.trajectory import load_trajectory
+from harness.core.trajectory import load_trajectory
 from tests.conftest import ROOT, SCENARIOS
 from tests.oracles import scenario_arc_length
 

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.errors import ScenarioError, TrajectoryFileError
-from harness.geometry import ConvexPolygon, FieldError
-from harness.scenario import load_scenario
-from harness.trajectory import load_trajectory
+from harness.core.errors import ScenarioError, TrajectoryFileError
+from harness.core.geometry import ConvexPolygon, FieldError
+from harness.core.scenario_file import load_scenario
+from harness.core.trajectory import load_trajectory
 from planners import build_planner
 from tests.conftest import ROOT, SCENARIOS
 
@@ -56,8 +56,8 @@ def coarse_bezier_by_a_small_disc(edited_case) -> Path:
 def test_a_trajectory_that_dips_into_an_obstacle_between_planned_samples_is_not_written(
     coarse_bezier_by_a_small_disc, tmp_path, capsys
 ) -> None:
-    from harness.mujoco_model import build_model, mujoco_link_distance
-    from harness.trajectory import trajectory_from_path
+    from harness.core.timelaw import trajectory_from_path
+    from harness.sim.model import build_model, mujoco_link_distance
 
     sc = load_scenario(coarse_bezier_by_a_small_disc)
     planned = build_planner(sc, "bezier").plan(sc)
@@ -78,8 +78,8 @@ def test_a_trajectory_that_dips_into_an_obstacle_between_planned_samples_is_not_
 
 
 def test_the_reported_clearance_is_the_trajectorys_own(edited_case, tmp_path, capsys) -> None:
-    from harness.mujoco_model import build_model, mujoco_link_distance
-    from harness.trajectory import load_trajectory
+    from harness.core.trajectory import load_trajectory
+    from harness.sim.model import build_model, mujoco_link_distance
 
     path = edited_case(
         ('[planners.bezier]\nkind = "bezier"', '[planners.bezier]\nkind = "bezier"\nsamples = 25')
@@ -127,7 +127,7 @@ def test_a_planner_name_cannot_lead_outside_the_output_folder(
 
 
 def test_output_paths_stay_inside_their_folder(tmp_path) -> None:
-    from harness.atomic import output_path
+    from harness.core.atomic import output_path
 
     assert output_path(tmp_path, "case1_bezier.npz") == tmp_path / "case1_bezier.npz"
     for bad in ("../x.npz", "a/b.npz", "..", "", "/etc/passwd"):

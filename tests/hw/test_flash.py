@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.trajectory import load_trajectory
+from harness.core.trajectory import load_trajectory
 from hw.build import HEX, firmware_build_id
 from hw.config import load_config
 from hw.errors import NoAnswerError

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.trajectory import load_trajectory
+from harness.core.trajectory import load_trajectory
 from hw.config import load_config, radians_to_steps
 from hw.errors import LimitError
 from hw.plan import (

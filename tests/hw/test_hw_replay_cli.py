@@ -189,7 +189,7 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
     assert out.count("step counts exact") == 2 and "approach:" in out
     # The simulated arm's own position (the pin log, not the board's counters) ends at the
     # trajectory's end: the homed frame is the arm's true one.
-    from harness.trajectory import load_trajectory
+    from harness.core.trajectory import load_trajectory
     from hw.plan import plan_steps
 
     planned = load_trajectory(traj)
@@ -201,9 +201,9 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
 def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(
     traj, tmp_path, capsys
 ) -> None:
-    from harness.kinematics import inverse_kinematics
-    from harness.scenario import load_scenario
-    from harness.trajectory import Trajectory, load_trajectory
+    from harness.core.kinematics import inverse_kinematics
+    from harness.core.scenario_file import load_scenario
+    from harness.core.trajectory import Trajectory, load_trajectory
     from planners.curves.line import StraightLinePlanner
 
     good = load_trajectory(traj)
@@ -228,7 +228,7 @@ def test_without_its_scenario_a_trajectory_runs_only_when_told(traj, tmp_path, c
 
 
 def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -> None:
-    from harness.trajectory import load_trajectory
+    from harness.core.trajectory import load_trajectory
     from hw.config import load_config
     from hw.link import Status
     from hw.plan import plan_steps
@@ -251,7 +251,7 @@ def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -
 
 
 def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> None:
-    from harness.trajectory import load_trajectory
+    from harness.core.trajectory import load_trajectory
     from hw.config import load_config
     from hw.plan import plan_steps
 
@@ -265,7 +265,7 @@ def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> Non
 
 
 def test_the_execution_margin_bounds_how_far_any_link_point_strays_by_brute_force() -> None:
-    from harness.kinematics import Arm, forward_kinematics
+    from harness.core.kinematics import Arm, forward_kinematics
     from hw.config import DEFAULT_CONFIG, load_config
 
     arm, config = Arm(link_lengths=(30.0, 20.0)), load_config(DEFAULT_CONFIG)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import serial
 
-from harness.trajectory import load_trajectory
+from harness.core.trajectory import load_trajectory
 from hw import protocol as p
 from hw.config import load_config, radians_to_steps
 from hw.home import home_axis, move_to

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import serial
 
-from harness.trajectory import load_trajectory
+from harness.core.trajectory import load_trajectory
 from hw.config import load_config
 from hw.errors import BoardResetError, HardwareError
 from hw.faultproxy import FaultyProxy

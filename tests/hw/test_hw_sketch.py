@@ -7,7 +7,7 @@ from pathlib import Path
 
 import serial
 
-from harness.trajectory import load_trajectory
+from harness.core.trajectory import load_trajectory
 from hw import protocol as p
 from hw.build import build_sketch
 from hw.config import load_config

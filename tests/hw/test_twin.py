@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.collision import clearance
-from harness.replay import load_replay_inputs
+from harness.core.collision import clearance
+from harness.sim.replay import load_replay_inputs
 from hw.config import load_config
 from hw.plan import TICK_HZ, plan_steps
 from hw.sim import F_CPU, PIN_DIR, PIN_RESET, PIN_STEP, RECORD, PinLog

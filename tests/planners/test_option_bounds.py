@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from harness.errors import ScenarioError
-from harness.scenario import load_scenario
+from harness.core.errors import ScenarioError
+from harness.core.scenario_file import load_scenario
 from planners import build_planner
 from tests.conftest import SCENARIOS
 

@@ -1,21 +1,14 @@
-"""Planner interface: the registry, the paper's planners, and the planner shutting down."""
+"""Planner interface: the paper's planners, and the planner shutting down."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from harness.scenario import load_scenario
-from harness.workspace import PointClass
-from planners import PathRejected, PlanningError, build_planner, known_kinds, planner_class
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass
+from planners import PathRejected, PlanningError, build_planner
 from tests.oracles import classify_loop
-
-
-def test_registry_finds_each_planner_module_by_kind() -> None:
-    assert {"bezier", "nurbs"} <= set(known_kinds())
-    assert planner_class("nurbs").kind == "nurbs"
-    with pytest.raises(KeyError, match=r"known kinds: astar, astar_joint, bezier, .*shortest"):
-        planner_class("rrt-connect-ultra")
 
 
 @pytest.mark.parametrize("name", ["bezier", "nurbs", "nurbs_uniform"])
@@ -94,7 +87,7 @@ def test_no_path_names_its_reason_and_refuses_unknown_ones() -> None:
 
 
 def test_a_joint_path_is_checked_on_its_own_angles(case2) -> None:
-    from harness.kinematics import elbow_down_ik, forward_kinematics, inverse_kinematics
+    from harness.core.kinematics import elbow_down_ik, forward_kinematics, inverse_kinematics
     from planners import SampledPath, check_path
 
     xy = build_planner(case2, "bezier").generate(case2).xy

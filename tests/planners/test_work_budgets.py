@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.errors import ScenarioError
-from harness.scenario import Scenario, parse_scenario
+from harness.core.errors import ScenarioError
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import parse_scenario
 from planners import (
     MAX_BUDGET_CHECKS,
     Budget,

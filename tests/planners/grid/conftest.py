@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from harness.scenario import Scenario, load_scenario
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario
 
 ARM = """
 [arm]

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from harness.kinematics import forward_kinematics
-from harness.workspace import PointClass, classify_points
+from harness.core.kinematics import forward_kinematics
+from harness.core.workspace import PointClass, classify_points
 from planners import check_path
 from planners.grid._freespace import FreeSpace, Grid
 from planners.grid._graph import astar, grid_graph

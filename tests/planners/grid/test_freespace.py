@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.scenario import load_scenario
-from harness.workspace import PointClass, classify_points
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass, classify_points
 from planners.grid._freespace import FreeSpace
 from tests.conftest import SCENARIOS
 

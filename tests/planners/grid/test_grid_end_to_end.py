@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.mujoco_model import build_model
-from harness.replay import kinematic_replay
-from harness.trajectory import load_trajectory
-from harness.workspace import PointClass
+from harness.core.trajectory import load_trajectory
+from harness.core.workspace import PointClass
+from harness.sim.model import build_model
+from harness.sim.replay import kinematic_replay
 from hw.config import load_config
 from hw.plan import plan_steps
 from tests.conftest import SCENARIOS

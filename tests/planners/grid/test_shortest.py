@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.workspace import PointClass, classify_points
+from harness.core.workspace import PointClass, classify_points
 from planners import NoPath, build_planner
 from planners.grid.shortest import resample, shortest_path
 
@@ -71,7 +71,7 @@ def test_the_length_does_not_depend_on_the_grid(request, case: str) -> None:
 
 
 def test_a_clearance_margin_is_kept_and_costs_length(edited_case) -> None:
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
 
     edit = ("min_clearance_cm = 0.0", "min_clearance_cm = 0.5")
     sc = load_scenario(edited_case(edit, name="margin.toml"))
@@ -136,7 +136,7 @@ def test_the_command_line_says_no_path_and_writes_nothing(make_scenario, tmp_pat
     ],
 )
 def test_bad_options_name_the_file_and_field(make_scenario, option, field, fragment) -> None:
-    from harness.errors import ScenarioError
+    from harness.core.errors import ScenarioError
 
     sc = make_scenario(
         (45.0, 10.0), (20.0, 40.0), planners=f'[planners.shortest]\nkind = "shortest"\n{option}\n'
@@ -178,7 +178,7 @@ def test_every_free_perturbation_of_the_path_is_longer(request, case: str) -> No
 
 
 def test_a_margin_that_closes_every_route_is_no_path_clearance(edited_case) -> None:
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
 
     # Case 2's goal pose is 0.918 cm from obstacle 3: a 0.9 cm margin still admits the goal
     # itself, but no route to it.
@@ -192,7 +192,7 @@ def test_a_margin_that_closes_every_route_is_no_path_clearance(edited_case) -> N
 def test_on_random_scenes_it_is_free_and_never_beaten_by_theta_star(case1) -> None:
     import dataclasses
 
-    from harness.geometry import Circle, Rectangle
+    from harness.core.geometry import Circle, Rectangle
     from planners.grid.theta_star import ThetaStarPlanner
 
     rng = np.random.default_rng(1)
@@ -236,7 +236,7 @@ def test_clutter_that_outlasts_the_lazy_rounds_is_no_path_not_an_error() -> None
 
     from scipy import ndimage
 
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
 
     sc = load_scenario(Path(__file__).parents[2] / "data" / "default_cluttered_00024.toml")
     step = 0.05
@@ -264,9 +264,9 @@ def test_generated_scenes_whose_taut_path_once_cut_a_corner_are_solved_free(name
     0.02 cm is certified clear by harness.continuous."""
     from pathlib import Path
 
-    from harness.continuous import certify_joint_path
-    from harness.kinematics import inverse_kinematics
-    from harness.scenario import load_scenario
+    from harness.core.certificate import certify_joint_path
+    from harness.core.kinematics import inverse_kinematics
+    from harness.core.scenario_file import load_scenario
 
     sc = load_scenario(Path(__file__).parents[2] / "data" / f"default_{name}.toml")
     xy = build_planner(sc, "shortest").solve(sc, budget_s=60, seed=0).path.xy

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from harness.families import generate_scenario, load_suite
-from harness.scenario import Scenario, load_scenario, parse_scenario
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario, parse_scenario
+from harness.sweep.suite import generate_scenario, load_suite
 from planners.grid.shortest import DEFAULT_SAFETY_CM, shortest_path
 from tests.oracles import grid_shortest_bounds
 

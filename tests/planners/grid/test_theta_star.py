@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.workspace import PointClass
+from harness.core.workspace import PointClass
 from planners import check_path
 from planners.grid.astar import AStarPlanner
 from planners.grid.shortest import shortest_path

@@ -13,8 +13,8 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from harness.scenario import Scenario
-from harness.workspace import PointClass, analyse_workspace, classify_points
+from harness.core.scenario import Scenario
+from harness.core.workspace import PointClass, analyse_workspace, classify_points
 
 GRID_CM = 0.5
 CHECK_STEP_CM = 0.02
@@ -83,7 +83,7 @@ def _shortcut(scenario: Scenario, pts: np.ndarray) -> np.ndarray:
 
 @cache
 def _reference(name: str) -> np.ndarray:
-    from harness.scenario import load_scenario
+    from harness.core.scenario_file import load_scenario
     from tests.conftest import SCENARIOS
 
     scenario = load_scenario(SCENARIOS / f"{name}.toml")

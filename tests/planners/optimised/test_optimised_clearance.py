@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.collision import clearance
-from harness.kinematics import inverse_kinematics
-from harness.scenario import Scenario, load_scenario
-from harness.workspace import PointClass, classify_points
+from harness.core.collision import clearance
+from harness.core.kinematics import inverse_kinematics
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass, classify_points
 from planners.optimised._clearance import certify_curve, tangent_bounds, tip_constraints
 from planners.optimised._model import CurveModel
 from tests.conftest import SCENARIOS

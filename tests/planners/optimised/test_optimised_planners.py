@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.continuous import certify_joint_path
-from harness.errors import ScenarioError
-from harness.scenario import Scenario, load_scenario
-from harness.workspace import PointClass, classify_points
+from harness.core.certificate import certify_joint_path
+from harness.core.errors import ScenarioError
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass, classify_points
 from planners import NoPath, build_planner, check_path, planner_class
 from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference
 
@@ -60,7 +61,7 @@ def shortest_xy(case1: Scenario, case2: Scenario) -> dict[str, np.ndarray]:
 
 def _dense(scenario: Scenario, planner: OptimisedCurvePlanner) -> tuple[np.ndarray, float]:
     """Every point of the curve at a 1/200,000 parameter step, checked by the workspace map;
-    the joint motion through those poses certified by harness.continuous as well."""
+    the joint motion through those poses certified by harness.core.certificate as well."""
     lo, hi = planner.curve.domain
     xy = planner.curve.evaluate(np.linspace(lo, hi, DENSE))
     found = classify_points(scenario, xy)

@@ -10,10 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.collision import clearance
-from harness.errors import ScenarioError
-from harness.scenario import Scenario, load_scenario
-from harness.workspace import PointClass, classify_points
+from harness.core.collision import clearance
+from harness.core.errors import ScenarioError
+from harness.core.scenario import Scenario
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass, classify_points
 from planners import NoPath, build_planner, check_path, known_kinds
 from planners.grid.shortest import ShortestPlanner
 from planners.sampling._ompl_adapter import (

@@ -1,0 +1,1 @@
+"""One run of a planner on a scenario, and the tables and figures made from such runs."""

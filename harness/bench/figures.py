@@ -1,0 +1,291 @@
+"""The paper's figures redrawn from our code (matplotlib, Agg backend, PNG)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+from scipy.interpolate import BSpline
+
+from harness.bench.run import RunResult
+from harness.core.kinematics import forward_kinematics
+from harness.core.scenario import Scenario
+from harness.core.workspace import PointClass, WorkspaceMap
+from harness.sim.draw import CLASS_COLOURS, draw_obstacles
+from planners.curves._rational import RationalCurve, bezier_knots, open_uniform_knots
+
+__all__ = [
+    "basis_functions_figure",
+    "bezier_weight_figure",
+    "joints_figure",
+    "nurbs_weight_figure",
+    "path_figure",
+    "workspace_figure",
+]
+
+WEIGHTS = (0.0, 0.5, 1.0, 2.0, 5.0)
+TABLE2_POINTS = np.array([[49.0, 2.0], [29.0, 6.0], [23.0, 23.0], [3.0, 31.0], [1.0, 45.0]])
+
+
+def _weight_curves(
+    ax: Axes, points: np.ndarray, index: int, degree: int, knots: np.ndarray
+) -> None:
+    ax.plot(*points.T, "o--", color="grey", lw=1, label="control polygon")
+    for w in WEIGHTS:
+        weights = np.ones(len(points))
+        weights[index] = w
+        curve = RationalCurve(points, weights, degree, knots)
+        lo, hi = curve.domain
+        ax.plot(*curve.evaluate(np.linspace(lo, hi, 400)).T, label=f"$w_{index}$ = {w:g}")
+    ax.annotate(f"$P_{index}$", points[index], textcoords="offset points", xytext=(6, 6))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    ax.legend(fontsize=8)
+
+
+def bezier_weight_figure() -> Figure:
+    """Figure 3: the weight w1 of a quadratic rational Bezier curve from 0 to 5."""
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    points = np.array([[0.0, 0.0], [5.0, 10.0], [10.0, 0.0]])
+    _weight_curves(ax, points, 1, 2, np.array(bezier_knots(2)))
+    ax.set_title("Weight effect on a 2nd degree rational Bezier curve (cf. paper Fig. 3)")
+    fig.tight_layout()
+    return fig
+
+
+def nurbs_weight_figure() -> Figure:
+    """Figure 5: the weight w2 of a quadratic NURBS (5 points, k = 3) from 0 to 5."""
+    fig, ax = plt.subplots(figsize=(6, 5))
+    _weight_curves(ax, TABLE2_POINTS, 2, 2, np.array(open_uniform_knots(5, 3)))
+    ax.set_title("Weight effect on a NURBS curve, n+1 = 5, k = 3 (cf. paper Fig. 5)")
+    fig.tight_layout()
+    return fig
+
+
+FIGURE4_KNOTS = {
+    "(a) open uniform": (0, 0, 0, 1, 2, 3, 3, 3),
+    "(b) open non-uniform": (0, 0, 0, 1, 1, 3, 3, 3),
+    "(c) periodic uniform": (0, 1, 2, 3, 4, 5, 6),
+    "(d) periodic non-uniform": (0, 1, 1, 2, 3, 4, 4),
+}
+
+
+def basis_functions_figure(order: int = 3) -> Figure:
+    """Figure 4: B-spline basis functions N_ik of the paper's four knot vectors.
+
+    The paper's captions say n + 1 = 5, but its periodic vectors (c) and (d) have 7 knots,
+    which carry 7 - k = 4 basis functions for k = 3; each panel draws what its knots carry.
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharey=True)
+    for ax, (title, knots) in zip(axes.ravel(), FIGURE4_KNOTS.items(), strict=True):
+        t = np.asarray(knots, dtype=float)
+        n = t.size - order
+        u = np.linspace(t[0], t[-1] - 1e-9 * (t[-1] - t[0]), 600)  # basis elements are half-open
+        for i in range(n):
+            element = BSpline.basis_element(t[i : i + order + 1], extrapolate=False)
+            y = np.nan_to_num(element(u))
+            ax.plot(u, y, label=f"$N_{{{i},{order}}}$")
+        ax.set_title(f"{title}: T = [{' '.join(f'{k:g}' for k in knots)}]", fontsize=9)
+        ax.set_xlabel("t")
+        ax.legend(fontsize=7, ncol=n)
+    axes[0, 0].set_ylabel("N")
+    axes[1, 0].set_ylabel("N")
+    fig.suptitle(f"B-spline basis functions, order k = {order} (cf. paper Fig. 4)")
+    fig.tight_layout()
+    return fig
+
+
+def workspace_figure(scenario: Scenario, wsmap: WorkspaceMap) -> Figure:
+    """Figure 8: the classified workspace with the obstacles, start and goal."""
+    fig, ax = plt.subplots(figsize=(9, 5))
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
+    half = wsmap.resolution_cm / 2.0
+    extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
+    ax.imshow(
+        wsmap.classes,
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(PointClass) - 0.5,
+        interpolation="nearest",
+    )
+    draw_obstacles(ax, scenario.obstacles)
+    ax.plot(*scenario.start, "g^", ms=9, label="start")
+    ax.plot(*scenario.goal, "rs", ms=8, label="goal")
+    counts = wsmap.counts()
+    total = wsmap.classes.size
+    for c in PointClass:
+        share = 100.0 * counts[c.name.lower()] / total
+        ax.fill([], [], color=CLASS_COLOURS[c], ec="black", label=f"{c.describe()} ({share:.1f}%)")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"{scenario.name}: workspace analysis, {scenario.arm.elbow.value}, "
+        f"grid {wsmap.resolution_cm:g} cm (cf. paper Fig. 8)"
+    )
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    return fig
+
+
+def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 5) -> Figure:
+    """Figures 9 and 11: a planned path with obstacles, control polygon and arm poses."""
+    scenario, plan = run.scenario, run.plan
+    fig, ax = plt.subplots(figsize=(8, 5))
+    if wsmap is not None:
+        forbidden = (wsmap.classes != PointClass.ACCEPTABLE).astype(float)
+        half = wsmap.resolution_cm / 2.0
+        extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
+        ax.imshow(
+            forbidden, origin="lower", extent=extent, cmap="Greys", alpha=0.15, vmin=0, vmax=1
+        )
+    draw_obstacles(ax, scenario.obstacles)
+    curve = getattr(run.planner, "curve", None)
+    if curve is not None:
+        ax.plot(*curve.control_points.T, "o--", color="tab:orange", lw=1, label="control polygon")
+    ax.plot(*plan.path.xy.T, color="tab:blue", lw=2, label=f"{plan.planner} path")
+    idx = np.linspace(0, len(run.trajectory.time_s) - 1, poses).round().astype(int)
+    elbow, tip = forward_kinematics(scenario.arm, run.trajectory.q_rad[idx])
+    for k, (e, p) in enumerate(zip(elbow, tip, strict=True)):
+        ax.plot(
+            [0, e[0], p[0]],
+            [0, e[1], p[1]],
+            "-o",
+            color="black",
+            lw=1.5,
+            ms=3,
+            alpha=0.35 + 0.65 * k / max(poses - 1, 1),
+        )
+    ax.plot(*scenario.start, "g^", ms=9, label="start")
+    ax.plot(*scenario.goal, "rs", ms=8, label="goal")
+    (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    ax.set_title(
+        f"{scenario.name} / {plan.planner}: length {run.arc_length_cm:.4f} cm, "
+        f"min clearance {run.min_clearance_cm:.3f} cm"
+    )
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+def joints_figure(run: RunResult) -> Figure:
+    """Figures 10 and 12: both joint angles against time."""
+    traj = run.trajectory
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for j, (ax, name) in enumerate(zip(axes, (r"$\theta_1$", r"$\theta_2$"), strict=True)):
+        ax.plot(traj.time_s, np.degrees(traj.q_rad[:, j]))
+        ax.set_ylabel(f"{name} [deg]")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title(
+        f"{run.scenario.name} / {run.plan.planner}: joint angles, motion time "
+        f"{traj.duration_s:.3f} s"
+    )
+    fig.tight_layout()
+    return fig
+
+
+def planners_figure(
+    scenario: Scenario,
+    wsmap: WorkspaceMap,
+    paths: dict[str, np.ndarray],
+    reference_cm: float,
+    reference: str | None = None,
+) -> Figure:
+    """Every planner's tip path on the workspace map, with its length and gap to the reference.
+
+    Args:
+        scenario: the scenario.
+        wsmap: its workspace map.
+        paths: tip paths by planner name, each shape (N, 2) [cm].
+        reference_cm: the reference (shortest) length [cm].
+        reference: the name of the reference planner, drawn in black on top.
+    """
+    fig, ax = plt.subplots(figsize=(10, 5.5))
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
+    half = wsmap.resolution_cm / 2.0
+    extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
+    ax.imshow(
+        wsmap.classes,
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(PointClass) - 0.5,
+        interpolation="nearest",
+        alpha=0.6,
+    )
+    draw_obstacles(ax, scenario.obstacles)
+    colours = plt.get_cmap("tab20")
+    for k, (name, xy) in enumerate(paths.items()):
+        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        gap = 100.0 * (length - reference_cm) / reference_cm
+        ax.plot(
+            *np.asarray(xy).T,
+            lw=1.6,
+            color=colours(k % 20),
+            label=f"{name}: {length:.3f} cm (+{gap:.2f}%)",
+        )
+    ax.plot(*scenario.start, "g^", ms=9, label="start")
+    ax.plot(*scenario.goal, "rs", ms=8, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [cm]")
+    ax.set_ylabel("y [cm]")
+    ax.set_title(f"{scenario.name}: every planner's tip path on the workspace map")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    return fig
+
+
+def convergence_figure(
+    scenario: Scenario,
+    histories: dict[str, list[tuple[tuple[float, float], ...]]],
+    reference_cm: float,
+) -> Figure:
+    """Best length found against time for the anytime planners, one line per seed.
+
+    Args:
+        scenario: the scenario.
+        histories: per planner, each run's (time [s], best length [cm]) pairs.
+        reference_cm: the reference length [cm], drawn as a line.
+    """
+    fig, ax = plt.subplots(figsize=(8, 5))
+    colours = plt.get_cmap("tab10")
+    for k, (name, runs) in enumerate(histories.items()):
+        for j, run in enumerate(runs):
+            t, length = np.asarray(run, dtype=float).T
+            # A run that reports one point (a planner that is done at once) is a marker.
+            ax.step(
+                t,
+                length,
+                where="post",
+                color=colours(k % 10),
+                lw=1,
+                alpha=0.5,
+                marker="o" if t.size == 1 else None,
+                label=f"{name} ({len(runs)} {'seed' if len(runs) == 1 else 'seeds'})"
+                if j == 0
+                else None,
+            )
+    ax.axhline(reference_cm, color="black", ls="--", lw=1, label=f"shortest {reference_cm:.3f} cm")
+    ax.set_xscale("log")
+    ax.set_xlabel("planning time [s]")
+    ax.set_ylabel("best tip length [cm]")
+    ax.set_title(f"{scenario.name}: anytime planners converging on the reference")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

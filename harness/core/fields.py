@@ -1,0 +1,217 @@
+"""Typed, path-aware reading of TOML tables: every error names the file, the field and the value."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, NoReturn
+
+from harness.core.errors import InputFileError, ScenarioError
+from harness.core.geometry import FieldError
+
+__all__ = ["MAX_LIST", "MAX_SAMPLES", "MAX_TABLES", "MIN_SAMPLES", "Fields", "is_plain_name"]
+
+_MISSING: Any = object()
+#: Longest list of numbers or points any field may hold.
+MAX_LIST = 1024
+#: Most tables an array of tables ([[...]]) or a table of tables may hold.
+MAX_TABLES = 1000
+#: Bounds on the number of samples of a planned path: 3 are needed to time it, and 100,000
+#: (0.01 mm apart on a 1 m path) is far finer than any stepper moves.
+MIN_SAMPLES = 3
+MAX_SAMPLES = 100_000
+
+
+def is_plain_name(name: object) -> bool:
+    """Whether ``name`` can become part of a file name: letters, digits, '-' and '_' only."""
+    return (
+        isinstance(name, str)
+        and 0 < len(name) <= 64
+        and name.isascii()
+        and all(c.isalnum() or c in "-_" for c in name)
+    )
+
+
+class Fields:
+    """A view of one TOML table that reads typed values and remembers which keys it read.
+
+    Call :meth:`finish` once every expected key is read: any other key is an error that lists
+    the keys this table accepts.
+    """
+
+    def __init__(
+        self,
+        data: Mapping[str, Any],
+        *,
+        file: str | Path | None,
+        path: str = "",
+        error: type[InputFileError] = ScenarioError,
+    ) -> None:
+        self.error = error
+        if not isinstance(data, Mapping):
+            raise error(file, path, "must be a table", value=data)
+        self.data = data
+        self.file = file
+        self.path = path
+        self._read: set[str] = set()
+
+    def where(self, key: str) -> str:
+        """The dotted path of ``key`` inside the file (the table itself for "")."""
+        if not key:
+            return self.path
+        return f"{self.path}.{key}" if self.path else key
+
+    def fail(self, key: str, message: str, value: Any = ...) -> NoReturn:
+        """Raise this table's error class (a :class:`ScenarioError` by default) about ``key``."""
+        raise self.error(self.file, self.where(key), message, value=value)
+
+    def rethrow(self, error: FieldError, prefix: str = "") -> NoReturn:
+        """Re-raise a value object's :class:`FieldError` with this table's file and path."""
+        key = f"{prefix}.{error.field}" if prefix else error.field
+        raise self.error(self.file, self.where(key), error.message, value=error.value) from error
+
+    def has(self, key: str) -> bool:
+        """Whether the table holds ``key``."""
+        return key in self.data
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        """The value as TOML gave it; a missing key without default is an error."""
+        self._read.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                self.fail(key, "missing required key")
+            return default
+        return self.data[key]
+
+    def string(self, key: str, default: Any = _MISSING) -> str:
+        """A string value."""
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            self.fail(key, "must be a string", value)
+        return value
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+        """A true or false value."""
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, "must be true or false", value)
+        return value
+
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        positive: bool = False,
+        minimum: float | None = None,
+        maximum: float | None = None,
+    ) -> float:
+        """A finite number; optionally > 0, at least ``minimum`` and at most ``maximum``."""
+        value = self._check_number(key, self.raw(key, default), positive)
+        if minimum is not None and value < minimum:
+            self.fail(key, f"must be at least {minimum:g}", value)
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be at most {maximum:g}", value)
+        return value
+
+    def _check_number(self, key: str, value: Any, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, "must be a number", value)
+        if not math.isfinite(value):
+            self.fail(key, "must be finite (NaN and infinity are not accepted)", value)
+        if positive and value <= 0:
+            self.fail(key, "must be positive", value)
+        return float(value)
+
+    def integer(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        minimum: int | None = None,
+        maximum: int | None = None,
+    ) -> int:
+        """A whole number, optionally at least ``minimum`` and at most ``maximum``."""
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, "must be a whole number", value)
+        if minimum is not None and value < minimum:
+            self.fail(key, f"must be at least {minimum}", value)
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be at most {maximum:,}", value)
+        return int(value)
+
+    def optional_integer(
+        self, key: str, *, minimum: int | None = None, maximum: int | None = None
+    ) -> int | None:
+        """A whole number as :meth:`integer` checks it, or None when the table lacks ``key``."""
+        if key not in self.data:
+            self._read.add(key)
+            return None
+        return self.integer(key, minimum=minimum, maximum=maximum)
+
+    def samples(self, key: str, default: Any = _MISSING) -> int:
+        """A number of path samples, between :data:`MIN_SAMPLES` and :data:`MAX_SAMPLES`."""
+        return self.integer(key, default, minimum=MIN_SAMPLES, maximum=MAX_SAMPLES)
+
+    def numbers(
+        self, key: str, default: Any = _MISSING, *, length: int | None = None
+    ) -> tuple[float, ...]:
+        """A list of finite numbers, optionally of a given length."""
+        value = self.raw(key, default)
+        if not isinstance(value, list | tuple):
+            self.fail(key, "must be a list of numbers", value)
+        if len(value) > MAX_LIST:
+            self.fail(key, f"holds {len(value):,} numbers; at most {MAX_LIST} are accepted")
+        if length is not None and len(value) != length:
+            self.fail(key, f"must hold exactly {length} numbers", value)
+        return tuple(self._check_number(f"{key}[{i}]", v) for i, v in enumerate(value))
+
+    def pair(self, key: str, default: Any = _MISSING) -> tuple[float, float]:
+        """A pair of finite numbers, [x, y] or [lower, upper]."""
+        a, b = self.numbers(key, default, length=2)
+        return (a, b)
+
+    def points(
+        self, key: str, default: Any = _MISSING, *, min_count: int = 1
+    ) -> tuple[tuple[float, float], ...]:
+        """A list of [x, y] points with finite coordinates."""
+        value = self.raw(key, default)
+        if not isinstance(value, list) or len(value) < min_count:
+            self.fail(key, f"must be a list of at least {min_count} [x, y] points", value)
+        if len(value) > MAX_LIST:
+            self.fail(key, f"holds {len(value):,} points; at most {MAX_LIST} are accepted")
+        out = []
+        for i, p in enumerate(value):
+            sub = f"{key}[{i}]"
+            if not isinstance(p, list) or len(p) != 2:
+                self.fail(sub, "must be a pair [x, y]", p)
+            out.append(
+                (self._check_number(f"{sub}[0]", p[0]), self._check_number(f"{sub}[1]", p[1]))
+            )
+        return tuple(out)
+
+    def table(self, key: str, default: Any = _MISSING) -> Fields:
+        """A sub-table as a new :class:`Fields`."""
+        value = self.raw(key, default)
+        return Fields(value, file=self.file, path=self.where(key), error=self.error)
+
+    def tables(self, key: str) -> list[Fields]:
+        """An array of tables (``[[key]]``), each as a :class:`Fields`; missing means empty."""
+        value = self.raw(key, [])
+        if not isinstance(value, list):
+            self.fail(key, "must be an array of tables ([[...]])", value)
+        if len(value) > MAX_TABLES:
+            self.fail(key, f"holds {len(value):,} tables; at most {MAX_TABLES} are accepted")
+        return [
+            Fields(v, file=self.file, path=f"{self.where(key)}[{i}]", error=self.error)
+            for i, v in enumerate(value)
+        ]
+
+    def finish(self) -> None:
+        """Fail on any key that was never read, listing the accepted ones."""
+        unknown = sorted(set(self.data) - self._read)
+        if unknown:
+            accepted = ", ".join(sorted(self._read)) or "none"
+            self.fail(unknown[0], f"unknown key; this table accepts: {accepted}")

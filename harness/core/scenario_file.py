@@ -1,0 +1,320 @@
+"""The scenario file: a TOML file read, checked and turned into a :class:`Scenario`.
+
+See ``scenarios/`` for examples. Each ``[planners.NAME]`` table stays data (a
+:class:`~harness.core.scenario.PlannerSpec`); ``planners.build_planner`` builds the planner from
+it, so this module imports no planner.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from harness.core.errors import InputFileError, ScenarioError
+from harness.core.fields import MAX_TABLES, Fields, is_plain_name
+from harness.core.geometry import Circle, ConvexPolygon, FieldError, Obstacle, Rectangle
+from harness.core.kinematics import Arm
+from harness.core.scenario import (
+    SCENARIO_FORMAT,
+    PaperResult,
+    PlannerSpec,
+    Scenario,
+    WorkspaceBounds,
+)
+from harness.core.workspace import PointClass, classify_points
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_NESTING",
+    "load_scenario",
+    "parse_scenario",
+    "read_toml_file",
+]
+
+
+OBSTACLE_SHAPES = ("circle", "rectangle", "polygon")
+
+
+#: Largest scenario file read [bytes]: the paper's cases are about 4 kB.
+MAX_FILE_BYTES = 1024 * 1024
+
+
+#: Deepest nesting of arrays and tables; the format needs 4 (a list of [x, y] points).
+MAX_NESTING = 16
+
+
+#: Most vertices of one polygon obstacle.
+MAX_POLYGON_VERTICES = 256
+
+
+def _obstacle(f: Fields) -> Obstacle:
+    shape = f.string("shape")
+    try:
+        if shape == "circle":
+            return Circle(f.pair("center"), f.number("radius"))
+        if shape == "rectangle":
+            return Rectangle(f.pair("center"), f.pair("size"), f.number("angle", 0.0))
+        if shape == "polygon":
+            vertices = f.points("vertices", min_count=3)
+            if len(vertices) > MAX_POLYGON_VERTICES:
+                f.fail(
+                    "vertices",
+                    f"holds {len(vertices)} vertices; at most {MAX_POLYGON_VERTICES} are accepted",
+                )
+            return ConvexPolygon(vertices)
+    except FieldError as e:
+        f.rethrow(e)
+    f.fail("shape", f"unknown obstacle shape; known shapes: {', '.join(OBSTACLE_SHAPES)}", shape)
+
+
+def _arm(f: Fields) -> Arm:
+    try:
+        return Arm(
+            link_lengths=f.pair("link_lengths"),
+            link_radius=f.number("link_radius", 0.0),
+            shoulder_limits=f.pair("shoulder_limits"),
+            elbow_limits=f.pair("elbow_limits"),
+            elbow=f.string("configuration", "elbow-up"),  # type: ignore[arg-type]
+            max_velocity=f.pair("max_velocity"),
+            max_acceleration=f.pair("max_acceleration"),
+        )
+    except FieldError as e:
+        f.rethrow(e)
+
+
+def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None) -> Scenario:
+    """Build a :class:`Scenario` from an already parsed TOML mapping.
+
+    Raises:
+        ScenarioError: naming the file, the field and the value of the first problem.
+    """
+    top = Fields(data, file=file)
+    version = top.integer("format")
+    if version != SCENARIO_FORMAT:
+        top.fail("format", f"this planar2r reads scenario format {SCENARIO_FORMAT}", version)
+    name = top.string("name")
+    if not is_plain_name(name):
+        top.fail("name", "must be a word of 1 to 64 ASCII letters, digits, '-' or '_'", name)
+    description = top.string("description", "")
+
+    arm_f = top.table("arm")
+    arm = _arm(arm_f)
+    arm_f.finish()
+
+    ws_f = top.table("workspace")
+    try:
+        workspace = WorkspaceBounds(ws_f.pair("x_range"), ws_f.pair("y_range"))
+    except FieldError as e:
+        ws_f.rethrow(e)
+    ws_f.finish()
+
+    task = top.table("task")
+    start, goal = task.pair("start"), task.pair("goal")
+    min_clearance = task.number("min_clearance_cm", 0.0)
+    if min_clearance < 0.0:
+        task.fail("min_clearance_cm", "must be >= 0 [cm]", min_clearance)
+    task.finish()
+    for key, p in (("start", start), ("goal", goal)):
+        if not workspace.contains(*p):
+            task.fail(key, "lies outside the workspace rectangle", list(p))
+
+    obstacles = []
+    for f in top.tables("obstacles"):
+        obstacles.append(_obstacle(f))
+        f.finish()
+
+    planners: dict[str, PlannerSpec] = {}
+    plan_f = top.table("planners")
+    if len(plan_f.data) > MAX_TABLES:
+        plan_f.fail("", f"holds {len(plan_f.data):,} planners; at most {MAX_TABLES} are accepted")
+    for pname in plan_f.data:
+        if not is_plain_name(pname):
+            # The name becomes part of output file names: nothing that could leave --out.
+            plan_f.fail(
+                pname,
+                "a planner name must be a word of 1 to 64 ASCII letters, digits, '-' or '_'",
+                pname,
+            )
+        pf = plan_f.table(pname)
+        planners[pname] = PlannerSpec(pname, pf.string("kind", pname), pf.data)
+    if not planners:
+        top.fail("planners", "at least one [planners.NAME] table is needed")
+
+    paper_case, paper_note, paper_results = "", "", {}
+    if top.has("paper"):
+        pp = top.table("paper")
+        paper_case = pp.string("case")
+        paper_note = pp.string("note", "")
+        res = pp.table("results", {})
+        for pname in res.data:
+            rf = res.table(pname)
+            if pname not in planners:
+                rf.fail("", f"names no planner of this scenario; it has: {', '.join(planners)}")
+            paper_results[pname] = PaperResult(
+                rf.number("length_cm", positive=True), rf.number("time_s", positive=True)
+            )
+            rf.finish()
+        res.finish()
+        pp.finish()
+    generated = _generated(top.table("generated")) if top.has("generated") else {}
+    top.finish()
+
+    scenario = Scenario(
+        name=name,
+        description=description,
+        arm=arm,
+        workspace=workspace,
+        start=start,
+        goal=goal,
+        obstacles=tuple(obstacles),
+        planners=planners,
+        min_clearance_cm=min_clearance,
+        paper_case=paper_case,
+        paper_note=paper_note,
+        paper_results=paper_results,
+        source=Path(file) if file is not None else None,
+        generated=generated,
+    )
+    _check_endpoints(scenario, task)
+    return scenario
+
+
+def _generated(f: Fields) -> dict[str, str | float | int | bool]:
+    """The generator's ``[generated]`` table: at most 64 plain scalar values."""
+    if len(f.data) > 64:
+        f.fail("", f"holds {len(f.data)} keys; at most 64 are accepted")
+    out: dict[str, str | float | int | bool] = {}
+    for key in f.data:
+        value = f.raw(key)
+        if not isinstance(value, str | float | int | bool) or (
+            isinstance(value, str) and len(value) > 256
+        ):
+            f.fail(key, "must be a string (at most 256 characters), a number or a boolean", value)
+        out[key] = value
+    return out
+
+
+def _check_endpoints(scenario: Scenario, task: Fields) -> None:
+    pts = np.array([scenario.start, scenario.goal])
+    found = classify_points(scenario, pts)
+    for i, key in enumerate(("start", "goal")):
+        if found.classes[i] != PointClass.ACCEPTABLE:
+            why = PointClass(int(found.classes[i])).describe(int(found.obstacle[i]))
+            task.fail(key, f"is not an acceptable pose: {why}", list(pts[i]))
+    margin = scenario.min_clearance_cm
+    for i, key in enumerate(("start", "goal")):
+        room = float(found.min_clearance[i])
+        if margin > room:
+            task.fail(
+                "min_clearance_cm",
+                f"is larger than the free space around the {key}: the arm there is "
+                f"{room:.4g} cm from the nearest obstacle",
+                margin,
+            )
+
+
+def _bracket_depth(text: str) -> int:
+    """Deepest nesting of ``[`` and ``{`` in TOML text, outside comments and strings.
+
+    An upper bound is enough here: it refuses a file before the parser recurses into it.
+    """
+    depth = deepest = 0
+    quote = ""
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if quote:
+            if ch == "\\" and quote == '"':
+                i += 2
+                continue
+            if ch == quote:
+                quote = ""
+            elif ch == "\n":
+                quote = ""  # an unterminated string: the parser reports it
+        elif ch in "\"'":
+            quote = ch
+        elif ch == "#":
+            nl = text.find("\n", i)
+            i = n if nl < 0 else nl
+            continue
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        i += 1
+    return deepest
+
+
+def read_toml_file(
+    path: str | Path,
+    *,
+    error: type[InputFileError] = ScenarioError,
+    what: str = "a scenario is a few kB of TOML",
+) -> tuple[bytes, dict[str, Any]]:
+    """Read a small TOML input file with the limits every input file here keeps.
+
+    The file is refused before parsing when it is larger than :data:`MAX_FILE_BYTES`, is not
+    UTF-8, or nests arrays or tables deeper than :data:`MAX_NESTING` (the parser recurses
+    once per level).
+
+    Args:
+        path: the file.
+        error: the error class to raise (a :class:`ScenarioError` by default).
+        what: what such a file usually holds, for the size message.
+
+    Returns:
+        (the file's bytes, the parsed TOML).
+
+    Raises:
+        InputFileError: of class ``error``, naming the file: unreadable, too large, not
+            UTF-8, nested too deeply or not valid TOML.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise error(path, "", f"cannot read the file: {e.strerror}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise error(path, "", f"is larger than {MAX_FILE_BYTES:,} bytes; {what}")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise error(path, "", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
+    depth = _bracket_depth(text)
+    if depth > MAX_NESTING:
+        raise error(
+            path, "", f"nests arrays or tables {depth} deep; at most {MAX_NESTING} are accepted"
+        )
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise error(path, "", f"not valid TOML: {e}") from None
+    except RecursionError:
+        raise error(path, "", "nests arrays or tables too deeply") from None
+    return raw, data
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and check a scenario TOML file.
+
+    Args:
+        path: the file.
+
+    Returns:
+        The scenario, with ``source`` and ``digest`` set.
+
+    Raises:
+        ScenarioError: the file is missing, not valid TOML, or a field is invalid.
+    """
+    path = Path(path)
+    raw, data = read_toml_file(path)
+    scenario = parse_scenario(data, file=path)
+    return dataclasses.replace(scenario, digest=hashlib.sha256(raw).hexdigest())

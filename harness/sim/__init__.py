@@ -1,0 +1,1 @@
+"""The MuJoCo side: the arm's model, the kinematic and dynamic replays, video and drawing."""

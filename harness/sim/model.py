@@ -1,0 +1,156 @@
+"""The MuJoCo model of a scenario: models/scene.xml plus its obstacles, built with MjSpec.
+
+This module is the one boundary between the harness's cm and MuJoCo's metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from harness.core.errors import HarnessError
+from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
+from harness.core.scenario import Scenario
+
+__all__ = ["CM_PER_M", "ArmModel", "ModelError", "build_model", "mujoco_link_distance"]
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+CM_PER_M = 100.0
+# MuJoCo has no zero-radius capsule: the paper's line links get this radius, and the
+# distances MuJoCo reports are corrected by it.
+MIN_LINK_RADIUS_M = 0.0005
+OBSTACLE_HALF_HEIGHT_M = 0.2  # tall, so that a penetration escapes sideways, never vertically
+OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 1, 2
+SENSOR_CUTOFF_M = 1.0  # distances beyond 1 m read as 1 m; the workspace is 1 m across
+
+
+class ModelError(HarnessError):
+    """The MuJoCo model does not compile; the message is MuJoCo's, with the file name."""
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """A compiled MuJoCo model of one scenario.
+
+    Attributes:
+        model: the compiled model.
+        link_geoms: geom ids of the collision capsules of link 1 and link 2.
+        obstacle_geoms: geom id of each obstacle, in the scenario's order.
+        radius_offset_cm: MuJoCo capsule radius minus the scenario's link radius [cm]; add it
+            to MuJoCo's distances to compare them with the geometric clearance.
+    """
+
+    model: mujoco.MjModel
+    link_geoms: tuple[int, int]
+    obstacle_geoms: tuple[int, ...]
+    radius_offset_cm: float
+
+
+def _add_obstacle(spec: mujoco.MjSpec, index: int, obstacle: Obstacle) -> None:
+    name = f"obstacle{index + 1}"
+    common = {
+        "name": name,
+        "contype": OBSTACLE_CONTYPE,
+        "conaffinity": OBSTACLE_CONAFFINITY,
+        "rgba": [0.3, 0.33, 0.4, 1.0],
+    }
+    h = OBSTACLE_HALF_HEIGHT_M
+    if isinstance(obstacle, Circle):
+        cx, cy = (v / CM_PER_M for v in obstacle.center)
+        spec.worldbody.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[obstacle.radius / CM_PER_M, h, 0.0],
+            pos=[cx, cy, 0.0],
+            **common,
+        )
+    elif isinstance(obstacle, Rectangle | ConvexPolygon):
+        # A rectangle is a prism too: MuJoCo's dedicated box-capsule collider reports a
+        # penetration depth that is not the shortest way out (seen up to 5 cm off), the
+        # general convex one agrees with the geometric analysis.
+        poly = obstacle.polygon if isinstance(obstacle, Rectangle) else obstacle
+        v = np.asarray(poly.vertices) / CM_PER_M
+        prism = np.concatenate(
+            [np.column_stack([v, np.full(len(v), -h)]), np.column_stack([v, np.full(len(v), h)])]
+        )
+        spec.add_mesh(name=f"{name}_prism", uservert=prism.ravel().tolist())
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_prism", **common)
+    else:
+        raise ModelError(f"no MuJoCo geom for obstacle shape {obstacle.shape!r}")
+
+
+def build_model(scenario: Scenario, *, scene: Path = MODELS / "scene.xml") -> ArmModel:
+    """Compile ``scene`` with the scenario's link lengths, radius, joint limits and obstacles.
+
+    Raises:
+        ModelError: MuJoCo cannot read or compile the model.
+    """
+    try:
+        spec = mujoco.MjSpec.from_file(str(scene))
+    except ValueError as e:
+        raise ModelError(f"{scene}: {e}") from None
+    arm = scenario.arm
+    l1, l2 = (v / CM_PER_M for v in arm.link_lengths)
+    radius = max(arm.link_radius / CM_PER_M, MIN_LINK_RADIUS_M)
+    for name, length in (("link1", l1), ("link2", l2)):
+        for geom in (spec.geom(name), spec.geom(f"{name}_visual")):
+            geom.fromto = [0.0, 0.0, 0.0, length, 0.0, 0.0]
+            geom.size = [radius if geom.name == name else max(radius, 0.008), 0.0, 0.0]
+    spec.body("link2").pos = [l1, 0.0, 0.0]
+    spec.site("tool").pos = [l2, 0.0, 0.0]
+    spec.joint("shoulder").range = list(arm.shoulder_limits)
+    spec.joint("elbow").range = list(arm.elbow_limits)
+    for i, obstacle in enumerate(scenario.obstacles):
+        _add_obstacle(spec, i, obstacle)
+    # One signed-distance sensor per link-obstacle pair: mj_sensorPos evaluates them all in
+    # one call, about twice as fast as calling mj_geomDistance pair by pair from Python.
+    for link in ("link1", "link2"):
+        for i in range(len(scenario.obstacles)):
+            spec.add_sensor(
+                name=f"{link}_obstacle{i + 1}",
+                type=mujoco.mjtSensor.mjSENS_GEOMDIST,
+                objtype=mujoco.mjtObj.mjOBJ_GEOM,
+                objname=link,
+                reftype=mujoco.mjtObj.mjOBJ_GEOM,
+                refname=f"obstacle{i + 1}",
+                cutoff=SENSOR_CUTOFF_M,
+            )
+    try:
+        model = spec.compile()
+    except ValueError as e:
+        raise ModelError(f"{scene}: {e}") from None
+    return ArmModel(
+        model=model,
+        link_geoms=(model.geom("link1").id, model.geom("link2").id),
+        obstacle_geoms=tuple(
+            model.geom(f"obstacle{i + 1}").id for i in range(len(scenario.obstacles))
+        ),
+        radius_offset_cm=radius * CM_PER_M - arm.link_radius,
+    )
+
+
+def mujoco_link_distance(arm_model: ArmModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """MuJoCo's signed distance of each link to each obstacle at joint poses ``q``.
+
+    Args:
+        arm_model: the compiled scenario.
+        q: joint angles, shape (N, 2) [rad].
+
+    Returns:
+        Shape (N, 2, M) [cm], corrected by ``radius_offset_cm`` so that it compares with
+        :func:`harness.core.collision.link_clearance`.
+    """
+    m = arm_model.model
+    d = mujoco.MjData(m)
+    q = np.asarray(q, dtype=float)
+    n_obs = len(arm_model.obstacle_geoms)
+    out = np.empty((q.shape[0], 2 * n_obs))
+    for i, pose in enumerate(q):
+        d.qpos[:2] = pose
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_sensorPos(m, d)
+        out[i] = d.sensordata[: 2 * n_obs]
+    return out.reshape(-1, 2, n_obs) * CM_PER_M + arm_model.radius_offset_cm

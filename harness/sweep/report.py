@@ -1,0 +1,666 @@
+"""The report of a sweep: a summary table per planner and the figures to look at.
+
+``python -m harness report SWEEP_DIR`` writes to ``results/sweep/``: ``summary.md`` and
+``summary.csv`` (per planner: success rate with a 95% Wilson interval over the problems that
+have a path, median gap to the reference, median and 90th percentile planning time, failure
+reasons), ``success_vs_clutter.png``, ``gap_boxplot.png``, ``performance_profile.png``
+(share of problems solved against planning time), ``worst_cases.png`` (each planner's
+worst runs drawn on their workspace maps, the path re-planned with the run's seed), and
+``reference_check.md`` / ``.csv``: every run that beats the reference planner ``shortest``
+(a success where the reference has no path, or a path shorter than the reference's by more
+than :data:`REFERENCE_TOLERANCE_CM`), which should be empty when the reference is right.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import itertools
+import math
+import tomllib
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+
+from harness.core.atomic import output_path, write_atomic
+from harness.core.scenario_file import load_scenario
+from harness.core.workspace import PointClass, analyse_workspace
+from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
+from harness.sweep.engine import read_runs
+
+__all__ = [
+    "REFERENCE_TOLERANCE_CM",
+    "PlannerSummary",
+    "ReferenceIssue",
+    "SweepReport",
+    "reference_check",
+    "summarise",
+    "wilson_interval",
+    "write_report",
+]
+
+#: z of a two-sided 95% interval.
+Z95 = 1.959963984540054
+WORST_PER_PLANNER = 3
+#: A path shorter than the reference's by more than this beats the reference [cm].
+REFERENCE_TOLERANCE_CM = 0.01
+#: The kind of the reference planner every gap and "path exists" is measured against.
+REFERENCE_KIND = "shortest"
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion: (low, high), both in [0, 1].
+
+    ``(nan, nan)`` when ``n`` is 0.
+    """
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class PlannerSummary:
+    """One planner's line of the summary table.
+
+    Attributes:
+        planner: the planner's name.
+        runs: runs on problems where the reference found a path.
+        successes: of those, runs with a certified trajectory.
+        success_rate: successes / runs.
+        ci_low: lower end of the 95% Wilson interval of the success rate.
+        ci_high: upper end.
+        median_gap_pct: median gap to the reference over successful runs [%].
+        median_time_s: median planning time over all runs [s].
+        p90_time_s: 90th percentile planning time over all runs [s].
+        failures: failure reason -> count, over every run (problems without a path too).
+    """
+
+    planner: str
+    runs: int
+    successes: int
+    success_rate: float
+    ci_low: float
+    ci_high: float
+    median_gap_pct: float
+    median_time_s: float
+    p90_time_s: float
+    failures: dict[str, int]
+
+
+def _median(values: Sequence[float], q: float = 50.0) -> float:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    return float(np.percentile(v, q)) if v.size else math.nan
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> list[PlannerSummary]:
+    """The summary of each planner, in the order planners first appear."""
+    planners = list(dict.fromkeys(r["planner"] for r in rows))
+    out = []
+    for name in planners:
+        mine = [r for r in rows if r["planner"] == name]
+        solvable = [r for r in mine if r["path_exists"]]
+        wins = sum(1 for r in solvable if r["success"])
+        low, high = wilson_interval(wins, len(solvable))
+        times = [r["planning_time_s"] for r in mine]
+        out.append(
+            PlannerSummary(
+                planner=name,
+                runs=len(solvable),
+                successes=wins,
+                success_rate=wins / len(solvable) if solvable else math.nan,
+                ci_low=low,
+                ci_high=high,
+                median_gap_pct=_median([r["gap_pct"] for r in mine if r["success"]]),
+                median_time_s=_median(times),
+                p90_time_s=_median(times, 90.0),
+                failures=dict(Counter(r["failure_reason"] for r in mine if not r["success"])),
+            )
+        )
+    return out
+
+
+def _fmt(x: float, spec: str) -> str:
+    return "n/a" if not math.isfinite(x) else format(x, spec)
+
+
+def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int) -> str:
+    """The summary as a Markdown table."""
+    buf = io.StringIO()
+    buf.write(f"# Sweep {sweep}: {total:,} runs\n\n")
+    buf.write(
+        "Success rate over the runs on problems where the reference planner found a path, "
+        "with its 95% Wilson interval; gap to the reference over successful runs; planning "
+        "time over every run.\n\n"
+    )
+    buf.write(
+        "| planner | runs | success | 95% CI | median gap [%] | median time [ms] | "
+        "p90 time [ms] | failures |\n| --- | ---: | ---: | --- | ---: | ---: | ---: | --- |\n"
+    )
+    for s in summaries:
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(s.failures.items())) or "-"
+        buf.write(
+            f"| {s.planner} | {s.runs} | {_fmt(100 * s.success_rate, '.1f')}% | "
+            f"{_fmt(100 * s.ci_low, '.1f')}-{_fmt(100 * s.ci_high, '.1f')}% | "
+            f"{_fmt(s.median_gap_pct, '.3f')} | {_fmt(1e3 * s.median_time_s, '.2f')} | "
+            f"{_fmt(1e3 * s.p90_time_s, '.2f')} | {fails} |\n"
+        )
+    return buf.getvalue()
+
+
+def summary_csv(summaries: Sequence[PlannerSummary]) -> str:
+    """The summary as CSV, one line per planner."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "planner", "runs", "successes", "success_rate", "ci_low", "ci_high",
+            "median_gap_pct", "median_time_s", "p90_time_s", "failures",
+        ]
+    )  # fmt: skip
+    for s in summaries:
+        fails = ";".join(f"{k}={v}" for k, v in sorted(s.failures.items()))
+        w.writerow(
+            [
+                s.planner, s.runs, s.successes, repr(s.success_rate), repr(s.ci_low),
+                repr(s.ci_high), repr(s.median_gap_pct), repr(s.median_time_s),
+                repr(s.p90_time_s), fails,
+            ]
+        )  # fmt: skip
+    return buf.getvalue()
+
+
+def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figure:
+    """Success rate (with 95% intervals) against the clutter level, in quantile bins."""
+    solvable = [r for r in rows if r["path_exists"]]
+    clutter = np.array([r["clutter"] for r in solvable], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if clutter.size:
+        edges = np.unique(np.quantile(clutter, np.linspace(0, 1, bins + 1)))
+        for name in dict.fromkeys(r["planner"] for r in solvable):
+            xs, ys, lo, hi = [], [], [], []
+            for a, b in itertools.pairwise(edges):
+                last = b == edges[-1]
+                inb = [
+                    r for r in solvable
+                    if r["planner"] == name and a <= r["clutter"] and (r["clutter"] < b or last)
+                ]  # fmt: skip
+                if not inb:
+                    continue
+                k = sum(1 for r in inb if r["success"])
+                low, high = wilson_interval(k, len(inb))
+                xs.append(100 * (a + b) / 2)
+                ys.append(100 * k / len(inb))
+                # Rounding can put an end of the interval a hair inside the rate itself.
+                lo.append(max(ys[-1] - 100 * low, 0.0))
+                hi.append(max(100 * high - ys[-1], 0.0))
+            ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
+    ax.set_xlabel("clutter: obstacle area / reachable area [%]")
+    ax.set_ylabel("success rate [%] (problems with a path)")
+    ax.set_ylim(-5, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Success against clutter (95% Wilson intervals)")
+    fig.tight_layout()
+    return fig
+
+
+def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
+    """Box plots of the gap to the reference of each planner's successful runs."""
+    names = list(dict.fromkeys(r["planner"] for r in rows))
+    data = [
+        [
+            r["gap_pct"]
+            for r in rows
+            if r["planner"] == n and r["success"] and math.isfinite(r["gap_pct"])
+        ]
+        for n in names
+    ]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.boxplot([d if d else [math.nan] for d in data], showfliers=True)
+    ax.set_xticks(
+        range(1, len(names) + 1), [f"{n}\n(n={len(d)})" for n, d in zip(names, data, strict=True)]
+    )
+    ax.set_ylabel("gap to the reference [%]")
+    ax.set_title("Tip path length over the shortest path's, successful runs")
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    return fig
+
+
+def performance_profile_figure(rows: Sequence[dict[str, Any]]) -> Figure:
+    """Share of problems solved within a planning time, per planner (a performance profile)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name in dict.fromkeys(r["planner"] for r in rows):
+        mine = [r for r in rows if r["planner"] == name and r["path_exists"]]
+        t = np.sort([r["planning_time_s"] for r in mine if r["success"]])
+        if not mine:
+            continue
+        share = 100.0 * np.arange(1, t.size + 1) / len(mine)
+        ax.step(
+            np.concatenate([[t[0] if t.size else 1e-6], t]),
+            np.concatenate([[0.0], share]),
+            where="post",
+            label=name,
+        )
+    ax.set_xscale("log")
+    ax.set_xlabel("planning time [s]")
+    ax.set_ylabel("problems solved [%]")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("Performance profile: share of problems (with a path) solved within a time")
+    fig.tight_layout()
+    return fig
+
+
+def worst_runs(
+    rows: Sequence[dict[str, Any]], per_planner: int = WORST_PER_PLANNER
+) -> list[dict[str, Any]]:
+    """Each planner's worst runs: failures where a path exists (most cluttered first), then
+    the largest gaps."""
+    out = []
+    for name in dict.fromkeys(r["planner"] for r in rows):
+        mine = [r for r in rows if r["planner"] == name]
+        failed = sorted(
+            (r for r in mine if r["path_exists"] and not r["success"]),
+            key=lambda r: (-r["clutter"], r["run_id"]),
+        )
+        gaps = sorted(
+            (r for r in mine if r["success"] and math.isfinite(r["gap_pct"])),
+            key=lambda r: (-r["gap_pct"], r["run_id"]),
+        )
+        out += (failed + gaps)[:per_planner]
+    return out
+
+
+def _replan(scenario: Any, planner: str, seed: int) -> np.ndarray | None:
+    from planners import PlanningError, build_planner
+    from planners.warmup import warm_kernels
+
+    try:
+        p = build_planner(scenario, planner)
+        warm_kernels([p.kind])
+        return p.solve(scenario, budget_s=p.budget_s, seed=seed).path.xy
+    except (PlanningError, ValueError):
+        return None
+
+
+def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
+    scenario = load_scenario(sweep_dir / "scenarios" / f"{row['scenario']}.toml")
+    wsmap = analyse_workspace(scenario, resolution=0.5)
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
+    h = wsmap.resolution_cm / 2
+    ax.imshow(
+        wsmap.classes, origin="lower", cmap=cmap, vmin=-0.5, vmax=len(PointClass) - 0.5,
+        extent=(wsmap.x[0] - h, wsmap.x[-1] + h, wsmap.y[0] - h, wsmap.y[-1] + h),
+        interpolation="nearest",
+    )  # fmt: skip
+    draw_obstacles(ax, scenario.obstacles)
+    xy = _replan(scenario, row["planner"], row["seed"])
+    if xy is not None:
+        ax.plot(xy[:, 0], xy[:, 1], "-", color="#1f77b4", lw=1.5, zorder=5)
+    ax.plot(*scenario.start, "g^", ms=6, zorder=6)
+    ax.plot(*scenario.goal, "rs", ms=5, zorder=6)
+    what = f"gap {row['gap_pct']:.2f}%" if row["success"] else f"failed: {row['failure_reason']}"
+    ax.set_title(f"{row['planner']}: {row['scenario']} seed {row['seed']}\n{what}", fontsize=7)
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=6)
+
+
+def worst_cases_figure(sweep_dir: Path, rows: Sequence[dict[str, Any]]) -> Figure:
+    """Each planner's worst runs drawn on their workspace maps (one row per planner)."""
+    worst = worst_runs(rows)
+    names = list(dict.fromkeys(r["planner"] for r in worst)) or ["(none)"]
+    fig, axes = plt.subplots(
+        len(names), WORST_PER_PLANNER, figsize=(3.6 * WORST_PER_PLANNER, 2.2 * len(names)),
+        squeeze=False,
+    )  # fmt: skip
+    for i, name in enumerate(names):
+        mine = [r for r in worst if r["planner"] == name]
+        for j in range(WORST_PER_PLANNER):
+            ax = axes[i][j]
+            if j < len(mine):
+                _draw_case(ax, sweep_dir, mine[j])
+            else:
+                ax.axis("off")
+    fig.suptitle("Worst cases per planner, on their workspace maps (path re-planned)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+@dataclass(frozen=True)
+class ReferenceIssue:
+    """One successful run that beats the reference: a row of the reference check.
+
+    Attributes:
+        scene: the scenario's name.
+        family: the scenario's family.
+        planner: the planner's name.
+        seed: the run's seed.
+        problem: ``"no path"`` (the reference has none), ``"reference failed"`` (the sweep's
+            reference run ended otherwise: a timeout, a crash) or ``"shorter"`` (than the
+            reference).
+        reference: which reference says so: ``"scenario file"`` (the generator's verdict,
+            ``path_exists`` and ``reference_length_cm``, the one every gap and success rate
+            uses), ``"shortest run"`` (the sweep's own run of the reference planner), or
+            ``"scenario file + shortest run"`` when both do (the figures are the file's).
+        length_cm: the planner's tip path length [cm].
+        reference_length_cm: the reference's length [cm]; NaN where it has no path.
+        reference_reason: why the reference has no path, or "".
+        difference_cm: reference length minus the planner's [cm] (> tolerance); NaN where the
+            reference has no length.
+    """
+
+    scene: str
+    family: str
+    planner: str
+    seed: int
+    problem: str
+    reference: str
+    length_cm: float
+    reference_length_cm: float
+    reference_reason: str
+    difference_cm: float
+
+
+def _finite(x: Any) -> bool:
+    return isinstance(x, int | float) and math.isfinite(x)
+
+
+def _num(x: Any) -> float:
+    """A length from a row [cm]; NaN where it is missing."""
+    return float(x) if isinstance(x, int | float) else math.nan
+
+
+def _issue(
+    row: Mapping[str, Any], problem: str, source: str, ref_len: float, why: str
+) -> ReferenceIssue:
+    """The reference-check row of a successful run ``row``."""
+    length = _num(row.get("length_cm"))
+    return ReferenceIssue(
+        scene=row["scenario"],
+        family=str(row.get("family", "")),
+        planner=row["planner"],
+        seed=int(row["seed"]),
+        problem=problem,
+        reference=source,
+        length_cm=length,
+        reference_length_cm=ref_len,
+        reference_reason=why,
+        difference_cm=ref_len - length if problem == "shorter" else math.nan,
+    )
+
+
+def reference_check(
+    rows: Sequence[Mapping[str, Any]],
+    *,
+    reasons: Mapping[str, str | None] | None = None,
+    tolerance_cm: float = REFERENCE_TOLERANCE_CM,
+) -> list[ReferenceIssue]:
+    """Every successful run that beats the reference, against two references.
+
+    The scenario file's verdict (each row's ``path_exists`` and ``reference_length_cm``)
+    and the sweep's own run of the reference planner (kind ``shortest``; its lowest seed)
+    on the same scene. A run beats a reference where the reference has no path, or where
+    its ``length_cm`` is shorter than the reference's by more than ``tolerance_cm``. The
+    reference run is not checked against itself, but it is against the scenario file.
+
+    Args:
+        rows: sweep rows (:data:`harness.sweep.engine.COLUMNS`); a missing column counts as empty.
+        reasons: per scene, the scenario file's no-path reason; None where the file holds no
+            verdict (the generator ran no reference), which skips the scenario-file check of
+            that scene's "no path". A scene not given: ``"path_exists = false"``.
+        tolerance_cm: how much shorter than the reference a path may be [cm].
+
+    Returns:
+        The issues, one per run and problem, sorted by scene, planner, seed and reference.
+    """
+    reasons = reasons or {}
+    ref_names = list(
+        dict.fromkeys(r["planner"] for r in rows if r.get("planner_kind") == REFERENCE_KIND)
+    )
+    ref_name = REFERENCE_KIND if REFERENCE_KIND in ref_names else next(iter(ref_names), None)
+    ref_runs: dict[str, Mapping[str, Any]] = {}
+    for r in sorted((r for r in rows if r["planner"] == ref_name), key=lambda r: r["seed"]):
+        ref_runs.setdefault(r["scenario"], r)
+    issues = []
+    for r in rows:
+        if not r.get("success"):
+            continue
+        scene, length = r["scenario"], _num(r.get("length_cm"))
+        file_len = r.get("reference_length_cm", math.nan)
+        if not r.get("path_exists"):
+            why = reasons.get(scene, "path_exists = false")
+            if why is not None:
+                issues.append(_issue(r, "no path", "scenario file", math.nan, why))
+        elif _finite(file_len) and file_len - length > tolerance_cm:
+            issues.append(_issue(r, "shorter", "scenario file", float(file_len), ""))
+        ref = ref_runs.get(scene)
+        if ref is None or r["planner"] == ref_name:
+            continue
+        if not ref.get("success"):
+            why = str(ref.get("failure_reason") or "")
+            # A timeout or a crash of the reference is no verdict, but still no ground truth.
+            problem = "no path" if why.startswith("no_path") else "reference failed"
+            issues.append(_issue(r, problem, "shortest run", math.nan, why or "failed"))
+        elif _finite(ref.get("length_cm")) and ref["length_cm"] - length > tolerance_cm:
+            issues.append(_issue(r, "shorter", "shortest run", float(ref["length_cm"]), ""))
+    # Where both references say the same of a run, one row names both (the file's figures).
+    merged: dict[tuple[str, str, int, str], ReferenceIssue] = {}
+    for i in issues:
+        key = (i.scene, i.planner, i.seed, i.problem)
+        if key in merged:
+            first = merged[key]
+            both = f"{first.reference} + {i.reference}"
+            merged[key] = dataclasses.replace(first, reference=both)
+        else:
+            merged[key] = i
+    return sorted(merged.values(), key=lambda i: (i.scene, i.planner, i.seed, i.reference))
+
+
+def reference_check_line(issues: Sequence[ReferenceIssue], path: Path | str | None = None) -> str:
+    """The one-line verdict of the reference check, naming its file when ``path`` is given."""
+    scenes = len({i.scene for i in issues})
+    where = f"; {path}" if path is not None else ""
+    return (
+        f"reference check: {scenes} scenes where a planner beats the reference "
+        f"({len(issues)} rows{where})"
+    )
+
+
+@dataclass(frozen=True)
+class ReferenceRuns:
+    """How the reference planner's own runs of a sweep went.
+
+    Attributes:
+        runs: its runs.
+        verdicts: how many ended each way ("path", or a failure status such as
+            ``no_path_disconnected``), most first.
+        median_ms: median planning time [ms].
+        p90_ms: 90th percentile of the planning time [ms].
+        max_ms: the longest planning time [ms].
+    """
+
+    runs: int
+    verdicts: tuple[tuple[str, int], ...]
+    median_ms: float
+    p90_ms: float
+    max_ms: float
+
+    def line(self) -> str:
+        """One line: the verdicts and the planning times."""
+        told = ", ".join(f"{k} {n}" for k, n in self.verdicts)
+        return (
+            f"reference planning time: median {self.median_ms:.1f} ms, p90 {self.p90_ms:.1f} ms, "
+            f"max {self.max_ms:.1f} ms over {self.runs} runs ({told})"
+        )
+
+
+def reference_runs(rows: Sequence[Mapping[str, Any]]) -> ReferenceRuns | None:
+    """The reference planner's verdicts and planning times in a sweep's rows, or None."""
+    mine = [r for r in rows if r.get("planner_kind") == REFERENCE_KIND or (
+        not r.get("planner_kind") and r["planner"] == REFERENCE_KIND
+    )]  # fmt: skip
+    if not mine:
+        return None
+    counts = Counter("path" if r["success"] else str(r["failure_reason"]) for r in mine)
+    times = np.array([float(r["planning_time_s"]) for r in mine], dtype=float)
+    times = times[np.isfinite(times)] * 1e3
+    if not times.size:
+        times = np.array([math.nan])
+    return ReferenceRuns(
+        len(mine),
+        tuple(counts.most_common()),
+        float(np.median(times)),
+        float(np.percentile(times, 90)),
+        float(times.max()),
+    )
+
+
+def reference_check_markdown(
+    issues: Sequence[ReferenceIssue],
+    tolerance_cm: float = REFERENCE_TOLERANCE_CM,
+    runs: ReferenceRuns | None = None,
+) -> str:
+    """The reference check as a Markdown table, with its verdict line first (and, given the
+    reference's own runs, their verdicts and planning times)."""
+    buf = io.StringIO()
+    buf.write("# Reference check\n\n")
+    buf.write(reference_check_line(issues) + "\n\n")
+    if runs is not None:
+        buf.write(runs.line() + "\n\n")
+    buf.write(
+        f"Every successful run where the reference planner ({REFERENCE_KIND}) has no path, or "
+        f"whose tip path is shorter than the reference's by more than {tolerance_cm:g} cm. "
+        "'scenario file' is the generator's verdict that every gap and success rate of the "
+        "summary uses; 'shortest run' is this sweep's own run of the reference. Difference: "
+        "reference length minus the planner's [cm].\n\n"
+    )
+    if not issues:
+        buf.write("None: no planner beats the reference.\n")
+        return buf.getvalue()
+    buf.write(
+        "| scene | family | planner | seed | what is wrong | reference | length [cm] | "
+        "reference [cm] | difference [cm] |\n"
+        "| --- | --- | --- | ---: | --- | --- | ---: | ---: | ---: |\n"
+    )
+    for i in issues:
+        ref = i.reference_reason if i.problem != "shorter" else f"{i.reference_length_cm:.4f}"
+        buf.write(
+            f"| {i.scene} | {i.family} | {i.planner} | {i.seed} | {i.problem} | {i.reference} "
+            f"| {i.length_cm:.4f} | {ref} | {_fmt(i.difference_cm, '.4f')} |\n"
+        )
+    return buf.getvalue()
+
+
+def reference_check_csv(issues: Sequence[ReferenceIssue]) -> str:
+    """The reference check as CSV, one line per issue (floats round-trip)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(
+        [
+            "scene", "family", "planner", "seed", "problem", "reference", "length_cm",
+            "reference_length_cm", "reference_reason", "difference_cm",
+        ]
+    )  # fmt: skip
+    for i in issues:
+        w.writerow(
+            [
+                i.scene, i.family, i.planner, i.seed, i.problem, i.reference, repr(i.length_cm),
+                repr(i.reference_length_cm), i.reference_reason, repr(i.difference_cm),
+            ]
+        )  # fmt: skip
+    return buf.getvalue()
+
+
+def _no_path_reasons(sweep_dir: Path, rows: Sequence[Mapping[str, Any]]) -> dict[str, str | None]:
+    """The scenario file's no-path reason of each scene whose rows say it has no path."""
+    out: dict[str, str | None] = {}
+    for scene in dict.fromkeys(r["scenario"] for r in rows if not r.get("path_exists")):
+        try:
+            text = (sweep_dir / "scenarios" / f"{scene}.toml").read_text(encoding="utf-8")
+            g = tomllib.loads(text).get("generated", {})
+        except (OSError, tomllib.TOMLDecodeError):
+            continue
+        if g.get("reference_planner") == "none":
+            out[scene] = None  # generated without a reference: no verdict to check
+        else:
+            out[scene] = str(g.get("no_path_reason") or "path_exists = false")
+    return out
+
+
+@dataclass(frozen=True)
+class SweepReport:
+    """What :func:`write_report` wrote.
+
+    Attributes:
+        written: every file written.
+        reference_issues: the rows of the reference check.
+        reference_check: the reference check's Markdown file.
+    """
+
+    written: list[Path]
+    reference_issues: list[ReferenceIssue]
+    reference_check: Path
+    reference_runs: ReferenceRuns | None = None
+
+    def reference_line(self) -> str:
+        """The reference check's verdict in one line (see :func:`reference_check_line`)."""
+        return reference_check_line(self.reference_issues, self.reference_check)
+
+
+def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
+    """Write the summary table, the reference check and the figures of a sweep to ``out_dir``.
+
+    Raises:
+        SweepError: ``sweep_dir`` holds no sweep.
+    """
+    rows = read_runs(sweep_dir).to_pylist()
+    summaries = summarise(rows)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = str(rows[0]["suite"]) if rows else sweep_dir.name
+    written = [
+        _write_text(
+            output_path(out_dir, "summary.md"), summary_markdown(summaries, name, len(rows))
+        ),
+        _write_text(output_path(out_dir, "summary.csv"), summary_csv(summaries)),
+    ]
+    issues = reference_check(rows, reasons=_no_path_reasons(sweep_dir, rows))
+    ref_runs = reference_runs(rows)
+    check_md = _write_text(
+        output_path(out_dir, "reference_check.md"),
+        reference_check_markdown(issues, runs=ref_runs),
+    )
+    written += [
+        check_md,
+        _write_text(output_path(out_dir, "reference_check.csv"), reference_check_csv(issues)),
+    ]
+    for fname, fig in (
+        ("success_vs_clutter.png", success_vs_clutter_figure(rows)),
+        ("gap_boxplot.png", gap_boxplot_figure(rows)),
+        ("performance_profile.png", performance_profile_figure(rows)),
+        ("worst_cases.png", worst_cases_figure(sweep_dir, rows)),
+    ):
+        written.append(save_figure(fig, output_path(out_dir, fname)))
+    return SweepReport(written, issues, check_md, ref_runs)
+
+
+def _write_text(path: Path, text: str) -> Path:
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))

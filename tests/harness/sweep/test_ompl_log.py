@@ -1,0 +1,104 @@
+"""OMPL benchmark logs of a real sweep, read back by OMPL's own converter: every run and
+every value comes back out of the SQLite database Planner Arena reads."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+from harness.sweep.engine import read_runs, run_sweep
+from harness.sweep.ompl_log import (
+    EXPERIMENT_PROPERTIES,
+    FAILURE_REASONS,
+    RUN_PROPERTIES,
+    export_ompl_logs,
+)
+
+ompl_tools = pytest.importorskip("ompl.tools")
+
+SUITE = """format = 1
+name = "ompl"
+seed = 3
+[families.open]
+count = 2
+[families.cluttered]
+count = 1
+[planners.line]
+kind = "line"
+samples = 51
+seeds = 2
+[planners.shortest]
+kind = "shortest"
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    base = tmp_path_factory.mktemp("ompl")
+    suite = base / "suite.toml"
+    suite.write_text(SUITE, encoding="utf-8")
+    run_sweep(suite, base / "sweep", workers=2, stream=None)
+    return base / "sweep"
+
+
+def _same(db_value: object, row_value: object, kind: str) -> bool:
+    if isinstance(row_value, float) and not math.isfinite(row_value):
+        return db_value is None
+    if kind == "BOOLEAN":
+        return db_value == int(bool(row_value))
+    return db_value == row_value
+
+
+def test_ompl_reads_back_every_run_and_value_of_a_real_sweep(sweep, tmp_path) -> None:
+    logs = export_ompl_logs(sweep, tmp_path / "logs")
+    rows = read_runs(sweep).to_pylist()
+    assert len(logs) == len({r["scenario"] for r in rows}) == 3
+    db = tmp_path / "benchmark.db"
+    with contextlib.redirect_stdout(io.StringIO()):
+        ompl_tools.readBenchmarkLog(str(db), [str(p) for p in logs], False)
+    con = sqlite3.connect(db)
+    try:
+        assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == len(rows) == 3 * 3
+        cols = [n.replace(" ", "_") for n, _, _ in RUN_PROPERTIES]
+        for r in rows:
+            found = con.execute(
+                f"SELECT {', '.join('r.' + c for c in cols)} FROM runs r JOIN experiments e "
+                "ON r.experimentid = e.id JOIN plannerConfigs p ON r.plannerid = p.id "
+                "WHERE e.name = ? AND p.name = ? AND r.seed = ?",
+                (r["scenario"], r["planner"], r["seed"]),
+            ).fetchall()
+            assert len(found) == 1, r["run_id"]
+            got = dict(zip(cols, found[0], strict=True))
+            for (name, kind, column), col in zip(RUN_PROPERTIES, cols, strict=True):
+                if column:
+                    assert _same(got[col], r[column], kind), (r["run_id"], name)
+            reason = r["failure_reason"] or "none"
+            assert FAILURE_REASONS[got["failure_reason"]] == reason
+            assert got["solved"] == int(reason in ("none", "path_rejected", "trajectory_collides"))
+            exp = con.execute(
+                f"SELECT {', '.join(n for n, _, _ in EXPERIMENT_PROPERTIES)} FROM experiments "
+                "WHERE name = ?",
+                (r["scenario"],),
+            ).fetchone()
+            for (_, kind, column), value in zip(EXPERIMENT_PROPERTIES, exp, strict=True):
+                if kind == "BOOLEAN":
+                    assert int(value) == int(r[column])
+                elif kind == "REAL":
+                    assert _same(None if value is None else float(value), r[column], kind)
+                elif kind == "INTEGER":
+                    assert int(value) == r[column]
+                else:
+                    assert value == r[column]
+        settings = dict(con.execute("SELECT name, settings FROM plannerConfigs").fetchall())
+        assert set(settings) == {"line", "shortest"} and "samples = 51" in settings["line"]
+        enum = con.execute(
+            "SELECT description FROM enums WHERE name = 'failure_reason' ORDER BY value"
+        )
+        assert tuple(v for (v,) in enum) == FAILURE_REASONS
+    finally:
+        con.close()

@@ -1,0 +1,248 @@
+"""The sweep report: intervals against scipy, the summary against plain loops, the files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import statistics
+
+import numpy as np
+import pytest
+
+from harness.cli import main
+from harness.sweep.engine import _write_part
+from harness.sweep.report import reference_check, summarise, wilson_interval, worst_runs
+from harness.sweep.suite import generate_scenario, load_suite
+
+SUITE = """format = 1
+name = "rep"
+seed = 9
+[families.open]
+count = 4
+[planners.line]
+kind = "line"
+samples = 51
+[planners.other]
+kind = "line"
+samples = 31
+"""
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 1), (3, 10), (10, 10), (57, 200), (1, 3)])
+def test_the_wilson_interval_equals_scipys(k, n) -> None:
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9)
+
+
+def _rows(n: int = 60) -> list[dict]:
+    rng = np.random.default_rng(0)
+    rows = []
+    for i in range(n):
+        ok = bool(rng.random() < 0.7)
+        rows.append(
+            {
+                "run_id": f"open_{i % 4:05d}/{'line' if i % 2 else 'other'}/{i}",
+                "suite": "rep",
+                "scenario": f"open_{i % 4:05d}",
+                "planner": "line" if i % 2 else "other",
+                "seed": i,
+                "family": "open",
+                "clutter": float(rng.uniform(0, 0.1)),
+                "path_exists": bool(rng.random() < 0.9),
+                "success": ok,
+                "failure_reason": "" if ok else str(rng.choice(["timeout", "path_rejected"])),
+                "gap_pct": float(rng.uniform(0, 5)) if ok else float("nan"),
+                "planning_time_s": float(rng.uniform(0.001, 0.1)),
+            }
+        )
+    return rows
+
+
+def _percentile(values: list[float], q: float) -> float:
+    v = sorted(values)
+    pos = (len(v) - 1) * q / 100.0
+    lo = int(pos)
+    hi = min(lo + 1, len(v) - 1)
+    return v[lo] + (v[hi] - v[lo]) * (pos - lo)
+
+
+def test_the_summary_equals_plain_loops() -> None:
+    rows = _rows()
+    for s in summarise(rows):
+        mine = [r for r in rows if r["planner"] == s.planner]
+        solvable = [r for r in mine if r["path_exists"]]
+        assert s.runs == len(solvable)
+        assert s.successes == sum(r["success"] for r in solvable)
+        assert (s.ci_low, s.ci_high) == wilson_interval(s.successes, s.runs)
+        assert s.median_gap_pct == pytest.approx(
+            statistics.median(r["gap_pct"] for r in mine if r["success"])
+        )
+        times = [r["planning_time_s"] for r in mine]
+        assert s.median_time_s == pytest.approx(statistics.median(times))
+        assert s.p90_time_s == pytest.approx(_percentile(times, 90))
+        fails: dict[str, int] = {}
+        for r in mine:
+            if not r["success"]:
+                fails[r["failure_reason"]] = fails.get(r["failure_reason"], 0) + 1
+        assert s.failures == fails
+
+
+def test_worst_runs_put_failures_with_a_path_first_then_the_largest_gaps() -> None:
+    rows = _rows()
+    for name in ("line", "other"):
+        worst = [r for r in worst_runs(rows, per_planner=3) if r["planner"] == name]
+        failed = [r for r in rows if r["planner"] == name and r["path_exists"] and not r["success"]]
+        if len(failed) >= 3:
+            assert all(not r["success"] and r["path_exists"] for r in worst)
+            top = sorted(failed, key=lambda r: -r["clutter"])[:3]
+            assert [r["run_id"] for r in worst] == [r["run_id"] for r in top]
+
+
+def test_the_report_writes_its_table_and_figures(tmp_path, capsys) -> None:
+    suite_file = tmp_path / "suite.toml"
+    suite_file.write_text(SUITE, encoding="utf-8")
+    suite = load_suite(suite_file)
+    sweep = tmp_path / "sweep"
+    (sweep / "scenarios").mkdir(parents=True)
+    for i in range(4):
+        g = generate_scenario(suite, "open", i, reference=False)
+        (sweep / "scenarios" / f"{g.name}.toml").write_text(g.toml, encoding="utf-8")
+    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
+    rows = _rows()
+    _write_part(sweep / "runs", "part-0.parquet", rows)
+    out = tmp_path / "report"
+    assert main(["report", str(sweep), "--out", str(out)]) == 0
+    for name in ("success_vs_clutter", "gap_boxplot", "performance_profile", "worst_cases"):
+        assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with (out / "summary.csv").open() as fh:
+        table = {r["planner"]: r for r in csv.DictReader(fh)}
+    for s in summarise(rows):
+        assert int(table[s.planner]["successes"]) == s.successes
+        assert float(table[s.planner]["success_rate"]) == pytest.approx(s.success_rate)
+    md = (out / "summary.md").read_text()
+    assert "| line |" in md and "| other |" in md and "60 runs" in md
+
+
+def test_a_report_of_a_folder_without_a_sweep_is_refused(tmp_path, capsys) -> None:
+    code = main(["report", str(tmp_path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code != 0 and "holds no sweep" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_no_runs_have_no_interval() -> None:
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def _run(scene: str, planner: str, **fields) -> dict:
+    """One sweep row of a scene that has a path of reference length 30 cm."""
+    kind = "shortest" if planner == "shortest" else "line"
+    row = {
+        "run_id": f"{scene}/{planner}/0", "suite": "rep", "scenario": scene, "family": "open",
+        "planner": planner, "planner_kind": kind, "seed": 0, "success": True,
+        "failure_reason": "", "path_exists": True, "reference_length_cm": 30.0,
+        "length_cm": 30.0, "clutter": 0.0, "gap_pct": 0.0, "planning_time_s": 0.01,
+    }  # fmt: skip
+    row.update(fields)
+    return row
+
+
+def _check_rows() -> list[dict]:
+    """Hand-made rows, one scene per case of the reference check."""
+    return [
+        # Shorter than the scenario file's reference by 0.02 cm: listed.
+        _run("open_00000", "shortest"),
+        _run("open_00000", "line", length_cm=29.98),
+        # Shorter by 0.005 cm: within the tolerance, not listed.
+        _run("open_00001", "shortest"),
+        _run("open_00001", "line", length_cm=29.995),
+        # Successes where the scenario file says there is no path: both listed, the sweep's
+        # reference run too (it is checked against the file).
+        _run("open_00002", "shortest", path_exists=False, reference_length_cm=math.nan),
+        _run("open_00002", "line", path_exists=False, reference_length_cm=math.nan),
+        # A success where the sweep's own reference run found no path: listed.
+        _run("open_00003", "shortest", success=False, failure_reason="no_path_disconnected",
+             length_cm=math.nan),
+        _run("open_00003", "line"),
+        # Shorter than the sweep's reference run (31 cm) by 0.02 cm, equal to the file's.
+        _run("open_00004", "shortest", length_cm=31.0, reference_length_cm=30.98),
+        _run("open_00004", "line", length_cm=30.98, reference_length_cm=30.98),
+        # A failed run beats nothing.
+        _run("open_00005", "line", success=False, length_cm=math.nan, path_exists=False),
+    ]  # fmt: skip
+
+
+def test_the_reference_check_lists_the_runs_that_beat_the_reference() -> None:
+    found = reference_check(_check_rows(), reasons={"open_00002": "disconnected"})
+    got = [(i.scene, i.planner, i.problem, i.reference) for i in found]
+    assert got == [
+        ("open_00000", "line", "shorter", "scenario file + shortest run"),
+        ("open_00002", "line", "no path", "scenario file"),
+        ("open_00002", "shortest", "no path", "scenario file"),
+        ("open_00003", "line", "no path", "shortest run"),
+        ("open_00004", "line", "shorter", "shortest run"),
+    ]
+    shorter = found[0]
+    assert shorter.length_cm == 29.98 and shorter.reference_length_cm == 30.0
+    assert shorter.difference_cm == pytest.approx(0.02)
+    assert found[1].reference_reason == "disconnected" and math.isnan(found[1].difference_cm)
+    assert found[2].reference_reason == "disconnected"
+    assert found[3].reference_reason == "no_path_disconnected"
+    assert found[4].reference_length_cm == 31.0
+
+
+def test_the_reference_check_tolerance_and_unknown_verdicts() -> None:
+    rows = _check_rows()
+    # A looser tolerance drops the 0.02 cm cases; the no-path ones stay.
+    loose = reference_check(rows, tolerance_cm=0.03)
+    assert {i.problem for i in loose} == {"no path"}
+    # A scene generated without a reference has no verdict to check against.
+    unknown = reference_check(rows, reasons={"open_00002": None})
+    assert not [i for i in unknown if i.scene == "open_00002"]
+    # A reference run that timed out is no "no path", but the success is still listed.
+    timed_out = [_run("s", "shortest", success=False, failure_reason="timeout"), _run("s", "line")]
+    (issue,) = reference_check(timed_out)
+    assert issue.problem == "reference failed" and issue.reference_reason == "timeout"
+
+
+def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, capsys) -> None:
+    suite_file = tmp_path / "suite.toml"
+    suite_file.write_text(SUITE + '[planners.shortest]\nkind = "shortest"\n', encoding="utf-8")
+    suite = load_suite(suite_file)
+    sweep = tmp_path / "sweep"
+    (sweep / "scenarios").mkdir(parents=True)
+    rows = _check_rows()
+    for i in range(6):
+        g = generate_scenario(suite, "open", i, reference=False)
+        text = g.toml.replace('reference_planner = "none"', 'reference_planner = "shortest"')
+        if i == 2:
+            text = text.replace('no_path_reason = "unknown"', 'no_path_reason = "disconnected"')
+        (sweep / "scenarios" / f"{g.name}.toml").write_text(text, encoding="utf-8")
+    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
+    _write_part(sweep / "runs", "part-0.parquet", rows)
+    out = tmp_path / "report"
+    assert main(["report", str(sweep), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.strip().splitlines()
+    line = (
+        f"reference check: 4 scenes where a planner beats the reference "
+        f"(5 rows; {out / 'reference_check.md'})"
+    )
+    assert printed[-1] == line
+    md = (out / "reference_check.md").read_text(encoding="utf-8")
+    assert "\nreference check: 4 scenes where a planner beats the reference (5 rows)\n" in md
+    assert "| open_00000 | open | line | 0 | shorter | scenario file + shortest run | 29.9800 | " \
+        "30.0000 | 0.0200 |" in md  # fmt: skip
+    assert (
+        "| open_00002 | open | line | 0 | no path | scenario file | 30.0000 | disconnected |" in md
+    )
+    assert "open_00001" not in md
+    with (out / "reference_check.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["scene"], r["planner"], r["problem"]) for r in table] == [
+        (i.scene, i.planner, i.problem)
+        for i in reference_check(rows, reasons={"open_00002": "disconnected"})
+    ]
+    assert float(table[0]["difference_cm"]) == pytest.approx(0.02)
