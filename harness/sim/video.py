@@ -1,13 +1,13 @@
 """Offscreen video of a replay: top view, obstacles, the tip's trace and a time stamp.
 
-Rendering runs in a child process (``python -m harness.sim.video``) because MuJoCo picks its GL
-backend from MUJOCO_GL when it is first imported: the parent tries EGL (Mesa renders it on
-the CPU), then OSMesa, and otherwise skips only the video, saying why in one line.
+Rendering runs in a child process (``python -m harness.sim.video_child``) because MuJoCo
+picks its GL backend from MUJOCO_GL when it is first imported: the parent tries EGL (Mesa
+renders it on the CPU), then OSMesa, and otherwise skips only the video, saying why in one
+line.
 """
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import os
 import subprocess
@@ -18,8 +18,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-
-from harness.core.atomic import output_path
 
 __all__ = ["VideoOutcome", "render_frames", "render_videos"]
 
@@ -96,49 +94,6 @@ def render_frames(
         renderer.close()
 
 
-def _render_one(npz: Path, out_dir: Path) -> list[Path]:
-    from PIL import Image
-
-    from harness.core.atomic import write_atomic
-    from harness.sim.replay import load_replay_inputs
-
-    trajectory, _, arm_model = load_replay_inputs(npz)
-    frames = [
-        Image.fromarray(f) for f in render_frames(arm_model, trajectory.time_s, trajectory.q_rad)
-    ]
-    gif = output_path(out_dir, f"{npz.stem}.gif")
-    still = output_path(out_dir, f"{npz.stem}_frame.png")
-    write_atomic(
-        gif,
-        lambda p: frames[0].save(
-            p, format="GIF", save_all=True, append_images=frames[1:], duration=1000 // FPS, loop=0
-        ),
-    )
-    write_atomic(still, lambda p: frames[-1].save(p, format="PNG"))
-    return [gif, still]
-
-
-def _child(argv: Sequence[str]) -> int:
-    parser = argparse.ArgumentParser(prog="python -m harness.sim.video")
-    parser.add_argument("out_dir")
-    parser.add_argument("files", nargs="+")
-    args = parser.parse_args(argv)
-    backend = os.environ.get("MUJOCO_GL", "egl")
-    try:
-        import mujoco
-
-        mujoco.GLContext(8, 8).make_current()
-    except Exception as e:  # any failure to start GL means: try the next backend
-        print(f"{backend}: {type(e).__name__}: {e}".splitlines()[0], file=sys.stderr)
-        return GL_FAILED
-    out_dir = Path(args.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for f in args.files:
-        for path in _render_one(Path(f), out_dir):
-            print(path)
-    return 0
-
-
 def render_videos(
     npz_files: Sequence[Path], out_dir: Path, *, backends: Sequence[str] = BACKENDS
 ) -> VideoOutcome:
@@ -155,7 +110,7 @@ def render_videos(
         if backend in ("egl", "osmesa"):
             env["PYOPENGL_PLATFORM"] = backend
         proc = subprocess.run(
-            [sys.executable, "-m", "harness.sim.video", str(out_dir), *map(str, npz_files)],
+            [sys.executable, "-m", "harness.sim.video_child", str(out_dir), *map(str, npz_files)],
             env=env,
             capture_output=True,
             text=True,
@@ -172,7 +127,3 @@ def render_videos(
         messages.append(f"{backend.upper()} could not start ({reason}); {following}")
     messages.append("video skipped: no GL backend could start (tried " + ", ".join(order) + ")")
     return VideoOutcome(None, (), tuple(messages))
-
-
-if __name__ == "__main__":
-    sys.exit(_child(sys.argv[1:]))
