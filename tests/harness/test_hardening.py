@@ -325,14 +325,20 @@ def _planned(tmp_path: Path, scenario: Path) -> Path:
     return tmp_path / f"{load_scenario(scenario).name}_bezier.npz"
 
 
+def _edited_and_planned(edited_case, tmp_path: Path, capsys) -> tuple[Path, Path]:
+    """A fresh copy of Case 1 and its Bezier trajectory, with the planning output read away."""
+    scenario = edited_case()
+    npz = _planned(tmp_path, scenario)
+    capsys.readouterr()
+    return scenario, npz
+
+
 def test_hw_replay_refuses_a_trajectory_whose_scenario_changed(
     edited_case, tmp_path, capsys
 ) -> None:
     from hw import replay as hw_replay
 
-    scenario = edited_case()
-    npz = _planned(tmp_path, scenario)
-    capsys.readouterr()
+    scenario, npz = _edited_and_planned(edited_case, tmp_path, capsys)
     assert hw_replay.main([str(npz), "--dry-run"]) == 0
     capsys.readouterr()
     scenario.write_text(scenario.read_text().replace("radius = 5.0", "radius = 5.5", 1))
@@ -345,9 +351,7 @@ def test_an_invalid_scenario_behind_a_trajectory_names_the_npz_and_the_field(
 ) -> None:
     from hw import replay as hw_replay
 
-    scenario = edited_case()
-    npz = _planned(tmp_path, scenario)
-    capsys.readouterr()
+    scenario, npz = _edited_and_planned(edited_case, tmp_path, capsys)
     scenario.write_text(scenario.read_text().replace("radius = 5.0", "radius = -1.0", 1))
     for run in (
         lambda: main(["replay", str(npz), "--no-video"]),

@@ -12,7 +12,9 @@ import json
 import re
 import tempfile
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -23,6 +25,8 @@ from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
 from harness.core.trajectory import Trajectory, load_trajectory
 from tests.conftest import SCENARIOS
+
+T = TypeVar("T")
 
 SETTINGS = settings(
     max_examples=150,
@@ -87,21 +91,30 @@ def mutated_scenarios(draw: st.DrawFn) -> bytes:
     return raw
 
 
-@SETTINGS
-@given(raw=mutated_scenarios())
-def test_a_mutated_scenario_loads_or_is_refused_by_name(raw: bytes) -> None:
+def _load_or_refusal(raw: bytes, suffix: str, load: Callable[[Path], T], error: type) -> T | None:
+    """Load ``raw`` from a file: the result, or None after checking the refusal's one line.
+
+    A refusal must start with the file's path, fit on one line and show no numpy repr;
+    anything but ``error`` propagates and fails the test.
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "fuzzed.toml"
+        path = Path(tmp) / f"fuzzed{suffix}"
         path.write_bytes(raw)
         try:
-            scenario = load_scenario(path)
-        except ScenarioError as e:
+            return load(path)
+        except error as e:
             message = str(e)
             assert message.startswith(f"{path}"), message
             assert "\n" not in message, message
             assert "np.float64" not in message and "np.int64" not in message, message
-        else:
-            assert isinstance(scenario, Scenario)
+            return None
+
+
+@SETTINGS
+@given(raw=mutated_scenarios())
+def test_a_mutated_scenario_loads_or_is_refused_by_name(raw: bytes) -> None:
+    scenario = _load_or_refusal(raw, ".toml", load_scenario, ScenarioError)
+    assert scenario is None or isinstance(scenario, Scenario)
 
 
 # ---- trajectory files --------------------------------------------------------------------
@@ -184,16 +197,8 @@ def mutated_trajectories(draw: st.DrawFn) -> bytes:
 @SETTINGS
 @given(raw=mutated_trajectories())
 def test_a_mutated_trajectory_loads_or_is_refused_by_name(raw: bytes) -> None:
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "fuzzed.npz"
-        path.write_bytes(raw)
-        try:
-            trajectory = load_trajectory(path)
-        except TrajectoryFileError as e:
-            message = str(e)
-            assert message.startswith(f"{path}"), message
-            assert "\n" not in message, message
-        else:
-            assert isinstance(trajectory, Trajectory)
-            assert trajectory.q_rad.shape == (trajectory.time_s.size, 2)
-            assert np.all(np.isfinite(trajectory.q_rad))
+    trajectory = _load_or_refusal(raw, ".npz", load_trajectory, TrajectoryFileError)
+    if trajectory is not None:
+        assert isinstance(trajectory, Trajectory)
+        assert trajectory.q_rad.shape == (trajectory.time_s.size, 2)
+        assert np.all(np.isfinite(trajectory.q_rad))
