@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "FieldError",
     "HarnessError",
     "InputFileError",
     "ReachError",
@@ -17,6 +18,16 @@ __all__ = [
 
 class HarnessError(Exception):
     """Base class of every error the harness raises on purpose."""
+
+
+class FieldError(ValueError):
+    """A value object rejected one of its fields; the loader adds the file and the full path."""
+
+    def __init__(self, field: str, message: str, value: object = ...) -> None:
+        self.field = field
+        self.message = message
+        self.value = value
+        super().__init__(f"{field}: {message}" + ("" if value is ... else f" (got {value!r})"))
 
 
 def _plain(value: Any) -> Any:

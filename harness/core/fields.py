@@ -7,8 +7,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NoReturn
 
-from harness.core.errors import InputFileError, ScenarioError
-from harness.core.geometry import FieldError
+from harness.core.errors import FieldError, InputFileError, ScenarioError
 
 __all__ = ["MAX_LIST", "MAX_SAMPLES", "MAX_TABLES", "MIN_SAMPLES", "Fields", "is_plain_name"]
 

@@ -6,15 +6,21 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.core.errors import FieldError
+
+if TYPE_CHECKING:
+    from typing import Self
+
+    from harness.core.fields import Fields
+
 __all__ = [
     "Circle",
     "ConvexPolygon",
-    "FieldError",
     "Obstacle",
     "Rectangle",
     "point_segment_distance",
@@ -23,15 +29,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-
-class FieldError(ValueError):
-    """A value object rejected one of its fields; the loader adds the file and the full path."""
-
-    def __init__(self, field: str, message: str, value: object = ...) -> None:
-        self.field = field
-        self.message = message
-        self.value = value
-        super().__init__(f"{field}: {message}" + ("" if value is ... else f" (got {value!r})"))
+#: Most vertices of one polygon obstacle.
+MAX_POLYGON_VERTICES = 256
 
 
 def _finite_pair(field: str, value: Sequence[float]) -> tuple[float, float]:
@@ -97,6 +96,20 @@ class Obstacle(Protocol):
 
     shape: ClassVar[str]
 
+    @classmethod
+    def from_fields(cls, f: Fields) -> Self:
+        """Read the obstacle from its ``[[obstacles]]`` table (``shape`` already read)."""
+        ...
+
+    @property
+    def primitive(self) -> Circle | ConvexPolygon:
+        """The disc or convex polygon that is exactly this obstacle.
+
+        The compiled checker, the joint-space proof, MuJoCo's model and the drawing work on
+        these two primitives only, so a new shape that is one of them needs no change there.
+        """
+        ...
+
     def segment_clearance(self, a: FloatArray, b: FloatArray) -> FloatArray:
         """Signed distance [cm] from segments ab (shape (..., 2)) to the obstacle; < 0 inside."""
         ...
@@ -125,6 +138,16 @@ class Circle:
         if not math.isfinite(r) or r <= 0.0:
             raise FieldError("radius", "must be a positive finite length [cm]", self.radius)
         object.__setattr__(self, "radius", r)
+
+    @classmethod
+    def from_fields(cls, f: Fields) -> Circle:
+        """``center = [x, y]`` and ``radius`` [cm]."""
+        return cls(f.pair("center"), f.number("radius"))
+
+    @property
+    def primitive(self) -> Circle:
+        """The disc itself."""
+        return self
 
     def segment_clearance(self, a: FloatArray, b: FloatArray) -> FloatArray:
         """Signed distance [cm] from segments ab to the disc's boundary; < 0 when they enter it."""
@@ -172,6 +195,22 @@ class ConvexPolygon:
                 "around (the edges cross)",
             )
         object.__setattr__(self, "vertices", tuple(verts))
+
+    @classmethod
+    def from_fields(cls, f: Fields) -> ConvexPolygon:
+        """``vertices = [[x, y], ...]`` [cm], 3 to :data:`MAX_POLYGON_VERTICES` of them."""
+        vertices = f.points("vertices", min_count=3)
+        if len(vertices) > MAX_POLYGON_VERTICES:
+            f.fail(
+                "vertices",
+                f"holds {len(vertices)} vertices; at most {MAX_POLYGON_VERTICES} are accepted",
+            )
+        return cls(vertices)
+
+    @property
+    def primitive(self) -> ConvexPolygon:
+        """The polygon itself."""
+        return self
 
     @cached_property
     def _v(self) -> FloatArray:
@@ -244,6 +283,16 @@ class Rectangle:
         if not math.isfinite(float(self.angle)):
             raise FieldError("angle", "must be finite [rad]", self.angle)
         object.__setattr__(self, "angle", float(self.angle))
+
+    @classmethod
+    def from_fields(cls, f: Fields) -> Rectangle:
+        """``center = [x, y]``, ``size = [width, height]`` [cm] and ``angle`` [rad] (0)."""
+        return cls(f.pair("center"), f.pair("size"), f.number("angle", 0.0))
+
+    @property
+    def primitive(self) -> ConvexPolygon:
+        """Its four corners as a convex polygon."""
+        return self.polygon
 
     @cached_property
     def polygon(self) -> ConvexPolygon:

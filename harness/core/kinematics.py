@@ -13,8 +13,7 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.errors import ReachError
-from harness.core.geometry import FieldError
+from harness.core.errors import FieldError, ReachError
 
 __all__ = [
     "Arm",

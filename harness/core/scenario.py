@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from harness.core.errors import ScenarioError
-from harness.core.geometry import FieldError, Obstacle
+from harness.core.errors import FieldError, ScenarioError
+from harness.core.geometry import Obstacle
 from harness.core.kinematics import Arm
 
 __all__ = [

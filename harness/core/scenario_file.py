@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from harness.core.errors import InputFileError, ScenarioError
+from harness.core.errors import FieldError, InputFileError, ScenarioError
 from harness.core.fields import MAX_TABLES, Fields, is_plain_name
-from harness.core.geometry import Circle, ConvexPolygon, FieldError, Obstacle, Rectangle
+from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
 from harness.core.kinematics import Arm
 from harness.core.scenario import (
     SCENARIO_FORMAT,
@@ -38,7 +38,11 @@ __all__ = [
 ]
 
 
-OBSTACLE_SHAPES = ("circle", "rectangle", "polygon")
+#: Every obstacle shape a scenario may name, by its ``shape``: a new shape is a class that
+#: follows :class:`~harness.core.geometry.Obstacle` and one entry here.
+OBSTACLE_SHAPES: dict[str, type[Obstacle]] = {
+    cls.shape: cls for cls in (Circle, Rectangle, ConvexPolygon)
+}
 
 
 #: Largest scenario file read [bytes]: the paper's cases are about 4 kB.
@@ -49,28 +53,15 @@ MAX_FILE_BYTES = 1024 * 1024
 MAX_NESTING = 16
 
 
-#: Most vertices of one polygon obstacle.
-MAX_POLYGON_VERTICES = 256
-
-
 def _obstacle(f: Fields) -> Obstacle:
     shape = f.string("shape")
+    if shape not in OBSTACLE_SHAPES:
+        known = ", ".join(OBSTACLE_SHAPES)
+        f.fail("shape", f"unknown obstacle shape; known shapes: {known}", shape)
     try:
-        if shape == "circle":
-            return Circle(f.pair("center"), f.number("radius"))
-        if shape == "rectangle":
-            return Rectangle(f.pair("center"), f.pair("size"), f.number("angle", 0.0))
-        if shape == "polygon":
-            vertices = f.points("vertices", min_count=3)
-            if len(vertices) > MAX_POLYGON_VERTICES:
-                f.fail(
-                    "vertices",
-                    f"holds {len(vertices)} vertices; at most {MAX_POLYGON_VERTICES} are accepted",
-                )
-            return ConvexPolygon(vertices)
+        return OBSTACLE_SHAPES[shape].from_fields(f)
     except FieldError as e:
         f.rethrow(e)
-    f.fail("shape", f"unknown obstacle shape; known shapes: {', '.join(OBSTACLE_SHAPES)}", shape)
 
 
 def _arm(f: Fields) -> Arm:

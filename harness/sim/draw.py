@@ -20,7 +20,7 @@ from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
 
 from harness.core.atomic import write_atomic
-from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
+from harness.core.geometry import Circle, Obstacle
 from harness.core.workspace import PointClass
 
 __all__ = [
@@ -48,15 +48,14 @@ def save_figure(fig: Figure, path: Path) -> Path:
 
 
 def draw_obstacles(ax: Axes, obstacles: Sequence[Obstacle]) -> None:
+    """Draw each obstacle (its disc or polygon) in grey on ``ax``, numbered from 1 [cm]."""
     for i, ob in enumerate(obstacles):
         style = {"facecolor": "#7f7f7f", "edgecolor": "black", "alpha": 0.8, "zorder": 3}
-        if isinstance(ob, Circle):
-            ax.add_patch(CirclePatch(ob.center, ob.radius, **style))
-            centre = ob.center
-        elif isinstance(ob, Rectangle | ConvexPolygon):
-            poly = ob.polygon if isinstance(ob, Rectangle) else ob
+        poly = ob.primitive
+        if isinstance(poly, Circle):
+            ax.add_patch(CirclePatch(poly.center, poly.radius, **style))
+            centre = poly.center
+        else:
             ax.add_patch(PolygonPatch(np.asarray(poly.vertices), closed=True, **style))
             centre = tuple(np.mean(poly.vertices, axis=0))
-        else:
-            continue
         ax.annotate(str(i + 1), centre, ha="center", va="center", color="white", zorder=4)

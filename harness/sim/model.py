@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from harness.core.errors import HarnessError
-from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
+from harness.core.geometry import Circle, Obstacle
 from harness.core.scenario import Scenario
 
 __all__ = ["CM_PER_M", "ArmModel", "ModelError", "build_model", "mujoco_link_distance"]
@@ -59,27 +59,25 @@ def _add_obstacle(spec: mujoco.MjSpec, index: int, obstacle: Obstacle) -> None:
         "rgba": [0.3, 0.33, 0.4, 1.0],
     }
     h = OBSTACLE_HALF_HEIGHT_M
-    if isinstance(obstacle, Circle):
-        cx, cy = (v / CM_PER_M for v in obstacle.center)
+    primitive = obstacle.primitive
+    if isinstance(primitive, Circle):
+        cx, cy = (v / CM_PER_M for v in primitive.center)
         spec.worldbody.add_geom(
             type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-            size=[obstacle.radius / CM_PER_M, h, 0.0],
+            size=[primitive.radius / CM_PER_M, h, 0.0],
             pos=[cx, cy, 0.0],
             **common,
         )
-    elif isinstance(obstacle, Rectangle | ConvexPolygon):
+    else:
         # A rectangle is a prism too: MuJoCo's dedicated box-capsule collider reports a
         # penetration depth that is not the shortest way out (seen up to 5 cm off), the
         # general convex one agrees with the geometric analysis.
-        poly = obstacle.polygon if isinstance(obstacle, Rectangle) else obstacle
-        v = np.asarray(poly.vertices) / CM_PER_M
+        v = np.asarray(primitive.vertices) / CM_PER_M
         prism = np.concatenate(
             [np.column_stack([v, np.full(len(v), -h)]), np.column_stack([v, np.full(len(v), h)])]
         )
         spec.add_mesh(name=f"{name}_prism", uservert=prism.ravel().tolist())
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_prism", **common)
-    else:
-        raise ModelError(f"no MuJoCo geom for obstacle shape {obstacle.shape!r}")
 
 
 def build_model(scenario: Scenario, *, scene: Path = MODELS / "scene.xml") -> ArmModel:

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from scipy.integrate import quad
 from scipy.interpolate import BSpline
 
-from harness.core.geometry import FieldError
+from harness.core.errors import FieldError
 
 __all__ = [
     "RationalCurve",

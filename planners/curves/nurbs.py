@@ -6,8 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from harness.core.errors import FieldError
 from harness.core.fields import Fields
-from harness.core.geometry import FieldError
 from harness.core.scenario import Scenario
 from planners import Planner, SampledPath
 from planners.curves._rational import RationalCurve, open_uniform_knots, periodic_uniform_knots

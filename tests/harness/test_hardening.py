@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.core.errors import ScenarioError, TrajectoryFileError
-from harness.core.geometry import ConvexPolygon, FieldError
+from harness.core.errors import FieldError, ScenarioError, TrajectoryFileError
+from harness.core.geometry import ConvexPolygon
 from harness.core.scenario_file import load_scenario
 from harness.core.trajectory import load_trajectory
 from planners import build_planner

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.core.geometry import FieldError
+from harness.core.errors import FieldError
 from planners.curves._rational import (
     RationalCurve,
     bezier_knots,
