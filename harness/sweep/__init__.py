@@ -1,1 +1,4 @@
-"""Generated suites, the sweep engine that runs them on Dask, its storage, OMPL logs and report."""
+"""Sweeps: a suite file (``suite``) and the scenarios it generates (``generator``), the driver
+that runs them on Dask (``engine``), each batch in a process of its own (``isolation``), one
+row a run (``runs``) in the sweep folder (``storage``); ``ompl_log`` and ``report`` read the
+finished sweep."""

@@ -18,8 +18,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from harness.core.atomic import output_path, write_atomic
-from harness.sweep.engine import read_runs
+from harness.core.atomic import output_path
+from harness.sweep.storage import read_runs, write_text
 
 __all__ = ["EXPERIMENT_PROPERTIES", "FAILURE_REASONS", "RUN_PROPERTIES", "export_ompl_logs"]
 
@@ -163,10 +163,6 @@ def experiment_log(scenario: str, rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write_text(path: Path, text: str) -> Path:
-    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-
-
 def export_ompl_logs(sweep_dir: str | Path, out_dir: str | Path) -> list[Path]:
     """Write one OMPL benchmark log per scenario of a sweep, ``out_dir/SCENARIO.log``.
 
@@ -185,5 +181,5 @@ def export_ompl_logs(sweep_dir: str | Path, out_dir: str | Path) -> list[Path]:
     written = []
     for scenario, srows in sorted(by_scenario.items()):
         text = experiment_log(scenario, srows)
-        written.append(_write_text(output_path(out, f"{scenario}.log"), text))
+        written.append(write_text(output_path(out, f"{scenario}.log"), text))
     return written

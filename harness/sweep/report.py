@@ -20,7 +20,7 @@ import itertools
 import math
 import tomllib
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,11 +35,11 @@ from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from harness.core.atomic import output_path, write_atomic
+from harness.core.atomic import output_path
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, analyse_workspace
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
-from harness.sweep.engine import read_runs
+from harness.sweep.storage import read_runs, write_text
 
 __all__ = [
     "REFERENCE_TOLERANCE_CM",
@@ -140,6 +140,37 @@ def _fmt(x: float, spec: str) -> str:
     return "n/a" if not math.isfinite(x) else format(x, spec)
 
 
+def _markdown_table(header: Sequence[str], align: str, rows: Iterable[Sequence[object]]) -> str:
+    """A Markdown table: the header's cells, one alignment a column ("l" left, "r" right) and
+    each row's cells (as ``str`` gives them), one line each."""
+
+    def line(cells: Iterable[object]) -> str:
+        return "| " + " | ".join(str(c) for c in cells) + " |\n"
+
+    rule = line("---:" if a == "r" else "---" for a in align)
+    return line(header) + rule + "".join(line(row) for row in rows)
+
+
+def _records_csv(cls: type, records: Iterable[object]) -> str:
+    """Dataclass records as CSV: a column a field, named and ordered as the class declares
+    them; a ``float`` field as ``repr`` writes it (so it round-trips), a ``dict`` field as
+    its ``key=value`` pairs in key order joined by ";"."""
+    fields = dataclasses.fields(cls)
+
+    def cell(value: Any, declared: object) -> object:
+        if declared in ("float", float):
+            return repr(value)
+        if str(declared).startswith("dict"):
+            return ";".join(f"{k}={v}" for k, v in sorted(value.items()))
+        return value
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([f.name for f in fields])
+    w.writerows([cell(getattr(r, f.name), f.type) for f in fields] for r in records)
+    return buf.getvalue()
+
+
 def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int) -> str:
     """The summary as a Markdown table."""
     buf = io.StringIO()
@@ -149,41 +180,31 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
         "with its 95% Wilson interval; gap to the reference over successful runs; planning "
         "time over every run.\n\n"
     )
-    buf.write(
-        "| planner | runs | success | 95% CI | median gap [%] | median time [ms] | "
-        "p90 time [ms] | failures |\n| --- | ---: | ---: | --- | ---: | ---: | ---: | --- |\n"
-    )
-    for s in summaries:
-        fails = ", ".join(f"{k} {v}" for k, v in sorted(s.failures.items())) or "-"
-        buf.write(
-            f"| {s.planner} | {s.runs} | {_fmt(100 * s.success_rate, '.1f')}% | "
-            f"{_fmt(100 * s.ci_low, '.1f')}-{_fmt(100 * s.ci_high, '.1f')}% | "
-            f"{_fmt(s.median_gap_pct, '.3f')} | {_fmt(1e3 * s.median_time_s, '.2f')} | "
-            f"{_fmt(1e3 * s.p90_time_s, '.2f')} | {fails} |\n"
+    header = (
+        "planner", "runs", "success", "95% CI", "median gap [%]", "median time [ms]",
+        "p90 time [ms]", "failures",
+    )  # fmt: skip
+    table = [
+        (
+            s.planner,
+            s.runs,
+            f"{_fmt(100 * s.success_rate, '.1f')}%",
+            f"{_fmt(100 * s.ci_low, '.1f')}-{_fmt(100 * s.ci_high, '.1f')}%",
+            _fmt(s.median_gap_pct, ".3f"),
+            _fmt(1e3 * s.median_time_s, ".2f"),
+            _fmt(1e3 * s.p90_time_s, ".2f"),
+            ", ".join(f"{k} {v}" for k, v in sorted(s.failures.items())) or "-",
         )
+        for s in summaries
+    ]
+    buf.write(_markdown_table(header, "lrrlrrrl", table))
     return buf.getvalue()
 
 
 def summary_csv(summaries: Sequence[PlannerSummary]) -> str:
-    """The summary as CSV, one line per planner."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(
-        [
-            "planner", "runs", "successes", "success_rate", "ci_low", "ci_high",
-            "median_gap_pct", "median_time_s", "p90_time_s", "failures",
-        ]
-    )  # fmt: skip
-    for s in summaries:
-        fails = ";".join(f"{k}={v}" for k, v in sorted(s.failures.items()))
-        w.writerow(
-            [
-                s.planner, s.runs, s.successes, repr(s.success_rate), repr(s.ci_low),
-                repr(s.ci_high), repr(s.median_gap_pct), repr(s.median_time_s),
-                repr(s.p90_time_s), fails,
-            ]
-        )  # fmt: skip
-    return buf.getvalue()
+    """The summary as CSV: a line per planner, a column per field of :class:`PlannerSummary`
+    (floats round-trip)."""
+    return _records_csv(PlannerSummary, summaries)
 
 
 def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figure:
@@ -423,7 +444,7 @@ def reference_check(
     reference run is not checked against itself, but it is against the scenario file.
 
     Args:
-        rows: sweep rows (:data:`harness.sweep.engine.COLUMNS`); a missing column counts as empty.
+        rows: sweep rows (:data:`harness.sweep.storage.COLUMNS`); a missing column counts as empty.
         reasons: per scene, the scenario file's no-path reason; None where the file holds no
             verdict (the generator ran no reference), which skips the scenario-file check of
             that scene's "no path". A scene not given: ``"path_exists = false"``.
@@ -556,38 +577,26 @@ def reference_check_markdown(
     if not issues:
         buf.write("None: no planner beats the reference.\n")
         return buf.getvalue()
-    buf.write(
-        "| scene | family | planner | seed | what is wrong | reference | length [cm] | "
-        "reference [cm] | difference [cm] |\n"
-        "| --- | --- | --- | ---: | --- | --- | ---: | ---: | ---: |\n"
-    )
-    for i in issues:
-        ref = i.reference_reason if i.problem != "shorter" else f"{i.reference_length_cm:.4f}"
-        buf.write(
-            f"| {i.scene} | {i.family} | {i.planner} | {i.seed} | {i.problem} | {i.reference} "
-            f"| {i.length_cm:.4f} | {ref} | {_fmt(i.difference_cm, '.4f')} |\n"
+    header = (
+        "scene", "family", "planner", "seed", "what is wrong", "reference", "length [cm]",
+        "reference [cm]", "difference [cm]",
+    )  # fmt: skip
+    table = [
+        (
+            i.scene, i.family, i.planner, i.seed, i.problem, i.reference, f"{i.length_cm:.4f}",
+            i.reference_reason if i.problem != "shorter" else f"{i.reference_length_cm:.4f}",
+            _fmt(i.difference_cm, ".4f"),
         )
+        for i in issues
+    ]  # fmt: skip
+    buf.write(_markdown_table(header, "lllrllrrr", table))
     return buf.getvalue()
 
 
 def reference_check_csv(issues: Sequence[ReferenceIssue]) -> str:
-    """The reference check as CSV, one line per issue (floats round-trip)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(
-        [
-            "scene", "family", "planner", "seed", "problem", "reference", "length_cm",
-            "reference_length_cm", "reference_reason", "difference_cm",
-        ]
-    )  # fmt: skip
-    for i in issues:
-        w.writerow(
-            [
-                i.scene, i.family, i.planner, i.seed, i.problem, i.reference, repr(i.length_cm),
-                repr(i.reference_length_cm), i.reference_reason, repr(i.difference_cm),
-            ]
-        )  # fmt: skip
-    return buf.getvalue()
+    """The reference check as CSV: a line per issue, a column per field of
+    :class:`ReferenceIssue` (floats round-trip)."""
+    return _records_csv(ReferenceIssue, issues)
 
 
 def _no_path_reasons(sweep_dir: Path, rows: Sequence[Mapping[str, Any]]) -> dict[str, str | None]:
@@ -637,20 +646,20 @@ def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
     out_dir.mkdir(parents=True, exist_ok=True)
     name = str(rows[0]["suite"]) if rows else sweep_dir.name
     written = [
-        _write_text(
+        write_text(
             output_path(out_dir, "summary.md"), summary_markdown(summaries, name, len(rows))
         ),
-        _write_text(output_path(out_dir, "summary.csv"), summary_csv(summaries)),
+        write_text(output_path(out_dir, "summary.csv"), summary_csv(summaries)),
     ]
     issues = reference_check(rows, reasons=_no_path_reasons(sweep_dir, rows))
     ref_runs = reference_runs(rows)
-    check_md = _write_text(
+    check_md = write_text(
         output_path(out_dir, "reference_check.md"),
         reference_check_markdown(issues, runs=ref_runs),
     )
     written += [
         check_md,
-        _write_text(output_path(out_dir, "reference_check.csv"), reference_check_csv(issues)),
+        write_text(output_path(out_dir, "reference_check.csv"), reference_check_csv(issues)),
     ]
     for fname, fig in (
         ("success_vs_clutter.png", success_vs_clutter_figure(rows)),
@@ -660,7 +669,3 @@ def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
     ):
         written.append(save_figure(fig, output_path(out_dir, fname)))
     return SweepReport(written, issues, check_md, ref_runs)
-
-
-def _write_text(path: Path, text: str) -> Path:
-    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))

@@ -18,39 +18,23 @@ from pathlib import Path
 import pytest
 
 from harness.cli import main
-from harness.sweep.engine import (
-    VOLATILE,
-    Limits,
-    Progress,
-    RunSpec,
-    read_runs,
-    run_batch,
-    run_sweep,
-    tip_curvature,
-)
+from harness.sweep.engine import Progress, run_sweep, tip_curvature
+from harness.sweep.runs import Limits
+from harness.sweep.storage import VOLATILE, read_runs
 from tests.conftest import ROOT
 from tests.harness.sweep import sweep_faults
+from tests.harness.sweep.suites import LINE, write_suite
 
 distributed = pytest.importorskip("distributed")
 
-SUITE = """format = 1
-name = "{name}"
-seed = {seed}
-[families.open]
-count = 2
-[families.sparse]
-count = 2
-[planners.line]
-kind = "line"
-samples = 51
-seeds = 3
-"""
+#: The tiny suite's families and planner: 4 scenarios x 3 seeds.
+FAMILIES = {"open": 2, "sparse": 2}
+PLANNERS = LINE + "samples = 51\nseeds = 3\n"
 RUNS = 4 * 3
 
 
 def _suite(path: Path, name: str = "tiny", seed: int = 11) -> Path:
-    path.write_text(SUITE.format(name=name, seed=seed), encoding="utf-8")
-    return path
+    return write_suite(path, name, seed, FAMILIES, PLANNERS)
 
 
 def _stable(sweep_dir: Path) -> list[dict]:
@@ -147,7 +131,8 @@ def test_a_sweep_killed_at_any_point_resumes_without_running_a_run_twice(
     free = ("open_00000", "open_00001")
     script = (
         "import functools, pathlib, sys\n"
-        "from harness.sweep.engine import Limits, run_sweep\n"
+        "from harness.sweep.engine import run_sweep\n"
+        "from harness.sweep.runs import Limits\n"
         "from tests.harness.sweep import sweep_faults\n"
         f"fn = functools.partial(sweep_faults.gated, pathlib.Path({str(gate)!r}), {free!r})\n"
         f"run_sweep({str(suite)!r}, {str(out)!r}, scheduler={cluster!r}, batch=1, "
@@ -202,21 +187,6 @@ def test_runs_that_hang_exhaust_memory_crash_or_raise_are_failed_rows(
         # The runs after the killed one ran on in a fresh child.
         expected = ("memory",) if run_id.endswith("/2") else ("", "path_rejected")
         assert why in expected, (run_id, why)
-
-
-def test_run_batch_records_a_crash_and_an_exception_and_goes_on(tmp_path) -> None:
-    from harness.sweep.suite import generate_scenario, load_suite
-
-    suite = load_suite(_suite(tmp_path / "tiny.toml"))
-    g = generate_scenario(suite, "open", 0, reference=False)
-    specs = [RunSpec(g.name, "line", s) for s in (3, 4, 0, 3)]
-    rows = run_batch(specs, {g.name: g.toml}, Limits(timeout_s=30.0), run_fn=sweep_faults.faulty)
-    reasons = [r["failure_reason"] for r in rows]
-    assert reasons[0] == "crashed" and "SIGSEGV" in rows[0]["failure_detail"]
-    assert reasons[1] == "error" and "a planner bug" in rows[1]["failure_detail"]
-    assert reasons[2] in ("", "path_rejected")
-    assert reasons[3] == "crashed"
-    assert [r["run_id"] for r in rows] == [s.run_id for s in specs]
 
 
 def test_dask_cli_scheduler_and_two_workers_on_loopback(reference, tmp_path) -> None:

@@ -11,37 +11,25 @@ from pathlib import Path
 
 import pytest
 
-from harness.sweep.engine import read_runs, run_sweep
+from harness.sweep.engine import run_sweep
 from harness.sweep.ompl_log import (
     EXPERIMENT_PROPERTIES,
     FAILURE_REASONS,
     RUN_PROPERTIES,
     export_ompl_logs,
 )
+from harness.sweep.storage import read_runs
+from tests.harness.sweep.suites import LINE, write_suite
 
 ompl_tools = pytest.importorskip("ompl.tools")
 
-SUITE = """format = 1
-name = "ompl"
-seed = 3
-[families.open]
-count = 2
-[families.cluttered]
-count = 1
-[planners.line]
-kind = "line"
-samples = 51
-seeds = 2
-[planners.shortest]
-kind = "shortest"
-"""
+PLANNERS = LINE + 'samples = 51\nseeds = 2\n[planners.shortest]\nkind = "shortest"\n'
 
 
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = tmp_path_factory.mktemp("ompl")
-    suite = base / "suite.toml"
-    suite.write_text(SUITE, encoding="utf-8")
+    suite = write_suite(base / "suite.toml", "ompl", 3, {"open": 2, "cluttered": 1}, PLANNERS)
     run_sweep(suite, base / "sweep", workers=2, stream=None)
     return base / "sweep"
 

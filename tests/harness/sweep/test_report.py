@@ -11,22 +11,13 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.sweep.engine import _write_part
+from harness.sweep.generator import generate_scenario
 from harness.sweep.report import reference_check, summarise, wilson_interval, worst_runs
-from harness.sweep.suite import generate_scenario, load_suite
+from harness.sweep.storage import write_part
+from harness.sweep.suite import load_suite
+from tests.harness.sweep.suites import LINE, write_suite
 
-SUITE = """format = 1
-name = "rep"
-seed = 9
-[families.open]
-count = 4
-[planners.line]
-kind = "line"
-samples = 51
-[planners.other]
-kind = "line"
-samples = 31
-"""
+PLANNERS = LINE + 'samples = 51\n[planners.other]\nkind = "line"\nsamples = 31\n'
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 1), (3, 10), (10, 10), (57, 200), (1, 3)])
@@ -103,7 +94,7 @@ def test_worst_runs_put_failures_with_a_path_first_then_the_largest_gaps() -> No
 
 def test_the_report_writes_its_table_and_figures(tmp_path, capsys) -> None:
     suite_file = tmp_path / "suite.toml"
-    suite_file.write_text(SUITE, encoding="utf-8")
+    write_suite(suite_file, "rep", 9, {"open": 4}, PLANNERS)
     suite = load_suite(suite_file)
     sweep = tmp_path / "sweep"
     (sweep / "scenarios").mkdir(parents=True)
@@ -112,7 +103,7 @@ def test_the_report_writes_its_table_and_figures(tmp_path, capsys) -> None:
         (sweep / "scenarios" / f"{g.name}.toml").write_text(g.toml, encoding="utf-8")
     (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
     rows = _rows()
-    _write_part(sweep / "runs", "part-0.parquet", rows)
+    write_part(sweep / "runs", "part-0.parquet", rows)
     out = tmp_path / "report"
     assert main(["report", str(sweep), "--out", str(out)]) == 0
     for name in ("success_vs_clutter", "gap_boxplot", "performance_profile", "worst_cases"):
@@ -210,7 +201,9 @@ def test_the_reference_check_tolerance_and_unknown_verdicts() -> None:
 
 def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, capsys) -> None:
     suite_file = tmp_path / "suite.toml"
-    suite_file.write_text(SUITE + '[planners.shortest]\nkind = "shortest"\n', encoding="utf-8")
+    write_suite(
+        suite_file, "rep", 9, {"open": 4}, PLANNERS + '[planners.shortest]\nkind = "shortest"\n'
+    )
     suite = load_suite(suite_file)
     sweep = tmp_path / "sweep"
     (sweep / "scenarios").mkdir(parents=True)
@@ -222,7 +215,7 @@ def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, caps
             text = text.replace('no_path_reason = "unknown"', 'no_path_reason = "disconnected"')
         (sweep / "scenarios" / f"{g.name}.toml").write_text(text, encoding="utf-8")
     (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
-    _write_part(sweep / "runs", "part-0.parquet", rows)
+    write_part(sweep / "runs", "part-0.parquet", rows)
     out = tmp_path / "report"
     assert main(["report", str(sweep), "--out", str(out)]) == 0
     printed = capsys.readouterr().out.strip().splitlines()

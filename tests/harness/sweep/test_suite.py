@@ -1,94 +1,98 @@
-"""The scenario generator: deterministic files, draws within each family's bounds, a real
-reference, and suite files refused with the file, the field and the value."""
+"""The suite file: refused naming the file, the field and the value; checked whole when it is
+read (the limits of a scenario file, and every planner table built), so that a bad option
+names the suite file and nothing is started or written."""
 
 from __future__ import annotations
 
-import math
+import subprocess
+import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.core.scenario_file import load_scenario
-from harness.core.workspace import PointClass, classify_points
-from harness.sweep.suite import (
-    FAMILIES,
-    MIN_START_GOAL_CM,
-    SuiteError,
-    generate_scenario,
-    load_suite,
-)
+from harness.core.scenario_file import MAX_NESTING
+from harness.sweep.generator import FAMILIES
+from harness.sweep.suite import SuiteError, load_suite
 from tests.conftest import ROOT
-
-SUITE = """format = 1
-name = "fam"
-seed = {seed}
-[families.sparse]
-count = 3
-[planners.line]
-kind = "line"
-"""
+from tests.harness.sweep.suites import LINE, suite_text, write_suite
 
 
-def _suite(tmp_path: Path, seed: object = 5, text: str = SUITE) -> Path:
-    path = tmp_path / "suite.toml"
-    path.write_text(text.format(seed=seed), encoding="utf-8")
-    return path
+def _suite(tmp_path: Path, planners: str) -> Path:
+    return write_suite(tmp_path / "checked.toml", "checked", 3, {"open": 3}, planners)
 
 
-def test_the_same_seed_gives_the_same_files_and_another_seed_other_files(tmp_path) -> None:
-    suite = load_suite(_suite(tmp_path))
-    first = [
-        generate_scenario(suite, fam, i, reference=False).toml for fam in FAMILIES for i in range(2)
-    ]
-    again = [
-        generate_scenario(suite, fam, i, reference=False).toml for fam in FAMILIES for i in range(2)
-    ]
-    assert first == again
-    (tmp_path / "other").mkdir()
-    other = load_suite(_suite(tmp_path / "other", seed=6))
-    assert generate_scenario(other, "sparse", 0, reference=False).toml != first[2]
+def test_a_typo_in_a_planner_option_names_the_suite_and_writes_nothing(tmp_path: Path) -> None:
+    suite = _suite(tmp_path, '[planners.shortest]\nkind = "shortest"\nresolution_cmm = 0.5\n')
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "harness", "sweep", str(suite), "--out", str(out), "--quiet"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode != 0
+    assert f"{suite}: planners.shortest.resolution_cmm: unknown key" in done.stderr
+    assert not out.exists()
 
 
-def test_generated_files_are_ordinary_scenarios_within_their_family(tmp_path) -> None:
-    suite = load_suite(_suite(tmp_path))
-    for fam in FAMILIES.values():
-        for i in range(3):
-            g = generate_scenario(suite, fam.name, i, reference=False)
-            path = tmp_path / f"{g.name}.toml"
-            path.write_text(g.toml, encoding="utf-8")
-            sc = load_scenario(path)  # checks every field, and start and goal acceptable
-            assert sc.name == g.name and sc.generated["family"] == fam.name
-            assert fam.obstacles[0] <= len(sc.obstacles) <= fam.obstacles[1]
-            assert {o.shape for o in sc.obstacles} <= set(fam.shapes)
-            assert sc.generated["shapes"] == ",".join(sorted({o.shape for o in sc.obstacles}))
-            lo, hi = fam.link_radius_cm
-            assert lo <= sc.arm.link_radius <= hi
-            assert sc.arm.elbow.value in fam.elbows
-            assert math.dist(sc.start, sc.goal) >= MIN_START_GOAL_CM
-            assert list(sc.planners) == ["line"]
+def test_a_typo_given_an_empty_out_folder_leaves_it_empty(tmp_path: Path) -> None:
+    from harness.sweep.engine import run_sweep
+
+    suite = _suite(tmp_path, '[planners.a]\nkind = "astar"\nresolution_cmm = 0.5\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    with pytest.raises(SuiteError) as err:
+        run_sweep(suite, out, workers=1, stream=None)
+    assert (err.value.file, err.value.field) == (str(suite), "planners.a.resolution_cmm")
+    assert list(out.iterdir()) == []
 
 
-def test_the_recorded_reference_is_the_straight_line_where_nothing_is_in_the_way(tmp_path) -> None:
-    suite = load_suite(_suite(tmp_path))
-    checked = 0
-    for i in range(12):
-        g = generate_scenario(suite, "open", i)
-        path = tmp_path / f"{g.name}.toml"
-        path.write_text(g.toml, encoding="utf-8")
-        sc = load_scenario(path)
-        u = np.linspace(0.0, 1.0, 4001)[:, None]
-        line = np.asarray(sc.start) + u * (np.asarray(sc.goal) - np.asarray(sc.start))
-        if np.all(classify_points(sc, line).classes == PointClass.ACCEPTABLE):
-            assert sc.generated["path_exists"] is True
-            assert sc.generated["reference_length_cm"] == pytest.approx(
-                math.dist(sc.start, sc.goal), abs=1e-6
-            )
-            checked += 1
-        elif sc.generated["path_exists"]:
-            assert sc.generated["reference_length_cm"] > math.dist(sc.start, sc.goal)
-    assert checked >= 2
+@pytest.mark.parametrize(
+    ("table", "field", "shown"),
+    [
+        ('kind = "astar"\nbudget_s = 1e12', "planners.p.budget_s", "(got 1000000000000.0)"),
+        ('kind = "astar"\nresolution_cm = 1e-6', "planners.p.resolution_cm", "(got 1e-06)"),
+        ('kind = "line"\nseeds = 1_000_000_000', "planners.p.seeds", "(got 1000000000)"),
+        ('kind = "astar"\nbudget_checks = 0', "planners.p.budget_checks", "(got 0)"),
+    ],
+)
+def test_a_planner_option_out_of_bounds_names_the_suite(
+    tmp_path: Path, table: str, field: str, shown: str
+) -> None:
+    suite = _suite(tmp_path, f"[planners.p]\n{table}\n")
+    with pytest.raises(SuiteError) as err:
+        load_suite(suite)
+    assert err.value.field == field
+    assert str(err.value).startswith(f"{suite}: {field}: ") and shown in str(err.value)
+
+
+def test_a_suite_nested_too_deeply_is_refused_before_parsing(tmp_path: Path) -> None:
+    deep = "[" * (MAX_NESTING + 1) + "]" * (MAX_NESTING + 1)
+    suite = _suite(tmp_path, f'[planners.line]\nkind = "line"\nextra = {deep}\n')
+    with pytest.raises(
+        SuiteError, match=rf"{suite}: nests arrays or tables {MAX_NESTING + 1} deep"
+    ):
+        load_suite(suite)
+    very_deep = "[" * 5000 + "]" * 5000  # the parser alone would exceed the recursion limit
+    with pytest.raises(SuiteError, match=r"checked.toml: nests arrays or tables 5000 deep"):
+        load_suite(_suite(tmp_path, f'[planners.line]\nkind = "line"\nextra = {very_deep}\n'))
+
+
+def test_a_suite_larger_than_a_scenario_file_may_be_is_refused(tmp_path: Path) -> None:
+    from harness.core.scenario_file import MAX_FILE_BYTES
+
+    suite = _suite(tmp_path, '[planners.line]\nkind = "line"\n' + "#" * MAX_FILE_BYTES + "\n")
+    with pytest.raises(SuiteError, match=r"checked.toml: is larger than 1,048,576 bytes"):
+        load_suite(suite)
+
+
+def test_the_shipped_suites_pass_the_whole_check() -> None:
+    for name in ("default", "large"):
+        suite = load_suite(ROOT / "suites" / f"{name}.toml")
+        assert suite.planners["astar"]["budget_checks"] == 1_000_000
 
 
 def test_the_shipped_suites_hold_a_few_hundred_and_over_a_thousand_scenarios() -> None:
@@ -124,7 +128,7 @@ def test_the_shipped_suites_hold_a_few_hundred_and_over_a_thousand_scenarios() -
 def test_bad_suite_files_are_refused_naming_file_field_and_value(
     edit, field, shown, tmp_path, capsys
 ) -> None:
-    text = SUITE.format(seed=5).replace(*edit)
+    text = suite_text("fam", 5, {"sparse": 3}, LINE).replace(*edit)
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
     with pytest.raises(SuiteError) as err:

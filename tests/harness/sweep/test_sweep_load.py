@@ -11,21 +11,16 @@ from pathlib import Path
 
 import pytest
 
-from harness.sweep.engine import VOLATILE, read_runs, run_sweep
+from harness.sweep.engine import run_sweep
+from harness.sweep.storage import VOLATILE, read_runs
+from tests.harness.sweep.suites import write_suite
 
 pytest.importorskip("distributed")
 
 # Wall clocks far beyond these runs (the planners stop on their work budgets), one planner
 # starved of checks so that a work budget ends its runs, and an anytime OMPL planner, which
 # without a check budget would refine until its clock ran out.
-SUITE = """format = 1
-name = "load"
-seed = 31
-[families.open]
-count = 1
-[families.sparse]
-count = 2
-[planners.astar]
+PLANNERS = """[planners.astar]
 kind = "astar"
 budget_s = 30
 budget_checks = 1_000_000
@@ -67,8 +62,7 @@ def _sweep(suite: Path, out: Path) -> list[dict[str, object]]:
 
 
 def test_a_suite_on_work_budgets_gives_the_same_rows_idle_and_under_load(tmp_path: Path) -> None:
-    suite = tmp_path / "load.toml"
-    suite.write_text(SUITE, encoding="utf-8")
+    suite = write_suite(tmp_path / "load.toml", "load", 31, {"open": 1, "sparse": 2}, PLANNERS)
     idle = _sweep(suite, tmp_path / "idle")
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(HOGS)]
     try:

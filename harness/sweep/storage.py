@@ -1,0 +1,233 @@
+"""The sweep folder on disk: its manifest, the run rows as Parquet part files, resuming.
+
+A sweep folder holds ``sweep.json`` (which suite it runs), ``scenarios/NAME.toml`` and
+``runs/part-*.parquet``: each finished batch is one part, written under a temporary name,
+flushed to disk and renamed, so a sweep killed at any point keeps every finished run. When
+every run is stored, ``runs.parquet`` holds them all. :func:`read_runs` gives the table, one
+row a run (:data:`COLUMNS`); :func:`stored_ids` what ``--resume`` need not run again.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa  # type: ignore[import-untyped]
+import pyarrow.parquet as pq  # type: ignore[import-untyped]
+
+from harness.core.atomic import write_atomic
+from harness.sweep.runs import SweepError
+from harness.sweep.suite import Suite
+
+__all__ = [
+    "COLUMNS",
+    "MANIFEST",
+    "SCHEMA",
+    "VOLATILE",
+    "check_folder",
+    "part_name",
+    "read_runs",
+    "stored_ids",
+    "write_all_runs",
+    "write_manifest",
+    "write_part",
+    "write_text",
+]
+
+MANIFEST = "sweep.json"
+SWEEP_FORMAT = 1
+
+#: One row per run: column name, Arrow type, meaning (units in the name).
+COLUMNS: tuple[tuple[str, pa.DataType, str], ...] = (
+    ("run_id", pa.string(), "scenario/planner/seed"),
+    ("suite", pa.string(), "suite name"),
+    ("scenario", pa.string(), "scenario name"),
+    ("scenario_sha256", pa.string(), "SHA-256 of the scenario file"),
+    ("family", pa.string(), "scenario family"),
+    ("family_index", pa.int64(), "index within the family"),
+    ("obstacle_count", pa.int64(), "number of obstacles"),
+    ("clutter", pa.float64(), "obstacle area over the reachable area"),
+    ("shapes", pa.string(), "obstacle shapes present"),
+    ("link_radius_cm", pa.float64(), "link radius [cm]"),
+    ("elbow", pa.string(), "IK branch"),
+    ("path_exists", pa.bool_(), "the reference planner found a path"),
+    ("reference_length_cm", pa.float64(), "reference (shortest) tip path length [cm]"),
+    ("planner", pa.string(), "planner name"),
+    ("planner_kind", pa.string(), "planner kind"),
+    ("planner_options", pa.string(), "the planner's table, JSON"),
+    ("budget_s", pa.float64(), "planning budget [s]"),
+    ("budget_checks", pa.int64(), "work budget in pose validity checks, 0 if none"),
+    ("budget_iterations", pa.int64(), "work budget in planner iterations, 0 if none"),
+    ("seed", pa.int64(), "planning seed"),
+    ("success", pa.bool_(), "a certified collision-free trajectory was produced"),
+    ("failure_reason", pa.string(), "'' on success, else a reason word"),
+    ("failure_detail", pa.string(), "one sentence"),
+    ("budget_ended", pa.string(), "which budget ended a no_path_budget run: time, work; else ''"),
+    ("length_cm", pa.float64(), "tip path length, polyline through the samples [cm]"),
+    ("arc_length_cm", pa.float64(), "true arc length of a curve planner [cm], else NaN"),
+    ("gap_pct", pa.float64(), "length over the reference, minus one [%]"),
+    ("min_clearance_cm", pa.float64(), "certified clearance of the trajectory [cm]"),
+    ("max_curvature_per_cm", pa.float64(), "largest discrete curvature of the tip path [1/cm]"),
+    ("smoothness_per_cm", pa.float64(), "integral of squared curvature over length [1/cm]"),
+    ("motion_time_s", pa.float64(), "duration of the timed trajectory [s]"),
+    ("planning_time_s", pa.float64(), "the planner's own time [s]"),
+    ("simplification_time_s", pa.float64(), "path simplification time [s], NaN if none"),
+    ("iterations", pa.int64(), "planner iterations"),
+    ("states", pa.int64(), "graph or tree states"),
+    ("collision_checks", pa.int64(), "pose validity checks"),
+    ("run_time_s", pa.float64(), "wall time of the whole run, checks and time law too [s]"),
+    ("worker", pa.string(), "Dask worker address"),
+    ("host", pa.string(), "host name"),
+    ("machine", pa.string(), "platform, processor and core count"),
+    ("versions", pa.string(), "software versions, JSON"),
+    ("finished_utc", pa.string(), "when the run ended, ISO 8601"),
+)
+SCHEMA = pa.schema([(name, typ) for name, typ, _ in COLUMNS])
+#: Columns that depend on when and where a run ran, not on what it computed.
+VOLATILE = (
+    "planning_time_s",
+    "simplification_time_s",
+    "run_time_s",
+    "worker",
+    "host",
+    "machine",
+    "versions",
+    "finished_utc",
+)
+_INT_COLUMNS = {n for n, t, _ in COLUMNS if pa.types.is_integer(t)}
+_FLOAT_COLUMNS = {n for n, t, _ in COLUMNS if pa.types.is_floating(t)}
+
+
+def write_text(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` (UTF-8) whole or not at all."""
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def _manifest(suite: Suite) -> dict[str, Any]:
+    return {
+        "format": SWEEP_FORMAT,
+        "suite": suite.name,
+        "suite_file": str(suite.source),
+        "suite_sha256": suite.digest,
+        "scenarios": suite.total,
+        "planners": sorted(suite.planners),
+    }
+
+
+def check_folder(out: Path, suite: Suite, resume: bool) -> None:
+    """Refuse an ``--out`` folder that this sweep may not write into.
+
+    Raises:
+        SweepError: the folder holds something other than a sweep; it holds a sweep and
+            ``resume`` is False; its manifest is unreadable or of another suite (naming both).
+    """
+    mpath = out / MANIFEST
+    if not mpath.exists():
+        # Nothing stored yet: with or without --resume, every run is missing.
+        if out.exists() and any(out.iterdir()):
+            raise SweepError(
+                f"{out}: exists, is not empty and holds no sweep ({MANIFEST}); give a new or "
+                "empty --out folder"
+            )
+        return
+    if not resume:
+        raise SweepError(
+            f"{out}: already holds a sweep; pass --resume to finish it, or give another --out"
+        )
+    try:
+        found = json.loads(mpath.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as e:
+        raise SweepError(f"{mpath}: unreadable sweep manifest ({e})") from None
+    if found.get("suite") != suite.name or found.get("suite_sha256") != suite.digest:
+        raise SweepError(
+            f"--resume: {out} holds a sweep of suite {found.get('suite')!r} "
+            f"({found.get('suite_file')}, sha256 {str(found.get('suite_sha256'))[:12]}), not of "
+            f"suite {suite.name!r} ({suite.source}, sha256 {suite.digest[:12]}); "
+            "refusing to mix them"
+        )
+
+
+def write_manifest(out: Path, suite: Suite) -> None:
+    """Create the sweep folder ``out`` with the suite's manifest; a folder that has one keeps it."""
+    if not (out / MANIFEST).exists():
+        out.mkdir(parents=True, exist_ok=True)
+        write_text(out / MANIFEST, json.dumps(_manifest(suite), indent=2) + "\n")
+
+
+def _table(rows: Sequence[Mapping[str, Any]]) -> pa.Table:
+    cols: dict[str, list[Any]] = {name: [] for name, _, _ in COLUMNS}
+    for row in rows:
+        for name in cols:
+            v = row.get(name)
+            if v is None:
+                v = math.nan if name in _FLOAT_COLUMNS else (0 if name in _INT_COLUMNS else None)
+                if name in ("success", "path_exists"):
+                    v = False
+                elif v is None:
+                    v = ""
+            cols[name].append(v)
+    return pa.table(cols, schema=SCHEMA)
+
+
+def part_name(stamp: str, batch: int) -> str:
+    """The file name of the part holding batch ``batch`` of the driver run ``stamp``."""
+    return f"part-{stamp}-{batch:06d}.parquet"
+
+
+def write_part(runs_dir: Path, name: str, rows: Sequence[Mapping[str, Any]]) -> Path:
+    """Store ``rows`` as the part file ``runs_dir/name``, on disk before it appears.
+
+    A column a row lacks is stored empty: NaN, 0, False or "" by its type.
+    """
+    table = _table(rows)
+
+    def write(tmp: str) -> None:
+        pq.write_table(table, tmp)
+        # On disk before the rename: a machine lost after it keeps the whole part.
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    return write_atomic(runs_dir / name, write)
+
+
+def read_runs(sweep_dir: str | Path) -> pa.Table:
+    """Every stored run of a sweep folder, sorted by ``run_id``; one row per run.
+
+    Raises:
+        SweepError: the folder holds no sweep.
+    """
+    runs_dir = Path(sweep_dir) / "runs"
+    if not (Path(sweep_dir) / MANIFEST).is_file():
+        raise SweepError(f"{sweep_dir}: holds no sweep (no {MANIFEST})")
+    parts = sorted(runs_dir.glob("part-*.parquet"))
+    if not parts:
+        return SCHEMA.empty_table()
+    table = pa.concat_tables([pq.read_table(p, schema=SCHEMA) for p in parts])
+    return table.sort_by("run_id")
+
+
+def stored_ids(sweep_dir: Path) -> set[str]:
+    """The run ids of every readable part; an unreadable part is renamed ``corrupt-*``, so
+    that its runs count as missing and run again."""
+    parts = sorted((sweep_dir / "runs").glob("part-*.parquet"))
+    ids: set[str] = set()
+    for p in parts:
+        try:
+            ids.update(pq.read_table(p, columns=["run_id"]).column(0).to_pylist())
+        except (pa.ArrowException, OSError):
+            p.rename(p.with_name("corrupt-" + p.name))
+    return ids
+
+
+def write_all_runs(sweep_dir: Path) -> Path:
+    """Store every run of the sweep in one file, ``runs.parquet``, as :func:`read_runs` gives
+    them."""
+    table = read_runs(sweep_dir)
+    return write_atomic(sweep_dir / "runs.parquet", lambda tmp: pq.write_table(table, tmp))

@@ -1,0 +1,88 @@
+"""The sweep folder: rows stored and read back whole, an unreadable part's runs missing, and an
+``--out`` folder refused unless it is new, empty or a sweep of the same suite to resume."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from harness.sweep.runs import SweepError
+from harness.sweep.storage import (
+    COLUMNS,
+    MANIFEST,
+    check_folder,
+    read_runs,
+    stored_ids,
+    write_manifest,
+    write_part,
+)
+from harness.sweep.suite import Suite
+
+
+def _suite(name: str = "s", digest: str = "ab" * 32) -> Suite:
+    return Suite(name, "", 1, (("open", 2),), {"line": {"kind": "line"}}, Path("s.toml"), digest)
+
+
+def _sweep(tmp_path: Path) -> Path:
+    out = tmp_path / "sweep"
+    write_manifest(out, _suite())
+    return out
+
+
+def test_rows_come_back_sorted_with_every_column_and_the_missing_ones_empty(tmp_path) -> None:
+    out = _sweep(tmp_path)
+    write_part(out / "runs", "part-b.parquet", [{"run_id": "z/line/0", "success": True}])
+    write_part(out / "runs", "part-a.parquet", [{"run_id": "a/line/1", "length_cm": 3.5}])
+    rows = read_runs(out).to_pylist()
+    assert [r["run_id"] for r in rows] == ["a/line/1", "z/line/0"]
+    assert list(rows[0]) == [name for name, _, _ in COLUMNS]
+    first, last = rows
+    assert first["length_cm"] == 3.5 and math.isnan(last["length_cm"])
+    assert last["success"] is True and first["success"] is False
+    assert first["path_exists"] is False and first["iterations"] == 0
+    assert first["failure_reason"] == "" and first["worker"] == ""
+
+
+def test_an_unreadable_part_is_set_aside_and_its_runs_count_as_missing(tmp_path) -> None:
+    out = _sweep(tmp_path)
+    write_part(out / "runs", "part-1.parquet", [{"run_id": "a/line/0"}, {"run_id": "b/line/0"}])
+    bad = write_part(out / "runs", "part-2.parquet", [{"run_id": "c/line/0"}])
+    bad.write_bytes(bad.read_bytes()[:20])
+    assert stored_ids(out) == {"a/line/0", "b/line/0"}
+    assert not bad.exists() and (out / "runs" / "corrupt-part-2.parquet").is_file()
+    assert [r["run_id"] for r in read_runs(out).to_pylist()] == ["a/line/0", "b/line/0"]
+
+
+def test_the_manifest_names_the_suite_and_is_written_once(tmp_path) -> None:
+    out = _sweep(tmp_path)
+    found = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    assert (found["suite"], found["suite_sha256"], found["scenarios"]) == ("s", "ab" * 32, 2)
+    assert found["planners"] == ["line"]
+    write_manifest(out, _suite("other"))
+    assert json.loads((out / MANIFEST).read_text(encoding="utf-8"))["suite"] == "s"
+
+
+def test_a_folder_without_a_sweep_reads_as_an_error(tmp_path) -> None:
+    with pytest.raises(SweepError, match="holds no sweep"):
+        read_runs(tmp_path)
+
+
+def test_only_a_new_or_empty_folder_or_a_resume_of_the_same_suite_is_accepted(tmp_path) -> None:
+    check_folder(tmp_path / "new", _suite(), resume=False)
+    (tmp_path / "empty").mkdir()
+    check_folder(tmp_path / "empty", _suite(), resume=True)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "notes.txt").write_text("mine", encoding="utf-8")
+    with pytest.raises(SweepError, match="holds no sweep"):
+        check_folder(tmp_path / "full", _suite(), resume=False)
+    out = _sweep(tmp_path)
+    with pytest.raises(SweepError, match="pass --resume"):
+        check_folder(out, _suite(), resume=False)
+    check_folder(out, _suite(), resume=True)
+    with pytest.raises(SweepError, match=r"suite 'other'.*refusing to mix"):
+        check_folder(out, _suite("other"), resume=True)
+    with pytest.raises(SweepError, match="holds a sweep of suite 's'"):
+        check_folder(out, _suite(digest="cd" * 32), resume=True)
