@@ -18,8 +18,10 @@ from pathlib import Path
 import pytest
 
 from benchmarks import sweep_runs
-from harness.sweep.engine import Limits, Progress, RunSpec, _execute, run_planner
-from harness.sweep.suite import generate_scenario, load_suite
+from harness.sweep.engine import Progress, _execute, run_planner
+from harness.sweep.generator import generate_scenario
+from harness.sweep.runs import Limits, RunSpec
+from harness.sweep.suite import load_suite
 
 distributed = pytest.importorskip("distributed")
 psutil = pytest.importorskip("psutil")

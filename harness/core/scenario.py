@@ -97,7 +97,7 @@ class Scenario:
         paper_results: the paper's Table 3 values by planner name.
         source: the file it was read from, if any.
         digest: SHA-256 of the file's bytes, so a trajectory can tell if it changed.
-        generated: for a file written by the scenario generator (``harness.sweep.suite``), its
+        generated: for a file written by the scenario generator (``harness.sweep.generator``), its
             ``[generated]`` table: family, parameters, whether a path exists, reference
             length; plain strings, numbers and booleans. Empty for a hand-made scenario.
     """

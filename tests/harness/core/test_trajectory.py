@@ -180,7 +180,8 @@ def test_a_reference_path_along_the_shoulder_limit_is_timed_inside_the_limits() 
     from harness.bench.run import certify_trajectory
     from harness.core.scenario_file import parse_scenario
     from harness.core.timelaw import trajectory_from_path
-    from harness.sweep.suite import generate_scenario, load_suite
+    from harness.sweep.generator import generate_scenario
+    from harness.sweep.suite import load_suite
     from planners import build_planner, check_path
 
     root = Path(__file__).resolve().parents[3]

@@ -14,7 +14,8 @@ from harness.core.collision import clearance
 from harness.core.kinematics import forward_kinematics
 from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario, parse_scenario
-from harness.sweep.suite import generate_scenario, load_suite
+from harness.sweep.generator import generate_scenario
+from harness.sweep.suite import load_suite
 from planners import NoPath, build_planner
 from planners.grid import _proof, shortest
 from planners.grid._proof import BLOCKED, FREE, prove_disconnected

@@ -11,7 +11,8 @@ import pytest
 
 from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario, parse_scenario
-from harness.sweep.suite import generate_scenario, load_suite
+from harness.sweep.generator import generate_scenario
+from harness.sweep.suite import load_suite
 from planners.grid.shortest import DEFAULT_SAFETY_CM, shortest_path
 from tests.oracles import grid_shortest_bounds
 
