@@ -83,4 +83,4 @@ format: $(STAMP)  ## apply ruff's fixes and formatting
 	$(BIN)/ruff format .
 
 clean:  ## remove the virtual environment and caches (results/ stays)
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .benchmarks hw/build
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .benchmarks build

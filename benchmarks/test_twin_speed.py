@@ -15,7 +15,8 @@ import pytest
 from harness.sim.replay import load_replay_inputs
 from hw.config import load_config
 from hw.plan import plan_steps
-from hw.twin import compare, simulate
+from hw.twin.compare import compare
+from hw.twin.simulate import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,7 +37,7 @@ def recorded(tmp_path_factory):
     trajectory, scenario, model = load_replay_inputs(folder / "case1_bezier.npz")
     config = load_config()
     run = simulate(trajectory, config, scenario, model, log_dir=folder)
-    from hw.sim import read_pin_log
+    from hw.pinlog import read_pin_log
 
     pins = read_pin_log(folder / "pins.bin")
     plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)

@@ -1,5 +1,10 @@
-"""Build the firmware (avr-gcc, ATmega328P at 16 MHz), the simulator harness (gcc + simavr)
-and the native protocol library (for the host's fuzz tests). ``python -m hw.build``."""
+"""Build the firmware (avr-gcc, ATmega328P at 16 MHz), the simulator (gcc + simavr) and the
+native protocol library (for the host's fuzz tests) into ``build/``. ``python -m hw.build``.
+
+The firmware's sources are ``hw/firmware/``, the simulator's ``uno_sim/`` (both folders of
+C, outside the Python package's modules); what is built goes to the checkout's ``build/``
+(ignored by git).
+"""
 
 from __future__ import annotations
 
@@ -21,9 +26,11 @@ __all__ = [
 ]
 
 HW = Path(__file__).resolve().parent
+ROOT = HW.parent
 FIRMWARE = HW / "firmware"
 SKETCH = FIRMWARE / "planar2r"
-BUILD = HW / "build"
+SIMULATOR_SOURCES = ROOT / "uno_sim"
+BUILD = ROOT / "build"
 ELF = BUILD / "planar2r.elf"
 HEX = BUILD / "planar2r.hex"
 SIMULATOR = BUILD / "uno_sim"
@@ -85,7 +92,7 @@ def firmware_build_id() -> int:
 
 def build_all(*, quiet: bool = False) -> dict[str, Path]:
     """Build what is stale; print the firmware's flash and RAM use when it is rebuilt."""
-    BUILD.mkdir(exist_ok=True)
+    BUILD.mkdir(parents=True, exist_ok=True)
     sources = firmware_sources()
     if _stale(ELF, sources):
         _run(
@@ -104,9 +111,9 @@ def build_all(*, quiet: bool = False) -> dict[str, Path]:
             print_size(ELF)
     if _stale(HEX, [ELF]):  # what avrdude uploads
         _run(["avr-objcopy", "-O", "ihex", "-R", ".eeprom", str(ELF), str(HEX)])
-    sim_src = HW / "sim" / "uno_sim.c"
-    sim_extra = [HW / "sim" / "optiboot.c"]  # the UNO's boot section (--bootloader)
-    if _stale(SIMULATOR, [sim_src, *sim_extra, HW / "sim" / "optiboot.h"]):
+    sim_src = SIMULATOR_SOURCES / "uno_sim.c"
+    sim_extra = [SIMULATOR_SOURCES / "optiboot.c"]  # the UNO's boot section (--bootloader)
+    if _stale(SIMULATOR, [sim_src, *sim_extra, SIMULATOR_SOURCES / "optiboot.h"]):
         flags = _run(["pkg-config", "--cflags", "--libs", "simavr"]).split()
         _run(
             [

@@ -27,12 +27,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from harness.core.errors import HarnessError
 from hw import protocol as p
 from hw.build import HEX, build_all, firmware_build_id
+from hw.command import run_command
 from hw.config import DEFAULT_CONFIG, load_config
 from hw.errors import HardwareError, NoAnswerError, ProtocolError
 from hw.link import Stream
+from hw.session import find_board, open_board
 
 __all__ = [
     "BOOTLOADER_BAUD",
@@ -208,8 +209,6 @@ def check_firmware(identity: FirmwareIdentity, expected_build_id: int) -> None:
 
 def verify_port(port: str, baud: int, expected_build_id: int) -> FirmwareIdentity:
     """Open the port (which resets an UNO), wait for the firmware and check its identity."""
-    from hw.replay import open_board
-
     stream = open_board(port, baud)
     try:
         identity = read_identity(stream)
@@ -241,8 +240,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Everything after parsing."""
-    from hw.replay import find_board
-
     config = load_config(args.config)
     build_all(quiet=True)
     if args.sim:
@@ -273,14 +270,7 @@ def _flash_and_check(port: str, args: argparse.Namespace, baud: int) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except HarnessError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    return run_command(lambda: run(args), interrupted="interrupted")
 
 
 if __name__ == "__main__":

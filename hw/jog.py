@@ -12,18 +12,18 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
-from contextlib import ExitStack
+from collections.abc import Sequence
 
 import numpy as np
 
-from harness.core.errors import HarnessError
 from hw import protocol as p
-from hw.config import AXES, DEFAULT_CONFIG, load_config, radians_to_steps
+from hw.command import add_board_options, run_command
+from hw.config import AXES, load_config, radians_to_steps
 from hw.errors import HardwareError
-from hw.link import Link
+from hw.homing import home_all
 from hw.plan import plan_steps, rest_to_rest
-from hw.runner import configure_board, run_plan
+from hw.runner import run_plan
+from hw.session import Reset, open_session
 
 __all__ = ["build_parser", "main", "run"]
 
@@ -33,8 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m hw.jog", description=__doc__.split("\n")[0])
     parser.add_argument("joint", choices=AXES, help="the joint to move")
     parser.add_argument("angle", type=float, help="by how much [rad], signed")
-    parser.add_argument("--config", default=str(DEFAULT_CONFIG), help="stepper configuration TOML")
-    parser.add_argument("--port", help="serial port (default: find the board)")
+    add_board_options(parser)
     parser.add_argument("--sim", action="store_true", help="jog the simulated UNO")
     known = parser.add_mutually_exclusive_group(required=True)
     known.add_argument("--home", action="store_true", help="home the arm first")
@@ -44,31 +43,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def run(
-    args: argparse.Namespace,
-    *,
-    port: str | None = None,
-    reset: Callable[[], None] | None = None,
-) -> int:
+def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | None = None) -> int:
     """Everything after parsing; ``port`` and ``reset`` as in :func:`hw.replay.run`."""
-    from hw.home import home_all
-    from hw.replay import find_board, open_board
-
     config = load_config(args.config)
     joint = AXES.index(args.joint)
-    with ExitStack() as stack:
-        if args.sim and port is None:
-            from hw.sim import SimulatedUno
-
-            sim = stack.enter_context(SimulatedUno(config=config))
-            port, reset = sim.port, sim.reset
-        elif port is None:
-            port = args.port or find_board()
-        stream = open_board(port, config.baud, reset)
-        stack.callback(stream.close)
-        link = Link(stream)
-        link.identify(timeout_s=3.0)
-        configure_board(link, config)
+    simulate = args.sim and port is None
+    with open_session(config, port=port or args.port, simulate=simulate, reset=reset) as session:
+        link = session.link
         if args.home:
             home_all(link, config)
         else:
@@ -105,11 +86,7 @@ def run(
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except (HarnessError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+    return run_command(lambda: run(args))
 
 
 if __name__ == "__main__":

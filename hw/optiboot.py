@@ -14,18 +14,14 @@ unchanged with the same options plus five size options, which bring it to exactl
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 
-from hw.build import ARDUINO_AVR, BUILD, SIMULATOR, build_all
+from hw.build import ARDUINO_AVR, BUILD
 from hw.config import StepperConfig
 from hw.errors import HardwareError
-from hw.sim import PinLog, arm_arguments, read_pin_log
+from hw.simulator import SimavrProcess, arm_arguments
 
 __all__ = [
     "BOOT_END",
@@ -149,7 +145,7 @@ def optiboot_image(shipped: Path = OPTIBOOT_SHIPPED) -> Path:
     source = shipped.parent / "optiboot.c"
     if OPTIBOOT_BUILT.is_file() and OPTIBOOT_BUILT.stat().st_mtime >= source.stat().st_mtime:
         return OPTIBOOT_BUILT
-    BUILD.mkdir(exist_ok=True)
+    BUILD.mkdir(parents=True, exist_ok=True)
     elf = BUILD / "optiboot_atmega328.elf"
     include = f"-I{source.parent}"
     cmds = [
@@ -171,7 +167,7 @@ def optiboot_image(shipped: Path = OPTIBOOT_SHIPPED) -> Path:
     return OPTIBOOT_BUILT
 
 
-class BootloaderUno:
+class BootloaderUno(SimavrProcess):
     """A simulated UNO as a board comes: Optiboot in its boot section, and opening its port
     resets it (the DTR reset), so that avrdude can upload to it as to a real one.
 
@@ -180,7 +176,7 @@ class BootloaderUno:
         bootloader: the Optiboot hex (default :func:`optiboot_image`).
         log_dir: where the pin log goes (default a temporary folder).
         start_steps: where the simulated arm stands, per axis [steps] (as
-            :class:`hw.sim.SimulatedUno`).
+            :class:`hw.simulator.SimulatedUno`).
         config: whose endstop switches the simulated arm has (default the default
             configuration's); without them the open inputs read "tripped".
     """
@@ -194,57 +190,6 @@ class BootloaderUno:
         start_steps: tuple[int, int] = (0, 0),
         config: StepperConfig | None = None,
     ) -> None:
-        build_all(quiet=True)
         boot = bootloader or optiboot_image()
-        self._tmp = None if log_dir else tempfile.TemporaryDirectory(prefix="planar2r-boot-")
-        folder = log_dir or Path(self._tmp.name)  # type: ignore[union-attr]
-        self.pin_log = folder / "pins.bin"
-        self._stderr = (folder / "uno_sim.err").open("w+")
-        cmd = [str(SIMULATOR), str(firmware or "-"), str(self.pin_log), "--bootloader", str(boot)]
-        cmd += arm_arguments(start_steps, config)
-        self.process = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=self._stderr, text=True, start_new_session=True
-        )
-        assert self.process.stdout is not None
-        for line in self.process.stdout:  # simavr itself may print lines before ours
-            if line.startswith("PTY "):
-                self.port = line.split(maxsplit=1)[1].strip()
-                break
-        else:
-            self.close()
-            raise HardwareError(f"the simulator did not start: {self.stderr_text()}")
-
-    def stderr_text(self) -> str:
-        """What the simulator wrote to stderr so far."""
-        self._stderr.flush()
-        return Path(self._stderr.name).read_text(errors="replace").strip()
-
-    def close(self) -> None:
-        """Stop the simulator and flush its pin log."""
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGTERM)
-            try:
-                self.process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        if self.process.stdout:
-            self.process.stdout.close()
-
-    def pins(self) -> PinLog:
-        """The pin log (call after :meth:`close` for all of it)."""
-        return read_pin_log(self.pin_log)
-
-    def __enter__(self) -> BootloaderUno:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-        self._stderr.close()
-        if self._tmp is not None and os.environ.get("PLANAR2R_KEEP_SIM") is None:
-            self._tmp.cleanup()
+        options = ["--bootloader", str(boot), *arm_arguments(start_steps, config)]
+        super().__init__(str(firmware or "-"), options, log_dir=log_dir, prefix="planar2r-boot-")

@@ -10,19 +10,32 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from harness.core.atomic import write_atomic
+from hw.command import run_command
 from hw.config import load_config
-from hw.link import Link
+from hw.native import fuzz_frames
+from hw.pinlog import FloatArray, PinLog, timing_errors_us
 from hw.plan import TICK_HZ, AxisPlan, StepPlan, _compress
 from hw.protocol import cmd_set_position
-from hw.runner import RunReport, configure_board, run_plan
-from hw.sim import PinLog, SimulatedUno
+from hw.runner import RunReport, run_plan
+from hw.session import open_session
 
-__all__ = ["StressResult", "ramp_plan", "run_stress", "timing_errors_us"]
+__all__ = [
+    "StressResult",
+    "build_parser",
+    "main",
+    "ramp_plan",
+    "report",
+    "run",
+    "run_stress",
+]
 
 
 def _ramp_ticks(rate_hz: float, ramp_s: float, hold_s: float) -> np.ndarray:
@@ -52,18 +65,6 @@ def ramp_plan(rate_hz: float = 10_000.0, ramp_s: float = 0.2, hold_s: float = 0.
     return StepPlan((axes[0], axes[1]), float(ticks[-1] / TICK_HZ))
 
 
-def timing_errors_us(plan: StepPlan, pins: PinLog) -> tuple[np.ndarray, np.ndarray]:
-    """Each logged pulse minus its planned time [us], after one common offset for both axes
-    (the run's start, taken from the axis whose first step is planned earliest)."""
-    first = min(
-        (0, 1), key=lambda a: plan.axes[a].step_ticks[0] if plan.axes[a].step_ticks.size else 1e18
-    )
-    offset = pins.step_us[first][0] - plan.axes[first].step_ticks[0] / (TICK_HZ / 1e6)
-    return tuple(
-        pins.step_us[a] - (plan.axes[a].step_ticks / (TICK_HZ / 1e6) + offset) for a in (0, 1)
-    )
-
-
 @dataclass(frozen=True)
 class StressResult:
     """What one stress run measured."""
@@ -71,83 +72,31 @@ class StressResult:
     plan: StepPlan
     report: RunReport
     pins: PinLog
-    errors_us: tuple[np.ndarray, np.ndarray]
+    errors_us: tuple[FloatArray, FloatArray]
 
 
-def run_stress(plan: StepPlan, *, port_wrapper=None) -> StressResult:  # type: ignore[no-untyped-def]
+def run_stress(plan: StepPlan) -> StressResult:
     """Stream ``plan`` into a fresh simulated UNO and measure every pulse."""
-    import serial
-
     # The ramp runs thousands of steps one way: wide limits, no switches in the way.
     config = load_config()
     wide = (-1e3, 1e3)
     s = dataclasses.replace(config.axes[0], angle_limits_rad=wide, homing=None)
     e = dataclasses.replace(config.axes[1], angle_limits_rad=wide, homing=None)
     config = dataclasses.replace(config, axes=(s, e))
-    with SimulatedUno(config=config) as sim:
-        port = sim.port
-        proxy = port_wrapper(port) if port_wrapper else None
-        stream = serial.Serial(proxy.port if proxy else port, 250000, timeout=0)
-        try:
-            link = Link(stream)
-            link.identify()
-            configure_board(link, config)
-            link.call(cmd_set_position(0, 0))
-            report = run_plan(link, plan)
-        finally:
-            stream.close()
-            if proxy:
-                proxy.close()
-        sim.close()
-        pins = sim.pins()
+    with open_session(config, simulate=True) as session:
+        session.link.call(cmd_set_position(0, 0))
+        report = run_plan(session.link, plan)
+        pins = session.finish_simulation()
     return StressResult(plan, report, pins, timing_errors_us(plan, pins))
 
 
-def fuzz_frames(frames: int, seed: int = 1) -> tuple[int, int]:
-    """Damage ``frames`` random frames (1 to 4 flipped, dropped, duplicated or inserted
-    bytes each) and feed each to the firmware's own parser, built natively.
-
-    Returns:
-        (damaged, falsely accepted): frames whose bytes changed, and frames the parser
-        accepted that differ from the one sent.
-    """
-    import ctypes
-
-    from hw.build import NATIVE_LIB, build_all
-
-    build_all(quiet=True)
-    lib = ctypes.CDLL(str(NATIVE_LIB))
-    lib.p2r_native_fuzz.restype = ctypes.c_long
-    lib.p2r_native_fuzz.argtypes = [ctypes.c_uint64, ctypes.c_long, ctypes.POINTER(ctypes.c_long)]
-    damaged = ctypes.c_long(0)
-    accepted = lib.p2r_native_fuzz(seed, frames, ctypes.byref(damaged))
-    return damaged.value, int(accepted)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the 10 kHz stress test and write its figures (or, with --fuzz N, the fuzz)."""
-    parser = argparse.ArgumentParser(prog="python -m hw.stress")
-    parser.add_argument("--rate", type=float, default=10_000.0, help="peak step rate [Hz]")
-    parser.add_argument("--out", default="results/hw_stress.md")
-    parser.add_argument(
-        "--fuzz", type=int, metavar="N", help="instead: N damaged frames through the parser"
-    )
-    args = parser.parse_args(argv)
-    if args.fuzz:
-        import time
-
-        t0 = time.perf_counter()
-        damaged, accepted = fuzz_frames(args.fuzz)
-        print(
-            f"{damaged} damaged frames through the firmware's parser (CRC-32, byte stuffing): "
-            f"{accepted} accepted, in {time.perf_counter() - t0:.1f} s"
-        )
-        return 0 if accepted == 0 else 1
-    plan = ramp_plan(args.rate)
-    result = run_stress(plan)
+def report(result: StressResult, rate_hz: float) -> tuple[str, bool]:
+    """The Markdown report of a stress run, and whether every pulse came and the counts are
+    exact."""
+    plan = result.plan
     lines = ["# Firmware in the simulator: both axes at a high step rate", ""]
     lines.append(
-        f"Both axes ramp to {args.rate:g} steps/s together in 0.2 s, hold 0.6 s and ramp down "
+        f"Both axes ramp to {rate_hz:g} steps/s together in 0.2 s, hold 0.6 s and ramp down "
         f"({plan.axes[0].step_ticks.size} steps each, {len(plan.axes[0].moves)} and "
         f"{len(plan.axes[1].moves)} moves), streamed at 250000 baud into the firmware in simavr."
     )
@@ -173,14 +122,40 @@ def main(argv: list[str] | None = None) -> int:
         f"{result.report.resends} frames resent.",
         "",
     ]
-    text = "\n".join(lines)
+    return "\n".join(lines), ok
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``python -m hw.stress``."""
+    parser = argparse.ArgumentParser(prog="python -m hw.stress")
+    parser.add_argument("--rate", type=float, default=10_000.0, help="peak step rate [Hz]")
+    parser.add_argument("--out", default="results/hw_stress.md")
+    parser.add_argument(
+        "--fuzz", type=int, metavar="N", help="instead: N damaged frames through the parser"
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Everything after parsing: the fuzz (``--fuzz``), or the stress run and its report."""
+    if args.fuzz:
+        t0 = time.perf_counter()
+        damaged, accepted = fuzz_frames(args.fuzz)
+        print(
+            f"{damaged} damaged frames through the firmware's parser (CRC-32, byte stuffing): "
+            f"{accepted} accepted, in {time.perf_counter() - t0:.1f} s"
+        )
+        return 0 if accepted == 0 else 1
+    text, ok = report(run_stress(ramp_plan(args.rate)), args.rate)
     print(text)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
+    write_atomic(Path(args.out), lambda p: Path(p).write_text(text, encoding="utf-8"))
     return 0 if ok else 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the 10 kHz stress test and write its figures (or, with --fuzz N, the fuzz)."""
+    args = build_parser().parse_args(argv)
+    return run_command(lambda: run(args))
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import numpy as np
 
 from hw import protocol as p
 from hw.link import Link, Status
-from hw.sim import PinLog, read_pin_log
+from hw.pinlog import PinLog, read_pin_log
 
 DEADLINE_S = 60.0
 POLL_S = 0.02  # how often a changing file is read again while waiting on it

@@ -8,7 +8,7 @@ import pytest
 import serial.tools.list_ports as list_ports
 
 from hw.errors import PortError
-from hw.replay import find_board
+from hw.session import find_board
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import pytest
 
 from hw import jog
 from hw.config import load_config, radians_to_steps
-from hw.sim import SimulatedUno
+from hw.simulator import SimulatedUno
 
 CONFIG = load_config()
 

@@ -12,30 +12,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hw import protocol as p
-from hw.build import NATIVE_LIB
+from hw.native import native_library
 
 
 @pytest.fixture(scope="module")
 def native():
-    lib = ctypes.CDLL(str(NATIVE_LIB))
-    lib.p2r_native_parse.restype = ctypes.c_int
-    lib.p2r_native_parse.argtypes = [
-        ctypes.c_char_p,
-        ctypes.c_size_t,
-        ctypes.c_char_p,
-        ctypes.c_size_t,
-        ctypes.POINTER(ctypes.c_int),
-    ]
-    lib.p2r_native_fuzz.restype = ctypes.c_long
-    lib.p2r_native_fuzz.argtypes = [ctypes.c_uint64, ctypes.c_long, ctypes.POINTER(ctypes.c_long)]
-    lib.p2r_native_frame.restype = ctypes.c_size_t
-    lib.p2r_native_frame.argtypes = [
-        ctypes.c_char_p,
-        ctypes.c_uint8,
-        ctypes.c_char_p,
-        ctypes.c_uint8,
-    ]
-    return lib
+    return native_library()
 
 
 def parse(lib, data: bytes) -> tuple[list[tuple[int, bytes]], int]:

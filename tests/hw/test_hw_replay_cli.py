@@ -10,9 +10,10 @@ import tty
 import numpy as np
 import pytest
 
+from hw import preflight, replay, session
 from hw import protocol as p
-from hw import replay
 from tests.conftest import ROOT
+from tests.hw.simboard import edited_config, step_plan
 
 
 @pytest.fixture
@@ -41,7 +42,7 @@ def test_a_bad_file_fails_before_any_port_is_opened(
     tmp_path, capsys, monkeypatch, make, fragment
 ) -> None:
     opened = []
-    monkeypatch.setattr(replay, "open_board", lambda *a: opened.append(a))
+    monkeypatch.setattr(session, "open_board", lambda *a: opened.append(a))
     path = make(tmp_path)
     assert replay.main([str(path), "--port", "/dev/null"]) == 1
     assert fragment in capsys.readouterr().err
@@ -58,7 +59,7 @@ def test_a_trajectory_beyond_a_limit_is_refused_before_any_port(
     )
     (tmp_path / "c.toml").write_text(config)
     opened = []
-    monkeypatch.setattr(replay, "open_board", lambda *a: opened.append(a))
+    monkeypatch.setattr(session, "open_board", lambda *a: opened.append(a))
     assert (
         replay.main([str(traj), "--config", str(tmp_path / "c.toml"), "--port", "/dev/null"]) == 1
     )
@@ -136,7 +137,7 @@ def test_a_board_of_another_protocol_or_none_is_refused(traj, version, fragment,
 
 
 def test_the_run_refuses_while_the_board_does_not_know_where_the_arm_is(traj, capsys) -> None:
-    from hw.sim import SimulatedUno
+    from hw.simulator import SimulatedUno
 
     with SimulatedUno() as sim:
         for extra in ([], ["--approach"]):
@@ -152,19 +153,10 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
     """Run, reconnect (the UNO resets), --approach: refused until homed; home; run: exact."""
     from hw import home
     from hw.config import load_config
-    from hw.sim import SimulatedUno
+    from hw.simulator import SimulatedUno
 
-    # Faster homing, so the test is short; a 1 s watchdog, so that a host starved of the
-    # CPU for a quarter second on a loaded machine does not end it (test_hw_safety tests it).
-    fast = tmp_path / "fast.toml"
-    fast.write_text(
-        (ROOT / "hw" / "steppers.toml")
-        .read_text()
-        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
-        .replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
-        .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
-        .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
-    )
+    # Faster homing, so the test is short; a 1 s watchdog for a loaded machine.
+    fast = edited_config(tmp_path, fast_homing=True)
     config = load_config(fast)
     cfg = ["--config", str(fast), "--quiet"]
     with SimulatedUno(config=config, start_steps=(102, -204)) as sim:
@@ -189,11 +181,7 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
     assert out.count("step counts exact") == 2 and "approach:" in out
     # The simulated arm's own position (the pin log, not the board's counters) ends at the
     # trajectory's end: the homed frame is the arm's true one.
-    from harness.core.trajectory import load_trajectory
-    from hw.plan import plan_steps
-
-    planned = load_trajectory(traj)
-    plan = plan_steps(config, planned.time_s, planned.q_rad)
+    plan = step_plan(traj, config)
     for a in (0, 1):
         assert (102, -204)[a] + pins.net_steps(a) == plan.axes[a].end_steps
 
@@ -228,14 +216,10 @@ def test_without_its_scenario_a_trajectory_runs_only_when_told(traj, tmp_path, c
 
 
 def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -> None:
-    from harness.core.trajectory import load_trajectory
-    from hw.config import load_config
     from hw.link import Status
-    from hw.plan import plan_steps
     from hw.runner import commanded_steps
 
-    planned = load_trajectory(traj)
-    plan = plan_steps(load_config(), planned.time_s, planned.q_rad)
+    plan = step_plan(traj)
     # Oracle for the commanded position: the planned step times counted by a plain loop.
     t = 1.0
     for ax in plan.axes:
@@ -251,12 +235,7 @@ def test_the_live_view_shows_commanded_against_reported_position(traj, capsys) -
 
 
 def test_sim_checks_the_pin_log_not_only_the_board_counters(traj, capsys) -> None:
-    from harness.core.trajectory import load_trajectory
-    from hw.config import load_config
-    from hw.plan import plan_steps
-
-    planned = load_trajectory(traj)
-    plan = plan_steps(load_config(), planned.time_s, planned.q_rad)
+    plan = step_plan(traj)
     net = tuple(int(ax.step_dirs.sum()) for ax in plan.axes)  # the planned steps, summed
     assert replay.main([str(traj), "--sim", "--quiet"]) == 0
     out = capsys.readouterr().out
@@ -269,7 +248,7 @@ def test_the_execution_margin_bounds_how_far_any_link_point_strays_by_brute_forc
     from hw.config import DEFAULT_CONFIG, load_config
 
     arm, config = Arm(link_lengths=(30.0, 20.0)), load_config(DEFAULT_CONFIG)
-    margin = replay.execution_margin_cm(arm, config)
+    margin = preflight.execution_margin_cm(arm, config)
     half = [0.5 / abs(ax.steps_per_rad) + ax.max_velocity_rad_s * 20e-6 for ax in config.axes]
     rng = np.random.default_rng(0)
     worst = 0.0

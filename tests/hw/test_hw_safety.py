@@ -3,28 +3,23 @@ watchdog, step limits, homing on endstops, the e-stop, and the boot and start-ti
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import serial
 
-from harness.core.trajectory import load_trajectory
 from hw import protocol as p
 from hw.config import load_config, radians_to_steps
-from hw.home import home_axis, move_to
-from hw.link import Link
-from hw.plan import plan_steps
-from hw.replay import open_board
+from hw.homing import home_axis, move_to
+from hw.pinlog import read_pin_log
 from hw.runner import configure_board, run_plan
-from hw.sim import SimulatedUno, read_pin_log
-from tests.conftest import ROOT
+from hw.session import open_board
+from hw.simulator import SimulatedUno
+from tests.hw.simboard import CONFIG, edited_config, session, start_replay, step_plan
 from tests.hw.simwait import (
     DEADLINE_S,
     first_line_starting,
@@ -35,31 +30,12 @@ from tests.hw.simwait import (
     wait_until,
 )
 
-CONFIG = load_config()
 US_PER_TICK = 0.5
 
 
 def _fast_config(tmp_path: Path):
-    """Faster homing, and a 1 s watchdog: a host starved of the CPU for a quarter second on
-    a loaded machine must not end a homing test (the watchdog's own test kills a host)."""
-    path = tmp_path / "fast.toml"
-    path.write_text(
-        (ROOT / "hw" / "steppers.toml")
-        .read_text()
-        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
-        .replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
-        .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
-        .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
-    )
-    return load_config(path)
-
-
-def _session(sim: SimulatedUno, config=CONFIG):
-    stream = serial.Serial(sim.port, 250000, timeout=0)
-    link = Link(stream)
-    link.identify()
-    configure_board(link, config)
-    return stream, link
+    """Faster homing, and a 1 s watchdog (see :func:`tests.hw.simboard.edited_config`)."""
+    return load_config(edited_config(tmp_path, fast_homing=True))
 
 
 def _replies(stream, parser, want: int, timeout_s: float = DEADLINE_S) -> list[bytes]:
@@ -82,7 +58,7 @@ def test_no_motion_without_a_session_a_known_position_or_inside_the_limits() -> 
         refusals = [r for r in _replies(stream, parser, 2) if r[0] == p.Rsp.REFUSED]
         assert [r[4] for r in refusals] == [5, 5]  # no session
         stream.close()
-        stream, link = _session(sim)
+        stream, link = session(sim)
         with pytest.raises(Exception, match="position is unknown"):
             link.call(p.cmd_queue_move(0, 2000, 50, 0, p.FLAG_LAST))
         link.recover()
@@ -104,22 +80,7 @@ def test_no_motion_without_a_session_a_known_position_or_inside_the_limits() -> 
 def test_a_host_killed_mid_run_leaves_both_axes_stopped_and_the_drivers_off(
     tmp_path, planned
 ) -> None:
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "PLANAR2R_SIM_LOG_DIR": str(tmp_path)}
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "hw.replay",
-            str(planned["case2_bezier"]),
-            "--sim",
-            "--quiet",
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
+    proc = start_replay(planned["case2_bezier"], tmp_path, stderr=subprocess.DEVNULL)
     assert proc.stdout is not None
     try:
         line = first_line_starting(proc.stdout, "simulated UNO")
@@ -142,8 +103,7 @@ def test_a_host_killed_mid_run_leaves_both_axes_stopped_and_the_drivers_off(
     # (slack: the last frame's time on the wire after its first byte, and the main loop)
     assert off.size and off[0] - last_heard <= CONFIG.watchdog_ms * 1e3 + 5e3
     # ... both axes stopped by then, mid-run.
-    traj = load_trajectory(planned["case2_bezier"])
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(planned["case2_bezier"])
     for a in (0, 1):
         assert pins.step_us[a].size < plan.axes[a].step_ticks.size
         assert pins.step_us[a].max() <= off[0]
@@ -163,7 +123,7 @@ def test_homing_ends_at_the_home_offset_exactly_from_any_start(tmp_path) -> None
     ends = []
     for start, targets in (((300, 0), [150, 7]), ((-40, 0), [])):  # -40: on the switch
         with SimulatedUno(config=config, start_steps=start) as sim:
-            stream, link = _session(sim, config)
+            stream, link = session(sim, config)
             positions = []
             status = home_axis(link, config, 0)
             positions.append(status.position_steps[0])
@@ -188,7 +148,7 @@ def test_an_endstop_stops_the_axis_outside_homing(tmp_path) -> None:
     config = _fast_config(tmp_path)
     trip = round(float(radians_to_steps(config.axes[0], config.axes[0].homing.offset_rad)))
     with SimulatedUno(config=config, start_steps=(60, 0)) as sim:
-        stream, link = _session(sim, config)
+        stream, link = session(sim, config)
         link.call(p.cmd_limits(0, -5000, 5000))  # limits that would let it through
         link.call(p.cmd_set_position(60, 0))
         link.call(p.cmd_queue_move(0, 2000, 200, 0, p.FLAG_LAST | p.FLAG_DIR))
@@ -218,10 +178,9 @@ def _run_in_thread(link, plan):
 
 @pytest.mark.parametrize("how", ["pin", "stop bytes"])
 def test_the_e_stop_halts_both_axes_within_one_step_period(how, planned) -> None:
-    traj = load_trajectory(planned["case1_bezier"])
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(planned["case1_bezier"])
     with SimulatedUno() as sim:
-        stream, link = _session(sim)
+        stream, link = session(sim)
         link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         thread, stop, box = _run_in_thread(link, plan)
         wait_for_steps(sim.pin_log, 300)
@@ -256,7 +215,7 @@ def test_the_e_stop_halts_both_axes_within_one_step_period(how, planned) -> None
 def test_a_first_interval_above_61500_ticks_is_timed_right() -> None:
     """START used to schedule now + delay + first interval in 16 bits: it wrapped."""
     with SimulatedUno() as sim:
-        stream, link = _session(sim)
+        stream, link = session(sim)
         link.call(p.cmd_set_position(0, 0))
         link.call(p.cmd_queue_move(0, 100, 10, 0, p.FLAG_LAST))
         link.call(p.cmd_queue_move(1, 64000, 2, 0, p.FLAG_LAST))
@@ -272,7 +231,7 @@ def test_a_first_interval_above_61500_ticks_is_timed_right() -> None:
 
 def test_the_enable_pin_never_switches_the_drivers_on_at_boot() -> None:
     with SimulatedUno() as sim:
-        stream, link = _session(sim)  # boot, a session, no ENABLE
+        stream, link = session(sim)  # boot, a session, no ENABLE
         link.status()
         sim.reset()
         wait_for_log(sim.pin_log, lambda pins: pins.resets.size == 1, "the reset")
@@ -287,7 +246,7 @@ def test_the_enable_pin_never_switches_the_drivers_on_at_boot() -> None:
 
 def test_the_drivers_go_off_after_the_idle_time() -> None:
     with SimulatedUno() as sim:
-        stream, link = _session(sim)
+        stream, link = session(sim)
         link.call(p.cmd_times(CONFIG.watchdog_ms, 300, 1))
         link.call(p.cmd_enable(True))
         # Heartbeats keep the watchdog quiet: only the idle time ends it.

@@ -8,19 +8,18 @@ import time
 
 import numpy as np
 import pytest
-import serial
 
-from harness.core.trajectory import load_trajectory
-from hw.config import load_config
 from hw.errors import BoardResetError, HardwareError
 from hw.faultproxy import FaultyProxy
-from hw.link import Link, Status
-from hw.plan import TICK_HZ, plan_steps
-from hw.replay import run
-from hw.runner import configure_board, run_plan
-from hw.sim import SimulatedUno, read_pin_log
-from hw.stress import ramp_plan, run_stress, timing_errors_us
-from tests.conftest import PLANNED, ROOT
+from hw.link import Status
+from hw.pinlog import read_pin_log, timing_errors_us
+from hw.plan import TICK_HZ
+from hw.replay import build_parser, run
+from hw.runner import run_plan
+from hw.simulator import SimulatedUno
+from hw.stress import ramp_plan, run_stress
+from tests.conftest import PLANNED
+from tests.hw.simboard import edited_config, session, start_replay, step_plan
 from tests.hw.simwait import (
     DEADLINE_S,
     join_run,
@@ -32,41 +31,17 @@ from tests.hw.simwait import (
     wait_until,
 )
 
-CONFIG = load_config()
 # Each pulse within this of its planned time: the plan's 4 us compression tolerance, plus
 # the step interrupt's latency (about 8 us measured) and margin.
 TIMING_TOLERANCE_US = 20.0
 
 
 def _args(path, **extra) -> argparse.Namespace:
-    values = {
-        "trajectory": str(path),
-        "config": str(ROOT / "hw" / "steppers.toml"),
-        "port": None,
-        "dry_run": False,
-        "sim": False,
-        "set_start": True,
-        "approach": False,
-        "unchecked": False,
-        "quiet": True,
-        "faults": 0.0,
-        "home": False,
-    }
-    values.update(extra)
-    return argparse.Namespace(**values)
-
-
-def _patient_config(tmp_path):
-    """The default configuration with a 1 s watchdog. The fault proxy is a thread of the
-    host's own process: on a loaded machine the two starve each other of the interpreter,
-    which a real link never does; the watchdog itself is tested in test_hw_safety."""
-    path = tmp_path / "patient.toml"
-    path.write_text(
-        (ROOT / "hw" / "steppers.toml")
-        .read_text()
-        .replace("watchdog_ms = 250", "watchdog_ms = 1000")
-    )
-    return path
+    """``python -m hw.replay PATH --set-start --quiet``, then the options in ``extra``."""
+    args = build_parser().parse_args([str(path), "--set-start", "--quiet"])
+    for name, value in extra.items():
+        setattr(args, name, value)
+    return args
 
 
 def _check_pulses(plan, pins) -> None:
@@ -84,8 +59,7 @@ def _check_pulses(plan, pins) -> None:
 @pytest.mark.parametrize("name", PLANNED)
 def test_every_shipped_trajectory_steps_exactly_and_on_time(name, planned, capsys) -> None:
     path = planned[name]
-    traj = load_trajectory(path)
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(path)
     with SimulatedUno() as sim:
         assert run(_args(path), port=sim.port, reset=sim.reset) == 0
         sim.close()
@@ -99,8 +73,7 @@ def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
     rate, capsys, tmp_path, planned
 ) -> None:
     path = planned["case1_bezier"]  # case 1's Bezier at full speed
-    traj = load_trajectory(path)
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(path)
     # The fault proxy is a thread of this process: on a loaded 2-core machine at 10% it can
     # fall behind, which the board reports as a clear underrun (never a hang or a silent
     # loss). Such a run gets one more try with other faults; the run that ends is exact.
@@ -108,7 +81,7 @@ def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
         with SimulatedUno() as sim:
             proxy = FaultyProxy(sim.port, rate=rate, seed=seed)
             try:
-                args = _args(path, config=str(_patient_config(tmp_path)))
+                args = _args(path, config=str(edited_config(tmp_path)))
                 try:
                     assert run(args, port=proxy.port, reset=sim.reset) == 0
                 except HardwareError as e:
@@ -129,15 +102,6 @@ def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
     _check_pulses(plan, pins)
 
 
-def _session(sim: SimulatedUno, config=CONFIG):
-    """A link with an open, configured session."""
-    stream = serial.Serial(sim.port, 250000, timeout=0)
-    link = Link(stream)
-    link.identify()
-    configure_board(link, config)
-    return stream, link
-
-
 def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, planned) -> None:
     """At 15% of the bytes faulted: exact if it gets through, else a clear error with both
     axes stopped; never a hang."""
@@ -154,8 +118,7 @@ def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, pla
             proxy.close()
         sim.close()
         pins = sim.pins()
-    traj = load_trajectory(path)
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(path)
     if code == 0:
         _check_pulses(plan, pins)
     else:
@@ -174,11 +137,11 @@ def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, pla
 MOVED_STEPS = 150
 
 
-def _start_run(sim: SimulatedUno, plan):
-    """Run ``plan`` in a thread; ``moving`` is set once the board reports both axes moved."""
+def _start_moving(sim: SimulatedUno, plan):
+    """Run ``plan`` in a thread; returns once the board reports both axes moved."""
     from hw import protocol as p
 
-    stream, link = _session(sim)
+    stream, link = session(sim)
     start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
     link.call(p.cmd_set_position(*start))
     stop, moving = threading.Event(), threading.Event()
@@ -198,15 +161,14 @@ def _start_run(sim: SimulatedUno, plan):
 
     thread = threading.Thread(target=work, daemon=True)
     thread.start()
-    return stream, link, stop, moving, thread, box
+    wait_for(moving, "the board reporting both axes moving")
+    return stream, link, stop, thread, box
 
 
 def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
-    traj = load_trajectory(planned["case1_bezier"])
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(planned["case1_bezier"])
     with SimulatedUno() as sim:
-        stream, link, stop, moving, thread, box = _start_run(sim, plan)
-        wait_for(moving, "the board reporting both axes moving")
+        stream, link, stop, thread, box = _start_moving(sim, plan)
         stop.set()
         report = join_run(thread, box).get("report")
         assert report is not None, box
@@ -257,10 +219,9 @@ def test_a_stop_with_a_move_still_in_flight_ends_as_a_stop_not_a_failure(planned
     request, with the counters read back."""
     from hw import protocol as p
 
-    traj = load_trajectory(planned["case1_bezier"])
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(planned["case1_bezier"])
     with SimulatedUno() as sim:
-        stream, link, stop, moving, thread, box = _start_run(sim, plan)
+        stream, link, stop, thread, box = _start_moving(sim, plan)
         stop_bytes = link.send_stop_bytes
 
         def then_a_move() -> None:  # a move behind the stop bytes, as if sent just before
@@ -268,7 +229,6 @@ def test_a_stop_with_a_move_still_in_flight_ends_as_a_stop_not_a_failure(planned
             link.send(p.cmd_queue_move(0, 2000, 5, 0, 0))
 
         link.send_stop_bytes = then_a_move  # type: ignore[method-assign]
-        wait_for(moving, "the board reporting both axes moving")
         stop.set()
         join_run(thread, box)
         stream.close()
@@ -283,11 +243,9 @@ def test_a_stop_with_a_move_still_in_flight_ends_as_a_stop_not_a_failure(planned
 
 
 def test_a_firmware_reset_mid_run_ends_the_run_with_a_clear_error(planned) -> None:
-    traj = load_trajectory(planned["case2_nurbs"])
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
+    plan = step_plan(planned["case2_nurbs"])
     with SimulatedUno() as sim:
-        stream, _, _, moving, thread, box = _start_run(sim, plan)
-        wait_for(moving, "the board reporting both axes moving")
+        stream, _, _, thread, box = _start_moving(sim, plan)
         sim.reset()
         join_run(thread, box)
         stream.close()
@@ -311,7 +269,7 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
     from hw import protocol as p
 
     with SimulatedUno() as sim:
-        stream, link = _session(sim)
+        stream, link = session(sim)
         link.call(p.cmd_set_position(0, 0))
         # 50 steps per axis at 1 kHz, and no LAST flag: the queue runs dry mid-motion.
         for axis in (0, 1):
@@ -332,28 +290,11 @@ def test_an_underrun_is_a_controlled_stop_of_both_axes_with_a_readable_error() -
 
 
 def test_ctrl_c_sends_a_stop_and_reads_the_counters_back(planned, tmp_path) -> None:
-    import os
     import signal
     import subprocess
-    import sys
 
-    traj = load_trajectory(planned["case2_bezier"])
-    plan = plan_steps(CONFIG, traj.time_s, traj.q_rad)
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "hw.replay",
-            str(planned["case2_bezier"]),
-            "--sim",
-            "--quiet",
-        ],
-        cwd=ROOT,
-        env={**os.environ, "PYTHONUNBUFFERED": "1", "PLANAR2R_SIM_LOG_DIR": str(tmp_path)},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    plan = step_plan(planned["case2_bezier"])
+    proc = start_replay(planned["case2_bezier"], tmp_path, stderr=subprocess.PIPE)
     try:
         # Into the motion: the simulated board has stepped (its pin log says so).
         wait_for_steps(tmp_path / "pins.bin", 2 * MOVED_STEPS, proc=proc)
@@ -396,7 +337,7 @@ def test_a_duplicate_frame_runs_once_and_an_early_one_waits_for_the_gap() -> Non
         return got
 
     with SimulatedUno() as sim:
-        stream, link = _session(sim)
+        stream, link = session(sim)
         link.call(p.cmd_set_position(0, 0))
         queue = link.free[0]  # the queue's free slots, as the board acknowledged them
         seq = link.next_seq

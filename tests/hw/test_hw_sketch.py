@@ -5,16 +5,12 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-import serial
-
-from harness.core.trajectory import load_trajectory
 from hw import protocol as p
 from hw.build import build_sketch
-from hw.config import load_config
-from hw.link import Link
-from hw.plan import plan_steps
-from hw.runner import configure_board, run_plan
-from hw.sim import SimulatedUno
+from hw.runner import run_plan
+from hw.session import open_port, start_session
+from hw.simulator import SimulatedUno
+from tests.hw.simboard import CONFIG, step_plan
 
 
 def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Path) -> None:
@@ -33,17 +29,14 @@ def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Pa
 
 def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path, planned) -> None:
     elf = build_sketch(tmp_path)
-    traj = load_trajectory(planned["case2_nurbs_uniform"])
-    plan = plan_steps(load_config(), traj.time_s, traj.q_rad)
+    plan = step_plan(planned["case2_nurbs_uniform"])
     with SimulatedUno(firmware=elf) as sim:
-        stream = serial.Serial(sim.port, 250000, timeout=0)
-        link = Link(stream)
-        info = link.identify()
-        assert info.protocol_version == p.PROTOCOL_VERSION
-        configure_board(link, load_config())
+        session = start_session(open_port(sim.port, CONFIG.baud), CONFIG)
+        assert session.info.protocol_version == p.PROTOCOL_VERSION
+        link = session.link
         link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         report = run_plan(link, plan)
-        stream.close()
+        session.stream.close()
         sim.close()
         pins = sim.pins()
     assert report.exact

@@ -13,9 +13,11 @@ import pytest
 from harness.core.collision import clearance
 from harness.sim.replay import load_replay_inputs
 from hw.config import load_config
+from hw.pinlog import F_CPU, PIN_DIR, PIN_RESET, PIN_STEP, RECORD, PinLog
 from hw.plan import TICK_HZ, plan_steps
-from hw.sim import F_CPU, PIN_DIR, PIN_RESET, PIN_STEP, RECORD, PinLog
-from hw.twin import compare, executed_motion, simulate
+from hw.twin.compare import compare
+from hw.twin.decode import executed_motion
+from hw.twin.simulate import simulate
 from tests.conftest import ROOT
 from tests.hw.simwait import wait_until
 
@@ -148,19 +150,13 @@ def test_a_run_cut_short_by_an_emergency_stop_shows_where_the_arm_stopped(case1)
 def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clear(case1) -> None:
 
     from hw import protocol as p
-    from hw.link import Link
     from hw.plan import FLAG_LAST
-    from hw.replay import open_board
-    from hw.runner import configure_board
-    from hw.sim import SimulatedUno
+    from hw.session import open_session
 
     _, trajectory, scenario, model, _, _ = case1
     plan = plan_steps(CONFIG, trajectory.time_s, trajectory.q_rad)
-    with SimulatedUno() as sim:
-        stream = open_board(sim.port, CONFIG.baud, sim.reset)
-        link = Link(stream)
-        link.identify(timeout_s=2.0)
-        configure_board(link, CONFIG)
+    with open_session(CONFIG, simulate=True, identify_timeout_s=2.0) as session:
+        link = session.link
         link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         link.send(p.cmd_clear())
         link.send(p.cmd_enable(True))
@@ -170,9 +166,7 @@ def test_an_underrun_shows_where_both_axes_stopped_and_whether_that_pose_is_clea
         link.send(p.cmd_start(4000))
         link.flush(2.0)
         status = wait_until(link, lambda s: s.state == "error")  # the queue runs dry
-        stream.close()
-        sim.close()
-        pins = sim.pins()
+        pins = session.finish_simulation()
     assert status.underrun
     report = compare(trajectory, plan, pins, CONFIG, scenario, model)
     assert not report.complete
@@ -256,7 +250,7 @@ def test_twin_without_the_simulator_is_refused_before_any_port(tmp_path, capsys)
 
 
 def test_the_table_command_refuses_a_bad_file_before_running_anything(tmp_path, capsys) -> None:
-    from hw.twin import main
+    from hw.twin.cli import main
 
     good = _plan_file(tmp_path, "case1", "bezier")
     bad = tmp_path / "bad.npz"
@@ -270,7 +264,7 @@ def test_the_table_command_refuses_a_bad_file_before_running_anything(tmp_path, 
 
 
 def test_the_table_command_writes_one_row_per_trajectory(case1, tmp_path) -> None:
-    from hw.twin import main
+    from hw.twin.cli import main
 
     path = case1[0]
     out = tmp_path / "twin.md"

@@ -24,7 +24,7 @@
  * handed to the UART receiver (level: the byte), 253 the moment the parent was found gone,
  * 255 a reset.
  *
- * --bootloader: the board as shipped, Optiboot in its boot section (hw/sim/optiboot.c), and
+ * --bootloader: the board as shipped, Optiboot in its boot section (optiboot.c beside this file), and
  * the DTR reset: each time a program opens the pty the MCU gets an external reset, as an UNO
  * does when its port is opened. FIRMWARE may then be "-", a board with no sketch yet. */
 #define _GNU_SOURCE
@@ -187,24 +187,52 @@ static double wall_seconds(void)
     return (double)ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
-int main(int argc, char **argv)
+struct options {
+    const char *firmware; /* an ELF, or "-" in boot mode: a board with no sketch yet */
+    const char *pin_log;
+    const char *bootloader; /* --bootloader: Optiboot's hex, or NULL */
+    int fast;               /* --fast: not paced to the wall clock */
+};
+
+/* What the main loop keeps from one poll of the host to the next. */
+struct loop {
+    int fast;
+    avr_irq_t *uart_in, *estop_irq;
+    int estop_level;
+    pid_t parent;
+    uint64_t parent_gone_at; /* the cycle the parent was found gone, 0 while it lives */
+    int opens_fd, opens;     /* boot mode: inotify's record of the pty's opens, and a count */
+    uint8_t inbuf[4096];     /* bytes from the host not yet handed to the UART */
+    size_t in_len, in_pos;
+    double t0; /* the wall clock and the cycle count the pacing counts from */
+    uint64_t cycle0, next_poll, last_cycle;
+};
+
+static int usage(const char *program)
 {
-    if (argc < 3) {
-        fprintf(stderr,
-                "usage: %s FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... "
-                "[--endstop AXIS:PIN:TRIP:SIDE]... [--bootloader HEX]\n",
-                argv[0]);
-        return 2;
-    }
-    int fast = 0;
-    const char *bootloader = NULL;
+    fprintf(stderr,
+            "usage: %s FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... "
+            "[--endstop AXIS:PIN:TRIP:SIDE]... [--bootloader HEX]\n",
+            program);
+    return 2;
+}
+
+/* The command line into `o`, the simulated arm's start and its switches; 0, or the exit
+ * status of a bad command line. */
+static int parse_args(int argc, char **argv, struct options *o)
+{
+    if (argc < 3)
+        return usage(argv[0]);
+    memset(o, 0, sizeof *o);
+    o->firmware = argv[1];
+    o->pin_log = argv[2];
     for (int i = 3; i < argc; i++) {
         int axis, pin, side;
         long long v;
         if (strcmp(argv[i], "--fast") == 0) {
-            fast = 1;
+            o->fast = 1;
         } else if (strcmp(argv[i], "--bootloader") == 0 && i + 1 < argc) {
-            bootloader = argv[++i];
+            o->bootloader = argv[++i];
         } else if (strcmp(argv[i], "--start") == 0 && i + 1 < argc &&
                    sscanf(argv[i + 1], "%d:%lld", &axis, &v) == 2 && axis >= 0 && axis < 2) {
             phys[axis] = v;
@@ -225,13 +253,19 @@ int main(int argc, char **argv)
             return 2;
         }
     }
-    boot_mode = bootloader != NULL;
+    boot_mode = o->bootloader != NULL;
+    return 0;
+}
 
+/* The ATmega328P at 16 MHz with the firmware in its flash and, in boot mode, Optiboot in
+ * its boot section; 0, or 1 with a message on stderr. */
+static int load_mcu(const struct options *o)
+{
     elf_firmware_t fw;
     memset(&fw, 0, sizeof fw);
-    int bare = boot_mode && strcmp(argv[1], "-") == 0;
-    if (!bare && elf_read_firmware(argv[1], &fw) != 0) {
-        fprintf(stderr, "uno_sim: cannot read firmware %s\n", argv[1]);
+    int bare = boot_mode && strcmp(o->firmware, "-") == 0;
+    if (!bare && elf_read_firmware(o->firmware, &fw) != 0) {
+        fprintf(stderr, "uno_sim: cannot read firmware %s\n", o->firmware);
         return 1;
     }
     avr = avr_make_mcu_by_name("atmega328p");
@@ -245,17 +279,17 @@ int main(int argc, char **argv)
     if (!bare)
         avr_load_firmware(avr, &fw);
     avr->log = 1;
-    if (boot_mode && optiboot_install(avr, bootloader) != 0)
+    if (boot_mode && optiboot_install(avr, o->bootloader) != 0)
         return 1;
+    return 0;
+}
 
-    pin_log = fopen(argv[2], "wb");
-    if (!pin_log) {
-        perror("uno_sim: pin log");
-        return 1;
-    }
-
+/* The pseudo-terminal the host opens as the board's port: raw, its master end (ours)
+ * non-blocking; its name into `name`. In boot mode also the inotify watch of its opens
+ * into `opens_fd` (-1 without). 0, or 1 with a message on stderr. */
+static int open_pty(char *name, int *opens_fd)
+{
     int slave;
-    char name[256];
     if (openpty(&pty_master, &slave, name, NULL, NULL) != 0) {
         perror("uno_sim: openpty");
         return 1;
@@ -265,21 +299,26 @@ int main(int argc, char **argv)
     cfmakeraw(&tio);
     tcsetattr(slave, TCSANOW, &tio);
     fcntl(pty_master, F_SETFL, fcntl(pty_master, F_GETFL) | O_NONBLOCK);
-    int opens_fd = -1, opens = 0; /* boot mode: inotify's record of the pty's opens */
-    if (boot_mode) {
-        close(slave); /* so that the master sees each open of the pty (reads fail with EIO
-                         while nobody holds it) */
-        /* The EIO alone misses a close and an open that fall between two polls (avrdude
-           exits and the host opens the port again within a few ms, while a loaded machine
-           does not run us): inotify queues every open and close of the pty, so none is
-           missed. Without it, the EIO is the fallback. */
-        opens_fd = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
-        if (opens_fd >= 0 && inotify_add_watch(opens_fd, name, IN_OPEN | IN_CLOSE) < 0) {
-            close(opens_fd);
-            opens_fd = -1;
-        }
+    *opens_fd = -1;
+    if (!boot_mode)
+        return 0; /* the slave stays open: the pty lives while nobody else holds it */
+    close(slave); /* so that the master sees each open of the pty (reads fail with EIO
+                     while nobody holds it) */
+    /* The EIO alone misses a close and an open that fall between two polls (avrdude
+       exits and the host opens the port again within a few ms, while a loaded machine
+       does not run us): inotify queues every open and close of the pty, so none is
+       missed. Without it, the EIO is the fallback. */
+    *opens_fd = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);
+    if (*opens_fd >= 0 && inotify_add_watch(*opens_fd, name, IN_OPEN | IN_CLOSE) < 0) {
+        close(*opens_fd);
+        *opens_fd = -1;
     }
+    return 0;
+}
 
+/* UART0 bridged to the pty on our own callbacks; returns the UART's input IRQ. */
+static avr_irq_t *attach_uart(void)
+{
     /* simavr echoes every transmitted byte to stderr by default: not wanted here (a flash's
        read-back, or a long run, would fill a pipe nobody reads and freeze the simulation).
        In boot mode also no 1 us wall-time sleep on each poll of an empty receiver, which
@@ -297,6 +336,14 @@ int main(int argc, char **argv)
         avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_xon, NULL);
     avr_irq_register_notify(
         avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_xoff, NULL);
+    return uart_in;
+}
+
+/* The outputs logged (STEP, DIR: PORTD 4-7; ENABLE: PORTB 0) and the inputs driven (the
+ * endstops at their levels for the arm's start, the e-stop released); returns the e-stop
+ * input's IRQ. */
+static avr_irq_t *attach_pins(void)
+{
     for (uintptr_t pin = 4; pin <= 7; pin++)
         avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), (int)pin),
                                 on_pin, (void *)pin);
@@ -306,11 +353,12 @@ int main(int argc, char **argv)
         endstops[i].irq = input_irq(endstops[i].pin);
     update_endstops(1);
     avr_irq_t *estop_irq = input_irq(2);
-    int estop_level = 0;
     drive_input(estop_irq, 2, 0);
-    pid_t parent = getppid();
-    uint64_t parent_gone_at = 0;
+    return estop_irq;
+}
 
+static void install_signals(void)
+{
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
@@ -319,117 +367,184 @@ int main(int argc, char **argv)
     sigaction(SIGUSR1, &sa, NULL);
     sigaction(SIGUSR2, &sa, NULL);
     sigaction(SIGQUIT, &sa, NULL); /* prints the program counter: where a firmware hangs */
+}
 
-    printf("PTY %s\n", name);
-    fflush(stdout);
+/* Count the pacing and the polling from the current cycle and wall time. */
+static void restart_pacing(struct loop *l)
+{
+    l->t0 = wall_seconds();
+    l->cycle0 = avr->cycle;
+    l->next_poll = avr->cycle + POLL_CYCLES;
+}
 
-    uint8_t inbuf[4096];
-    size_t in_len = 0, in_pos = 0;
-    double t0 = wall_seconds();
-    uint64_t cycle0 = avr->cycle, next_poll = avr->cycle + POLL_CYCLES, last_cycle = 0;
-    int status = 0;
+/* The DTR reset of an opened port (boot mode): the MCU restarts in Optiboot. */
+static void dtr_reset(struct loop *l)
+{
+    log_edge(255, 0);
+    optiboot_external_reset(avr);
+    uart_xon = 1;
+    l->last_cycle = 0;
+    restart_pacing(l);
+}
+
+/* Every 20 ms of simulated time: flush the pin log (it can be watched while the run goes
+ * on) and look whether the parent is gone. */
+static void watch_parent(struct loop *l)
+{
+    if (avr->cycle / (F_CPU / 50) == (avr->cycle - POLL_CYCLES) / (F_CPU / 50))
+        return;
+    fflush(pin_log);
+    if (!l->parent_gone_at && getppid() != l->parent) {
+        l->parent_gone_at = avr->cycle;
+        log_edge(253, 0);
+    }
+}
+
+/* What the signal handlers asked for: the program counter, e-stop presses, a reset. */
+static void handle_requests(struct loop *l)
+{
+    if (where_requested) {
+        where_requested = 0;
+        fprintf(stderr, "uno_sim: pc 0x%04x sp 0x%04x cycle %llu\n", (unsigned)avr->pc,
+                (unsigned)(avr->data[0x5D] | (avr->data[0x5E] << 8)),
+                (unsigned long long)avr->cycle);
+    }
+    while (estop_toggles > 0) {
+        estop_toggles--;
+        l->estop_level = !l->estop_level;
+        drive_input(l->estop_irq, 2, l->estop_level);
+    }
+    if (reset_requested) {
+        reset_requested = 0;
+        log_edge(255, 0);
+        if (boot_mode)
+            optiboot_external_reset(avr); /* the reset button, as the DTR line */
+        else
+            avr_reset(avr);
+        uart_xon = 1;
+    }
+}
+
+/* Boot mode: each first open of the pty, as inotify queued them, is a DTR reset. */
+static void watch_opens(struct loop *l)
+{
+    char events[4096] __attribute__((aligned(__alignof__(struct inotify_event))));
+    ssize_t got;
+    while ((got = read(l->opens_fd, events, sizeof events)) > 0) {
+        for (char *e = events; e < events + got;) {
+            const struct inotify_event *ev = (const struct inotify_event *)e;
+            if ((ev->mask & IN_OPEN) && l->opens++ == 0) {
+                /* bytes a closed port had sent are lost with the reset */
+                l->in_pos = l->in_len = 0;
+                dtr_reset(l);
+            }
+            if ((ev->mask & IN_CLOSE) && l->opens > 0)
+                l->opens--;
+            e += sizeof *ev + ev->len;
+        }
+    }
+    port_open = l->opens > 0;
+}
+
+/* Once every byte read was handed on: read what the host sent since. In boot mode without
+ * inotify, a read's EIO says nobody holds the pty, and its end an open: a DTR reset. */
+static void read_host(struct loop *l)
+{
+    if (l->in_pos != l->in_len)
+        return;
+    ssize_t n = read(pty_master, l->inbuf, sizeof l->inbuf);
+    l->in_pos = 0;
+    l->in_len = n > 0 ? (size_t)n : 0;
+    if (boot_mode && l->opens_fd < 0) {
+        int open_now = !(n < 0 && errno == EIO);
+        if (open_now && !port_open)
+            dtr_reset(l);
+        port_open = open_now;
+    }
+}
+
+/* The host's bytes into the UART while it takes them (XON). */
+static void feed_uart(struct loop *l)
+{
+    while (uart_xon && l->in_pos < l->in_len) {
+        log_edge(254, l->inbuf[l->in_pos]);
+        avr_raise_irq(l->uart_in, l->inbuf[l->in_pos++]);
+    }
+}
+
+/* Without --fast: sleep while the simulation is ahead of the wall clock. */
+static void pace(const struct loop *l)
+{
+    if (l->fast)
+        return;
+    double ahead = (double)(avr->cycle - l->cycle0) / F_CPU - (wall_seconds() - l->t0);
+    if (ahead > 0.002)
+        usleep((useconds_t)(ahead * 1e6));
+}
+
+/* Run the MCU until a stop is asked for, the MCU stops (status 1) or 2 s of simulated time
+ * after the parent died; the host is polled every POLL_CYCLES. */
+static int run(struct loop *l)
+{
+    restart_pacing(l);
+    l->last_cycle = 0;
     while (!stop_requested) {
         int state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) {
             fprintf(stderr, "uno_sim: the MCU stopped (state %d)\n", state);
-            status = 1;
-            break;
+            return 1;
         }
-        if (avr->cycle < last_cycle) {
+        if (avr->cycle < l->last_cycle) {
             /* simavr's reset (ours, or the watchdog's) restarts the cycle count: restart the
                pacing and the polling from there, or both would wait for the old count. */
-            t0 = wall_seconds();
-            cycle0 = avr->cycle;
-            next_poll = avr->cycle + POLL_CYCLES;
-            if (parent_gone_at > avr->cycle)
-                parent_gone_at = avr->cycle ? avr->cycle : 1; /* count the 2 s from here */
+            restart_pacing(l);
+            if (l->parent_gone_at > avr->cycle)
+                l->parent_gone_at = avr->cycle ? avr->cycle : 1; /* count the 2 s from here */
         }
-        last_cycle = avr->cycle;
-        if (avr->cycle < next_poll)
+        l->last_cycle = avr->cycle;
+        if (avr->cycle < l->next_poll)
             continue;
-        next_poll = avr->cycle + POLL_CYCLES;
-        if (avr->cycle / (F_CPU / 50) != (avr->cycle - POLL_CYCLES) / (F_CPU / 50)) {
-            fflush(pin_log); /* every 20 ms: the log can be watched while the run goes on */
-            if (!parent_gone_at && getppid() != parent) {
-                parent_gone_at = avr->cycle;
-                log_edge(253, 0);
-            }
-        }
-        if (parent_gone_at && avr->cycle - parent_gone_at > 2 * F_CPU)
-            break;
-        if (where_requested) {
-            where_requested = 0;
-            fprintf(stderr, "uno_sim: pc 0x%04x sp 0x%04x cycle %llu\n", (unsigned)avr->pc,
-                    (unsigned)(avr->data[0x5D] | (avr->data[0x5E] << 8)),
-                    (unsigned long long)avr->cycle);
-        }
-        while (estop_toggles > 0) {
-            estop_toggles--;
-            estop_level = !estop_level;
-            drive_input(estop_irq, 2, estop_level);
-        }
-        if (reset_requested) {
-            reset_requested = 0;
-            log_edge(255, 0);
-            if (boot_mode)
-                optiboot_external_reset(avr); /* the reset button, as the DTR line */
-            else
-                avr_reset(avr);
-            uart_xon = 1;
-        }
-        if (opens_fd >= 0) {
-            char events[4096] __attribute__((aligned(__alignof__(struct inotify_event))));
-            ssize_t got;
-            while ((got = read(opens_fd, events, sizeof events)) > 0) {
-                for (char *e = events; e < events + got;) {
-                    const struct inotify_event *ev = (const struct inotify_event *)e;
-                    if ((ev->mask & IN_OPEN) && opens++ == 0) {
-                        /* the DTR reset of an opened port; bytes a closed port had sent are
-                           lost with it */
-                        log_edge(255, 0);
-                        optiboot_external_reset(avr);
-                        uart_xon = 1;
-                        in_pos = in_len = 0;
-                        last_cycle = 0;
-                        t0 = wall_seconds();
-                        cycle0 = avr->cycle;
-                        next_poll = avr->cycle + POLL_CYCLES;
-                    }
-                    if ((ev->mask & IN_CLOSE) && opens > 0)
-                        opens--;
-                    e += sizeof *ev + ev->len;
-                }
-            }
-            port_open = opens > 0;
-        }
-        if (in_pos == in_len) {
-            ssize_t n = read(pty_master, inbuf, sizeof inbuf);
-            in_pos = 0;
-            in_len = n > 0 ? (size_t)n : 0;
-            if (boot_mode && opens_fd < 0) {
-                int open_now = !(n < 0 && errno == EIO);
-                if (open_now && !port_open) {
-                    log_edge(255, 0);
-                    optiboot_external_reset(avr); /* the DTR reset of an opened port */
-                    uart_xon = 1;
-                    last_cycle = 0;
-                    t0 = wall_seconds();
-                    cycle0 = avr->cycle;
-                    next_poll = avr->cycle + POLL_CYCLES;
-                }
-                port_open = open_now;
-            }
-        }
-        while (uart_xon && in_pos < in_len) {
-            log_edge(254, inbuf[in_pos]);
-            avr_raise_irq(uart_in, inbuf[in_pos++]);
-        }
-        if (!fast) {
-            double ahead = (double)(avr->cycle - cycle0) / F_CPU - (wall_seconds() - t0);
-            if (ahead > 0.002)
-                usleep((useconds_t)(ahead * 1e6));
-        }
+        l->next_poll = avr->cycle + POLL_CYCLES;
+        watch_parent(l);
+        if (l->parent_gone_at && avr->cycle - l->parent_gone_at > 2 * F_CPU)
+            return 0;
+        handle_requests(l);
+        if (l->opens_fd >= 0)
+            watch_opens(l);
+        read_host(l);
+        feed_uart(l);
+        pace(l);
     }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    struct options o;
+    int bad = parse_args(argc, argv, &o);
+    if (bad)
+        return bad;
+    if (load_mcu(&o) != 0)
+        return 1;
+    pin_log = fopen(o.pin_log, "wb");
+    if (!pin_log) {
+        perror("uno_sim: pin log");
+        return 1;
+    }
+    static struct loop l; /* static: its input buffer is large */
+    char name[256];
+    if (open_pty(name, &l.opens_fd) != 0)
+        return 1;
+    l.fast = o.fast;
+    l.uart_in = attach_uart();
+    l.estop_irq = attach_pins();
+    l.parent = getppid();
+    install_signals();
+
+    printf("PTY %s\n", name);
+    fflush(stdout);
+
+    int status = run(&l);
     fflush(pin_log);
     fclose(pin_log);
     if (tx_dropped)

@@ -1,0 +1,206 @@
+"""What ``hw.replay`` checks before anything moves.
+
+Before a port is opened: the run's options make sense together, and the trajectory's motion
+is certified against its scenario with the clearance the steppers need
+(:func:`check_collision_free`; the stepper limits are checked by ``hw.plan``). Once the board
+answers: it is idle, knows where the arm is and stands at the trajectory's start, or the
+run is told how to get there (:func:`start_action`); a move there is collision-checked
+before it is sent (:func:`approach_trajectory`).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from harness.core.certificate import certify_joint_path, link_displacement_bound
+from harness.core.kinematics import Arm, forward_kinematics
+from harness.core.scenario_file import load_scenario
+from harness.core.trajectory import Trajectory, trajectory_scenario
+from hw.config import StepperConfig
+from hw.errors import HardwareError
+from hw.link import Status
+from hw.plan import rest_to_rest
+
+__all__ = [
+    "STEP_TIMING_ERROR_S",
+    "StartAction",
+    "approach_trajectory",
+    "check_collision_free",
+    "check_run_options",
+    "execution_margin_cm",
+    "start_action",
+]
+
+#: Timing error of a STEP pulse allowed on top of one micro-step [s] (the simulator measures
+#: about 12 us; the firmware's limit is 20 us).
+STEP_TIMING_ERROR_S = 20e-6
+MAX_FAULT_RATE = 0.5  # --faults: a share of bytes below this
+
+
+def check_run_options(*, sim: bool, simulated_here: bool, twin: bool, faults: float) -> None:
+    """Refuse options that do not go together, before a port is opened.
+
+    Args:
+        sim: ``--sim`` was given.
+        simulated_here: the run starts its own simulated UNO (``--sim`` and no port given
+            by the caller), whose pin log the twin reads.
+        twin: ``--twin`` was given.
+        faults: ``--faults``, the share of bytes to damage.
+
+    Raises:
+        HardwareError: naming the option and what it needs.
+    """
+    if twin and not simulated_here:
+        raise HardwareError("--twin needs --sim: it replays the simulated board's pin log")
+    if faults and not sim:
+        raise HardwareError("--faults needs --sim: faults are injected between host and simulator")
+    if not 0.0 <= faults < MAX_FAULT_RATE:
+        raise HardwareError(f"--faults must be a share of bytes in [0, 0.5) (got {faults})")
+
+
+def execution_margin_cm(arm: Arm, config: StepperConfig) -> float:
+    """How far [cm] any point of the arm may stray from the plan when the steppers run it.
+
+    Each joint stands within half a micro-step of its planned angle (``hw.plan`` steps where
+    the planned angle crosses a half-step), plus its peak speed times the pulse timing
+    error; the displacement bound of :mod:`harness.core.certificate` turns that into a distance.
+    A trajectory that keeps less clearance than this could touch an obstacle on the real arm
+    even though its plan does not.
+    """
+    dq = np.array(
+        [
+            0.5 / abs(ax.steps_per_rad) + ax.max_velocity_rad_s * STEP_TIMING_ERROR_S
+            for ax in config.axes
+        ]
+    )
+    link1, link2 = link_displacement_bound(arm, dq)
+    return float(max(link1, link2))
+
+
+def check_collision_free(
+    trajectory: Trajectory,
+    *,
+    allow_unchecked: bool,
+    path: Path | None = None,
+    config: StepperConfig | None = None,
+) -> str:
+    """Certify the motion of the trajectory against its scenario: samples and between them.
+
+    Returns a line saying what was checked. Planned trajectories were certified when
+    planned; this repeats it, so that a file from elsewhere (or a scenario edited since)
+    cannot move the arm unchecked. With ``config``, the certified clearance must also cover
+    :func:`execution_margin_cm`.
+
+    Raises:
+        HardwareError: the motion touches an obstacle or breaks the scenario's joint limits,
+            keeps less clearance than the steppers can hold, or the scenario file is missing
+            and ``allow_unchecked`` is not set.
+        TrajectoryFileError: the scenario named by the file is invalid or changed since.
+    """
+    source = trajectory.scenario_file
+    if source is None or not source.is_file():
+        if not allow_unchecked:
+            raise HardwareError(
+                f"the trajectory's scenario file ({source}) is missing, so its path cannot be "
+                "collision-checked; give --unchecked to run it anyway"
+            )
+        return "NOT collision-checked (scenario missing, --unchecked given)"
+    scenario = trajectory_scenario(path if path is not None else Path("<trajectory>"), trajectory)
+    cert = certify_joint_path(scenario.arm, scenario.obstacles, trajectory.q_rad)
+    if not cert.ok:
+        i = cert.first_bad_segment
+        raise HardwareError(
+            f"the motion at t = {trajectory.time_s[i]:.3f} s is not clear of {source.name}: "
+            f"{cert.reason}; refusing"
+        )
+    if not scenario.obstacles:
+        return f"collision-checked against {source.name} (no obstacles)"
+    if config is not None:
+        margin = execution_margin_cm(scenario.arm, config)
+        if cert.min_clearance_cm < margin:
+            raise HardwareError(
+                f"the trajectory keeps only {cert.min_clearance_cm:.3f} cm from the obstacles "
+                f"of {source.name}, but on the steppers the arm may stray up to {margin:.3f} cm "
+                "from its plan (half a micro-step per joint plus the pulse timing), so it could "
+                f"touch; plan it with [task] min_clearance_cm >= {margin:.2f}; refusing"
+            )
+    return (
+        f"collision-checked against {source.name}, between samples too: min clearance "
+        f"{cert.min_clearance_cm:.3f} cm"
+    )
+
+
+class StartAction(Enum):
+    """How a run gets to the trajectory's start."""
+
+    SET = "set"  # declare the position: the arm stands at the start (placed by hand)
+    AT_START = "at start"  # the board's counters already stand there
+    APPROACH = "approach"  # move there first (:func:`approach_trajectory`)
+
+
+def start_action(
+    status: Status, start_steps: tuple[int, int], *, set_start: bool, approach: bool
+) -> StartAction:
+    """Decide how the run gets to its start, or refuse.
+
+    Args:
+        status: the board's status once the session is open.
+        start_steps: the trajectory's start (shoulder, elbow) [micro-steps].
+        set_start: the arm stands at the start pose (``--set-start``, or a simulated arm).
+        approach: a collision-checked move there is allowed (``--approach``, ``--home``).
+
+    Raises:
+        HardwareError: the board is busy, does not know where the arm is, or stands
+            elsewhere and no approach is allowed; says what to do.
+    """
+    if status.state in ("running", "homing"):
+        raise HardwareError(f"the board is {status.state}; wait or power-cycle it")
+    if set_start:
+        return StartAction.SET
+    if not status.position_known:
+        raise HardwareError(
+            f"the board does not know where the arm is ({status.describe()}): home it "
+            "with python -m hw.home, or place the arm at the start pose by hand and use "
+            "--set-start"
+        )
+    if status.position_steps == start_steps:
+        return StartAction.AT_START
+    if not approach:
+        raise HardwareError(
+            f"the board stands at {status.position_steps} steps, the trajectory starts at "
+            f"{start_steps}: use --approach for a collision-checked move there, or place the "
+            "arm at the start pose by hand and use --set-start"
+        )
+    return StartAction.APPROACH
+
+
+def approach_trajectory(
+    trajectory: Trajectory, config: StepperConfig, current_steps: tuple[int, int]
+) -> Trajectory:
+    """A rest-to-rest joint-space move from the board's position to the trajectory's start.
+
+    Each joint follows a smooth cubic profile at 40% of its configured speed and
+    acceleration. The move is checked against the scenario's obstacles with the geometric
+    analysis before it is returned.
+
+    Raises:
+        HardwareError: the move would hit an obstacle or leave the joint limits.
+    """
+    q0 = np.array([s / ax.steps_per_rad for s, ax in zip(current_steps, config.axes, strict=True)])
+    t, q = rest_to_rest(config, q0, trajectory.q_rad[0])
+    source = trajectory.scenario_file
+    if source is None or not source.is_file():
+        raise HardwareError("cannot check the approach move: the trajectory's scenario is missing")
+    scenario = load_scenario(source)
+    cert = certify_joint_path(scenario.arm, scenario.obstacles, q)
+    if not cert.ok:
+        i = cert.first_bad_segment
+        raise HardwareError(
+            f"the approach move is not clear at {t[i]:.2f} s ({cert.reason}); move the arm "
+            "near the start by hand and use --set-start"
+        )
+    _, tip = forward_kinematics(scenario.arm, q)
+    return Trajectory(t, q, tip, {"planner": "approach"}, source)

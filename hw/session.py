@@ -1,0 +1,231 @@
+"""Finding and opening the board, and opening a configured session with it or with the
+simulated UNO: what every tool does before it moves anything.
+
+:func:`open_session` picks the port (the one given, the simulated UNO, or the one board
+plugged in), opens it and lets the board boot (:func:`open_board`, the one place that knows
+the UNO's DTR reset), opens a session with IDENTIFY and sends the session's settings
+(:func:`hw.runner.configure_board`): the firmware refuses motion until then.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Protocol
+
+from hw import protocol as p
+from hw.config import StepperConfig
+from hw.errors import HardwareError, PortError
+from hw.faultproxy import FaultyProxy
+from hw.link import BoardInfo, Link, Stream
+from hw.pinlog import PinLog
+from hw.runner import configure_board
+from hw.simulator import SimulatedUno
+
+__all__ = [
+    "BOARD_VIDS",
+    "Port",
+    "Reset",
+    "Session",
+    "find_board",
+    "open_board",
+    "open_port",
+    "open_session",
+    "start_session",
+]
+
+#: USB vendor ids of UNOs and their clones: Arduino, Arduino.org, WCH CH340, FTDI.
+BOARD_VIDS = {0x2341, 0x2A03, 0x1A86, 0x0403}
+BOOT_WAIT_S = 2.5  # an UNO's bootloader listens about a second after the reset, then boots
+SIM_BOOT_WAIT_S = 0.5  # a simulated board boots at once; its BOOT frame may be lost
+IDENTIFY_TIMEOUT_S = 3.0
+FAULT_SEED = 1  # the fault proxy's seed: a run with faults is repeatable
+
+#: Resets the board behind a port, as opening a real UNO's port does (a simulator's reset).
+Reset = Callable[[], None]
+
+
+class Port(Stream, Protocol):
+    """An open serial port: what the link needs, and closing it (pyserial's Serial has it)."""
+
+    def reset_input_buffer(self) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def find_board() -> str:
+    """The serial port of the one board plugged in.
+
+    Raises:
+        PortError: none or several found; the message lists the ports seen and the options.
+    """
+    from serial.tools import list_ports
+
+    ports = list(list_ports.comports())
+    boards = [port.device for port in ports if port.vid in BOARD_VIDS]
+    if len(boards) == 1:
+        return boards[0]
+    seen = ", ".join(f"{port.device} ({port.description})" for port in ports) or "none"
+    what = "no Arduino board found" if not boards else f"several boards found: {', '.join(boards)}"
+    raise PortError(
+        f"{what}; serial ports seen: {seen}. Use --port PORT to choose one, --sim to run "
+        "against the simulated UNO, or --dry-run to see the plan without a board."
+    )
+
+
+def open_port(port: str, baud: int) -> Port:
+    """Open a serial port for this program alone, non-blocking (pyserial's ``Serial``).
+
+    Raises:
+        PortError: the port does not exist or is busy.
+    """
+    import serial
+
+    try:
+        # exclusive: a port another program holds is refused instead of shared.
+        return serial.Serial(port, baud, timeout=0, write_timeout=2, exclusive=True)
+    except serial.SerialException as e:
+        busy = "lock" in str(e).lower() or "busy" in str(e).lower()
+        what = "is busy (another program holds it)" if busy else "cannot be opened"
+        raise PortError(f"{port} {what}: {e}") from None
+
+
+def open_board(port: str, baud: int, reset: Reset | None = None) -> Port:
+    """Open a board's port and let it boot.
+
+    Opening the port pulls the UNO's DTR line, which resets it: the firmware then announces
+    itself with a BOOT frame. This is the one place that knows that quirk. A simulated board
+    is reset through ``reset`` instead; a board that does not reset sends nothing, and the
+    wait ends after BOOT_WAIT_S.
+
+    Raises:
+        PortError: the port does not exist or is busy.
+    """
+    stream = open_port(port, baud)
+    if reset is not None:
+        stream.reset_input_buffer()
+        reset()
+    deadline = time.monotonic() + (SIM_BOOT_WAIT_S if reset is not None else BOOT_WAIT_S)
+    parser = p.FrameParser()
+    while time.monotonic() < deadline:
+        data = stream.read(stream.in_waiting or 1)
+        if any(f.payload[:1] == bytes([p.Rsp.BOOT]) for f in parser.feed(data)):
+            break
+        if not data:
+            time.sleep(0.01)
+    return stream
+
+
+@dataclass(frozen=True)
+class Session:
+    """An open, configured session with a board.
+
+    Attributes:
+        link: the reliable link to the board, its session opened and configured.
+        info: the board's IDENTIFY reply.
+        stream: the port under the link.
+        simulator: the simulated UNO behind the port, when :func:`open_session` started one.
+    """
+
+    link: Link
+    info: BoardInfo
+    stream: Port
+    simulator: SimulatedUno | None = None
+
+    def finish_simulation(self) -> PinLog:
+        """Close the port and stop the simulator; returns its whole pin log.
+
+        Raises:
+            HardwareError: no simulator was started for this session.
+        """
+        if self.simulator is None:
+            raise HardwareError("this session runs on no simulator: there is no pin log")
+        self.stream.close()
+        self.simulator.close()
+        return self.simulator.pins()
+
+
+def start_session(
+    stream: Port,
+    config: StepperConfig,
+    *,
+    identify_timeout_s: float = IDENTIFY_TIMEOUT_S,
+    say: Callable[[str], None] | None = None,
+) -> Session:
+    """Open a session on an open port: IDENTIFY, then the session's settings.
+
+    Args:
+        stream: the open port.
+        config: the stepper configuration whose limits, times and switches are sent.
+        identify_timeout_s: how long IDENTIFY may go unanswered [s].
+        say: called with a line naming the board's firmware and protocol, or None.
+
+    Raises:
+        NoAnswerError: no answer in the planar2r protocol.
+        ProtocolError: the board speaks another protocol version, or refused a setting.
+    """
+    link = Link(stream)
+    info = link.identify(timeout_s=identify_timeout_s)
+    if say:
+        say(f"board: planar2r firmware {info.firmware_version}, protocol {info.protocol_version}")
+    configure_board(link, config)
+    return Session(link, info, stream)
+
+
+@contextmanager
+def open_session(
+    config: StepperConfig,
+    *,
+    port: str | None = None,
+    simulate: bool = False,
+    reset: Reset | None = None,
+    faults: float = 0.0,
+    log_dir: Path | None = None,
+    identify_timeout_s: float = IDENTIFY_TIMEOUT_S,
+    say: Callable[[str], None] | None = None,
+) -> Iterator[Session]:
+    """Open a configured session with a board, or with a simulated UNO started for it.
+
+    Everything opened is closed when the block ends (the port, the fault proxy, the
+    simulator).
+
+    Args:
+        config: the stepper configuration; the simulated arm gets its endstop switches.
+        port: the serial port; None finds the one board plugged in (:func:`find_board`).
+            Ignored with ``simulate``.
+        simulate: start a simulated UNO (:class:`hw.simulator.SimulatedUno`) and use it.
+        reset: how to reset the board behind ``port`` (a simulator's), as opening a real
+            UNO's port does.
+        faults: with ``simulate``, put a fault proxy between host and simulator that
+            corrupts, drops and duplicates this share of the bytes both ways.
+        log_dir: with ``simulate``, where the simulator's pin log goes.
+        identify_timeout_s: how long IDENTIFY may go unanswered [s].
+        say: called with a line for a person on each step (the simulator, the proxy, the
+            board's firmware), or None.
+
+    Raises:
+        PortError: no board found, or the port does not exist or is busy.
+        NoAnswerError, ProtocolError: the board does not answer in our protocol.
+    """
+    with ExitStack() as stack:
+        simulator = None
+        if simulate:
+            simulator = stack.enter_context(SimulatedUno(config=config, log_dir=log_dir))
+            port, reset = simulator.port, simulator.reset
+            if say:
+                say(f"simulated UNO on {port} (pid {simulator.pid})")
+            if faults:
+                proxy = FaultyProxy(simulator.port, rate=faults, seed=FAULT_SEED)
+                stack.callback(proxy.close)
+                port = proxy.port
+                if say:
+                    say(f"fault proxy: {100 * faults:g}% of the bytes both ways on {port}")
+        elif port is None:
+            port = find_board()
+        stream = open_board(port, config.baud, reset)
+        stack.callback(stream.close)
+        session = start_session(stream, config, identify_timeout_s=identify_timeout_s, say=say)
+        yield replace(session, simulator=simulator)

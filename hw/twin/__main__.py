@@ -1,0 +1,7 @@
+"""Entry point of ``python -m hw.twin``."""
+
+import sys
+
+from hw.twin.cli import main
+
+sys.exit(main())

@@ -1,0 +1,63 @@
+"""What the hardware tests set up around the simulated board: configurations that suit a
+loaded machine, a session opened without a reset, a trajectory's step plan, and
+``hw.replay`` in a subprocess."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from harness.core.trajectory import load_trajectory
+from hw.config import StepperConfig, load_config
+from hw.link import Link
+from hw.plan import StepPlan, plan_steps
+from hw.session import Port, open_port, start_session
+from hw.simulator import SimavrProcess
+from tests.conftest import ROOT
+
+CONFIG = load_config()
+
+
+def edited_config(folder: Path, *, fast_homing: bool = False) -> Path:
+    """The default configuration with a 1 s watchdog, written into ``folder``: a host
+    starved of the CPU for a quarter second on a loaded machine must not end a test (the
+    fault proxy, a thread of the host, starves it too; the watchdog itself is tested by
+    killing a host). ``fast_homing``: faster homing, so that homing tests are short."""
+    text = (ROOT / "hw" / "steppers.toml").read_text()
+    text = text.replace("watchdog_ms = 250", "watchdog_ms = 1000")
+    if fast_homing:
+        text = (
+            text.replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
+            .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
+            .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
+        )
+    path = folder / ("fast.toml" if fast_homing else "patient.toml")
+    path.write_text(text)
+    return path
+
+
+def session(sim: SimavrProcess, config: StepperConfig = CONFIG) -> tuple[Port, Link]:
+    """The port and a link with an open, configured session, the board not reset first."""
+    opened = start_session(open_port(sim.port, config.baud), config)
+    return opened.stream, opened.link
+
+
+def step_plan(trajectory: Path, config: StepperConfig = CONFIG) -> StepPlan:
+    """The step plan of a trajectory file, as ``hw.replay`` makes it."""
+    planned = load_trajectory(trajectory)
+    return plan_steps(config, planned.time_s, planned.q_rad)
+
+
+def start_replay(trajectory: Path, log_dir: Path, *, stderr: int) -> subprocess.Popen[str]:
+    """``python -m hw.replay TRAJECTORY --sim --quiet`` in a subprocess, unbuffered, its
+    simulator's pin log in ``log_dir``; its stdout is a pipe, its stderr ``stderr``."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "hw.replay", str(trajectory), "--sim", "--quiet"],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "PLANAR2R_SIM_LOG_DIR": str(log_dir)},
+        stdout=subprocess.PIPE,
+        stderr=stderr,
+        text=True,
+    )
