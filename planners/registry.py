@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+from collections.abc import Callable, Mapping
 from functools import cache
 from typing import TYPE_CHECKING
 
@@ -50,6 +51,24 @@ def _load(kind: str) -> type[Planner]:
     if not (isinstance(cls, type) and issubclass(cls, Planner)) or cls.kind != kind:
         raise RuntimeError(f"{KINDS[kind]}.PLANNER is not a Planner of kind {kind!r}")
     return cls
+
+
+def lazy_exports(package: str, exports: Mapping[str, str]) -> Callable[[str], object]:
+    """A family package's module ``__getattr__``: its public names, each imported from its
+    module when first asked for, so that importing the family loads no planner's
+    dependencies (numba, OMPL, mealpy, scipy) until one is used.
+
+    Args:
+        package: the package's ``__name__``, for messages.
+        exports: each public name and the module that defines it.
+    """
+
+    def getattr_(name: str) -> object:
+        if name not in exports:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        return getattr(importlib.import_module(exports[name]), name)
+
+    return getattr_
 
 
 def known_kinds() -> list[str]:

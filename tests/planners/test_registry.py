@@ -53,3 +53,34 @@ def test_a_curve_plan_imports_no_compiler_ompl_optimiser_or_dask() -> None:
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
     )
     assert done.stdout.strip() == ""
+
+
+FAMILIES = ("planners.curves", "planners.grid", "planners.optimised", "planners.sampling")
+
+
+def test_the_family_packages_load_nothing_heavy_until_a_name_is_used() -> None:
+    code = (
+        "import sys\n"
+        + "".join(f"import {family}\n" for family in FAMILIES)
+        + "heavy = ('numba', 'ompl', 'mealpy', 'opytimizer', 'dask', 'scipy')\n"
+        "print(','.join(sorted(m for m in sys.modules if m.split('.')[0] in heavy)))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert done.stdout.strip() == ""
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_a_family_package_gives_each_public_name_of_its_modules(family: str) -> None:
+    package = importlib.import_module(family)
+    for name in package.__all__:
+        value = getattr(package, name)
+        homes = [
+            m
+            for m in sys.modules.values()
+            if getattr(m, "__name__", "").startswith(f"{family}.") and vars(m).get(name) is value
+        ]
+        assert homes, f"{family}.{name} is no name of a module of the family"
+    with pytest.raises(AttributeError, match="has no attribute 'nothing'"):
+        _ = package.nothing
