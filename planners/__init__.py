@@ -26,7 +26,7 @@ from planners.budget import (
 )
 from planners.check import check_path
 from planners.errors import BUDGET_KINDS, NO_PATH_REASONS, NoPath, PathRejected, PlanningError
-from planners.interface import Planner, PlannerFields
+from planners.interface import Found, Planner, PlannerFields
 from planners.path import PathCheck, PlanResult, PlanStats, SampledPath, Solution
 from planners.registry import build_planner, build_planners, known_kinds, planner_class
 
@@ -41,6 +41,7 @@ __all__ = [
     "WORK_UNITS",
     "Budget",
     "BudgetTracker",
+    "Found",
     "NoPath",
     "PathCheck",
     "PathRejected",

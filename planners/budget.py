@@ -5,18 +5,9 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NoReturn
-
-import numpy as np
-from numpy.typing import NDArray
+from typing import NoReturn
 
 from planners.errors import NoPath
-
-if TYPE_CHECKING:
-    pass
-
-FloatArray = NDArray[np.float64]
-
 
 DEFAULT_BUDGET_S = 1.0
 
@@ -93,10 +84,11 @@ class Budget:
 class BudgetTracker:
     """The clock and the work limits of one planning run: the one place a budget is judged.
 
-    A planner makes one with :meth:`Planner.track_budget` when its run starts and calls
-    :meth:`check` with its counters wherever it can stop (after each expansion, round or
-    phase); with only the counts at the end, one call there makes the work budget exact
-    all the same, since the counts of a deterministic run do not depend on the load.
+    :meth:`Planner.solve` makes one when a run starts (:meth:`Planner.track_budget`), hands
+    it to the planner's :meth:`Planner.search`, which calls :meth:`check` with its counters
+    wherever it can stop (after each expansion, round or phase), and judges the final counts
+    itself; since the counts of a deterministic run do not depend on the load, that final
+    judgement alone makes the work budget exact.
 
     Attributes:
         planner: the planner's name, for the NoPath.
@@ -124,6 +116,19 @@ class BudgetTracker:
     def iterations_left(self, used: int) -> int | None:
         """Iterations left after ``used``, or None without an iteration limit."""
         return None if self.budget.iterations is None else self.budget.iterations - used
+
+    def out_of_work(self, *, checks: int = 0, iterations: int = 0) -> bool:
+        """Whether a work limit is used up (nothing left to start another round on).
+
+        Unlike :meth:`spent`, reaching a limit counts: a run with no work left cannot start
+        another round, while one that used exactly its budget has not overrun it.
+
+        Args:
+            checks: pose validity checks performed so far [checks].
+            iterations: main-loop iterations so far.
+        """
+        left = (self.checks_left(checks), self.iterations_left(iterations))
+        return any(n is not None and n <= 0 for n in left)
 
     def spent(self, *, checks: int = 0, iterations: int = 0) -> str:
         """Which budget the counts so far overrun: "work", else "time", else "".

@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from planners.curves._planner import DEFAULT_SAMPLES, RationalCurvePlanner
+from planners.curves._rational import bezier_knots
 
-from harness.core.fields import Fields
-from harness.core.geometry import FieldError
-from harness.core.scenario import Scenario
-from planners import Planner, SampledPath
-from planners.curves._rational import RationalCurve, bezier_knots
+if TYPE_CHECKING:
+    from harness.core.fields import Fields
 
 __all__ = ["PLANNER", "RationalBezierPlanner"]
 
-DEFAULT_SAMPLES = 1001
 
-
-class RationalBezierPlanner(Planner):
+class RationalBezierPlanner(RationalCurvePlanner):
     """Rational Bezier curve through its first and last control points, sampled uniformly in t.
 
     Scenario inputs (``[planners.NAME]`` with ``kind = "bezier"``): ``control_points`` [cm],
@@ -26,11 +22,6 @@ class RationalBezierPlanner(Planner):
     """
 
     kind = "bezier"
-
-    def __init__(self, name: str, curve: RationalCurve, samples: int) -> None:
-        super().__init__(name)
-        self.curve = curve
-        self.samples = samples
 
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> RationalBezierPlanner:
@@ -45,27 +36,12 @@ class RationalBezierPlanner(Planner):
                 f"a Bezier curve over {len(points)} control points has degree {len(points) - 1}",
                 degree,
             )
-        try:
-            curve = RationalCurve(
-                np.array(points), np.array(weights), degree, np.array(bezier_knots(degree))
-            )
-        except FieldError as e:
-            fields.rethrow(e)
+        curve = cls.read_curve(fields, points, weights, degree, bezier_knots(degree))
         return cls(name, curve, samples)
 
-    def generate(self, scenario: Scenario) -> SampledPath:
-        """Sample the curve at ``samples`` uniformly spaced t in [0, 1]."""
-        u = np.linspace(0.0, 1.0, self.samples)
-        return SampledPath(u, self.curve.evaluate(u))
-
-    def inputs(self) -> dict[str, Any]:
-        """Control points [cm], weights, degree and sample count."""
-        return {
-            "control_points_cm": self.curve.control_points.tolist(),
-            "weights": self.curve.weights.tolist(),
-            "degree": self.curve.degree,
-            "samples": self.samples,
-        }
+    def layout_inputs(self) -> dict[str, Any]:
+        """The degree."""
+        return {"degree": self.curve.degree}
 
 
 PLANNER = RationalBezierPlanner

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +26,7 @@ class StraightLinePlanner(Planner):
     """
 
     kind = "line"
+    input_names = ("samples",)
 
     def __init__(self, name: str, samples: int = DEFAULT_SAMPLES) -> None:
         super().__init__(name)
@@ -41,10 +42,6 @@ class StraightLinePlanner(Planner):
         u = np.linspace(0.0, 1.0, self.samples)
         start, goal = np.asarray(scenario.start), np.asarray(scenario.goal)
         return SampledPath(u, start + u[:, None] * (goal - start))
-
-    def inputs(self) -> dict[str, Any]:
-        """The sample count."""
-        return {"samples": self.samples}
 
 
 PLANNER = StraightLinePlanner

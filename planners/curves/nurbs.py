@@ -2,23 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from harness.core.fields import Fields
-from harness.core.geometry import FieldError
-from harness.core.scenario import Scenario
-from planners import Planner, SampledPath
+from planners.curves._planner import DEFAULT_SAMPLES, RationalCurvePlanner
 from planners.curves._rational import RationalCurve, open_uniform_knots, periodic_uniform_knots
+
+if TYPE_CHECKING:
+    from harness.core.fields import Fields
 
 __all__ = ["PLANNER", "NurbsPlanner"]
 
-DEFAULT_SAMPLES = 1001
 KNOT_RULES = {"open-uniform": open_uniform_knots, "periodic-uniform": periodic_uniform_knots}
 
 
-class NurbsPlanner(Planner):
+class NurbsPlanner(RationalCurvePlanner):
     """NURBS curve sampled uniformly over its domain [t_(k-1), t_(n+1)].
 
     Scenario inputs (``[planners.NAME]`` with ``kind = "nurbs"``): ``control_points`` [cm],
@@ -32,9 +29,7 @@ class NurbsPlanner(Planner):
     kind = "nurbs"
 
     def __init__(self, name: str, curve: RationalCurve, samples: int, knot_rule: str) -> None:
-        super().__init__(name)
-        self.curve = curve
-        self.samples = samples
+        super().__init__(name, curve, samples)
         self.knot_rule = knot_rule
 
     @classmethod
@@ -60,10 +55,7 @@ class NurbsPlanner(Planner):
         else:
             knots = fields.numbers("knot_vector")
             rule = "explicit"
-        try:
-            curve = RationalCurve(np.array(points), np.array(weights), order - 1, np.array(knots))
-        except FieldError as e:
-            fields.rethrow(e)
+        curve = cls.read_curve(fields, points, weights, order - 1, knots)
         return cls(name, curve, samples, rule)
 
     @property
@@ -71,25 +63,12 @@ class NurbsPlanner(Planner):
         """The paper's order k = degree + 1."""
         return self.curve.degree + 1
 
-    def generate(self, scenario: Scenario) -> SampledPath:
-        """Sample the curve uniformly over its domain, plus every interior knot.
-
-        The knots are added so that a sharp corner at a repeated knot is a sample of its own.
-        """
-        lo, hi = self.curve.domain
-        knots = self.curve.knots[(self.curve.knots > lo) & (self.curve.knots < hi)]
-        u = np.union1d(np.linspace(lo, hi, self.samples), knots)
-        return SampledPath(u, self.curve.evaluate(u))
-
-    def inputs(self) -> dict[str, Any]:
-        """Control points [cm], weights, order, knot vector and sample count."""
+    def layout_inputs(self) -> dict[str, Any]:
+        """The order, the knot vector and the rule it came from."""
         return {
-            "control_points_cm": self.curve.control_points.tolist(),
-            "weights": self.curve.weights.tolist(),
             "order": self.order,
             "knot_vector": self.curve.knots.tolist(),
             "knot_rule": self.knot_rule,
-            "samples": self.samples,
         }
 
 

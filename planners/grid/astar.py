@@ -9,12 +9,10 @@ shortest on that graph. It is reported as found, without smoothing: the gap betw
 
 from __future__ import annotations
 
-from typing import Any
-
 from harness.core.scenario import Scenario
-from planners import PlanStats, SampledPath, Solution
+from planners import BudgetTracker, Found
 from planners.grid._freespace import FreeSpace, Grid
-from planners.grid.shortest import TipGridPlanner, grid_route, resample
+from planners.grid.shortest import TipGridPlanner, grid_route
 
 __all__ = ["PLANNER", "AStarPlanner"]
 
@@ -37,17 +35,15 @@ class AStarPlanner(TipGridPlanner):
     default_resolution_cm = DEFAULT_RESOLUTION_CM
     default_connectivity = 8
 
-    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
         """Search the grid; deterministic, so ``seed`` is unused.
 
         The work budget is judged after the grid is classified and after the search, on the
         counted checks and expansions, so a run over it ends the same way on any machine.
 
         Raises:
-            NoPath: no route on the grid, or ``budget`` when the search outlasts ``budget_s``
-                (kind "time") or its work budget (kind "work").
+            NoPath: no route on the grid.
         """
-        tracker = self.track_budget(budget_s)
         space = FreeSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
         grid = Grid.build(space, self.resolution_cm)
         tracker.check(checks=space.checks)
@@ -59,27 +55,13 @@ class AStarPlanner(TipGridPlanner):
             connectivity=self.connectivity,
             search="astar",
         )
-        tracker.check(checks=space.checks, iterations=route.expanded)
-        elapsed = tracker.elapsed_s()
-        u, xy = resample(route.xy, self.sample_step_cm)
-        stats = PlanStats(
-            time_s=elapsed,
+        return Found(
+            lambda: self.sampled(route.xy),
+            checks=space.checks,
             iterations=route.expanded,
             states=route.nodes,
-            collision_checks=space.checks,
-            deterministic=True,
             extra={"graph_cost_cm": route.length_cm, "search_rounds": float(route.rounds)},
         )
-        return Solution(SampledPath(u, xy), stats)
-
-    def inputs(self) -> dict[str, Any]:
-        """The grid resolution, connectivity, safety gap and output spacing."""
-        return {
-            "resolution_cm": self.resolution_cm,
-            "connectivity": self.connectivity,
-            "safety_cm": self.safety_cm,
-            "sample_step_cm": self.sample_step_cm,
-        }
 
 
 PLANNER = AStarPlanner

@@ -12,7 +12,7 @@ through the stretched arm. Length is reported in tip space [cm] and joint space 
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,14 +21,14 @@ from harness.core.collision import clearance
 from harness.core.fields import Fields
 from harness.core.kinematics import forward_kinematics, inverse_kinematics
 from harness.core.scenario import Scenario
-from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners import BudgetTracker, Found, NoPath, Planner, PlanningError, SampledPath
 from planners.grid._bounds import (
     axis_size,
     read_joint_resolution,
     read_safety,
     read_sample_step_rad,
 )
-from planners.grid._graph import astar, grid_graph
+from planners.grid._graph import GridGraph, SearchResult, astar, grid_graph
 from planners.grid.shortest import DEFAULT_SAFETY_CM, MAX_LAZY_ROUNDS
 
 __all__ = ["PLANNER", "JointAStarPlanner", "JointSpace"]
@@ -77,6 +77,23 @@ class JointSpace:
         return np.logical_and.reduceat(ok, first)
 
 
+@dataclass(frozen=True)
+class _JointGrid:
+    """The regular grid of poses inside the joint limits.
+
+    Attributes:
+        nodes_q: every node's pose, row by row, shape (n, 2) [rad].
+        free: which nodes are free, shape (rows, columns).
+        step: the grid spacing along each joint [rad].
+        wrap: whether each joint's axis wraps round (a range of a full turn or more).
+    """
+
+    nodes_q: FloatArray
+    free: NDArray[np.bool_]
+    step: tuple[float, float]
+    wrap: tuple[bool, bool]
+
+
 def _axis(lo: float, hi: float, step: float) -> tuple[FloatArray, bool]:
     """Grid values over [lo, hi]; a range of a full turn or more wraps round."""
     n = axis_size(lo, hi, step)
@@ -98,6 +115,7 @@ class JointAStarPlanner(Planner):
 
     kind = "astar_joint"
     work_units = ("checks", "iterations")
+    input_names = ("resolution_rad", "safety_cm", "sample_step_rad")
 
     def __init__(
         self,
@@ -121,14 +139,12 @@ class JointAStarPlanner(Planner):
         step = read_sample_step_rad(fields, DEFAULT_SAMPLE_STEP_RAD)
         return cls(name, resolution_rad=res, safety_cm=safety, sample_step_rad=step)
 
-    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
         """Search the joint grid; deterministic, so ``seed`` is unused.
 
         Raises:
-            NoPath: no route on the grid, or ``budget`` when it outlasts ``budget_s`` (kind
-                "time") or its work budget (kind "work").
+            NoPath: no route on the grid.
         """
-        tracker = self.track_budget(budget_s)
         arm = scenario.arm
         space = JointSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
         a1, wrap1 = _axis(*arm.shoulder_limits, self.resolution_rad)
@@ -137,17 +153,42 @@ class JointAStarPlanner(Planner):
         nodes_q = np.stack([g1.ravel(), g2.ravel()], axis=1)
         free = space.free(nodes_q).reshape(g1.shape)
         tracker.check(checks=space.checks)
-        d1 = float(a1[1] - a1[0])
-        d2 = float(a2[1] - a2[0])
-        graph = grid_graph(free, (d1, d2), connectivity=8, wrap=(wrap1, wrap2))
-        n = graph.n_nodes
+        grid = _JointGrid(
+            nodes_q, free, (float(a1[1] - a1[0]), float(a2[1] - a2[0])), (wrap1, wrap2)
+        )
         q_ends = inverse_kinematics(arm, np.asarray([scenario.start, scenario.goal]))
+        graph = self._with_ends(space, grid, q_ends)
+        q, found, expanded, rounds = self._lazy_route(
+            space, grid, graph, np.concatenate([nodes_q, q_ends]), tracker
+        )
+        return Found(
+            lambda: self._sampled(scenario, q),
+            checks=space.checks,
+            iterations=expanded,
+            states=int(free.sum()),
+            extra={
+                # The samples are joint-linear between the vertices: the same length.
+                "joint_length_rad": float(np.hypot(*np.diff(q, axis=0).T).sum()),
+                "graph_cost_rad": found.cost,
+                "search_rounds": float(rounds),
+            },
+        )
+
+    def _with_ends(self, space: JointSpace, grid: _JointGrid, q_ends: FloatArray) -> GridGraph:
+        """The grid graph with the start and goal poses ``q_ends`` (2, 2) [rad] as its last two
+        nodes, each joined to the free grid nodes within 2.5 steps that it reaches freely.
+
+        Raises:
+            NoPath: ``start_enclosed`` or ``goal_enclosed`` when one reaches no free node.
+        """
+        graph = grid_graph(grid.free, grid.step, connectivity=8, wrap=grid.wrap)
+        n = graph.n_nodes
         extra_i, extra_j, extra_w = [], [], []
         ends = (("start", q_ends[0]), ("goal", q_ends[1]))
         for node, (label, q0) in zip((n, n + 1), ends, strict=True):
-            dq = _delta(nodes_q, q0, wrap1, wrap2)
+            dq = _delta(grid.nodes_q, q0, *grid.wrap)
             near = np.flatnonzero(
-                (np.abs(dq) <= 2.5 * np.array([d1, d2])).all(axis=1) & free.ravel()
+                (np.abs(dq) <= 2.5 * np.array(grid.step)).all(axis=1) & grid.free.ravel()
             )
             ok = space.segments_free(
                 np.repeat(q0[None], near.size, 0), q0 + dq[near], CHECK_STEP_RAD
@@ -158,13 +199,40 @@ class JointAStarPlanner(Planner):
             extra_i.append(np.full(int(ok.sum()), node))
             extra_j.append(near[ok])
             extra_w.append(np.hypot(*dq[near[ok]].T))
-        graph = graph.with_edges(
+        return graph.with_edges(
             np.concatenate(extra_i), np.concatenate(extra_j), np.concatenate(extra_w), 2
         )
-        points = np.concatenate([nodes_q, q_ends])
-        goal_q = q_ends[1]
+
+    def _lazy_route(
+        self,
+        space: JointSpace,
+        grid: _JointGrid,
+        graph: GridGraph,
+        points: FloatArray,
+        tracker: BudgetTracker,
+    ) -> tuple[FloatArray, SearchResult, int, int]:
+        """A* from the start node to the goal node (the last two of ``graph``), each route's
+        segments then tested finely and the failing edges removed until a route is free.
+
+        Args:
+            space: the free poses (its ``checks`` count the tests).
+            grid: the joint grid.
+            graph: the grid graph with the start and goal nodes.
+            points: every node's pose, shape (n + 2, 2) [rad].
+            tracker: the run's budget, judged after every search and every segment test.
+
+        Returns:
+            (the route's poses, shape (K, 2) [rad], unwrapped; the last search; the nodes
+            expanded over the rounds; the rounds).
+
+        Raises:
+            NoPath: ``disconnected`` when no route joins them.
+            PlanningError: no free route after ``MAX_LAZY_ROUNDS`` rounds.
+        """
+        n = graph.n_nodes - 2
+        goal_q = points[-1]
         p1, p2 = points[:, 0].tolist(), points[:, 1].tolist()
-        span = (2.0 * math.pi if wrap1 else math.inf, 2.0 * math.pi if wrap2 else math.inf)
+        span = tuple(2.0 * math.pi if w else math.inf for w in grid.wrap)
 
         def heuristic(k: int) -> float:
             e1, e2 = abs(p1[k] - goal_q[0]), abs(p2[k] - goal_q[1])
@@ -182,43 +250,26 @@ class JointAStarPlanner(Planner):
             tracker.check(checks=space.checks, iterations=expanded)
             if not math.isfinite(found.cost):
                 raise NoPath(self.name, "disconnected", "no route on the joint grid")
-            q = _unwrap(points[found.nodes], wrap1, wrap2)
+            q = _unwrap(points[found.nodes], *grid.wrap)
             ok = space.segments_free(q[:-1], q[1:], CHECK_STEP_RAD)
             tracker.check(checks=space.checks, iterations=expanded)
             if ok.all():
-                break
+                return q, found, expanded, rounds
             bad = {(int(found.nodes[k]), int(found.nodes[k + 1])) for k in np.flatnonzero(~ok)}
             bad |= {(b, a) for a, b in bad}
             graph = graph.without_edges(
                 np.array([(int(a), int(b)) in bad for a, b in zip(graph.i, graph.j, strict=True)])
             )
-        elapsed = tracker.elapsed_s()
-        q_path = _resample_joint(q, self.sample_step_rad)
-        _, tip = forward_kinematics(arm, q_path)
-        tip[0], tip[-1] = scenario.start, scenario.goal
-        joint_len = float(np.hypot(*np.diff(q_path, axis=0).T).sum())
-        stats = PlanStats(
-            time_s=elapsed,
-            iterations=expanded,
-            states=int(free.sum()),
-            collision_checks=space.checks,
-            deterministic=True,
-            extra={
-                "joint_length_rad": joint_len,
-                "graph_cost_rad": found.cost,
-                "search_rounds": float(rounds),
-            },
-        )
-        u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(q_path, axis=0).T))])
-        return Solution(SampledPath(u, tip, q_path), stats)
 
-    def inputs(self) -> dict[str, Any]:
-        """The grid resolution, safety gap and output spacing."""
-        return {
-            "resolution_rad": self.resolution_rad,
-            "safety_cm": self.safety_cm,
-            "sample_step_rad": self.sample_step_rad,
-        }
+    def _sampled(self, scenario: Scenario, q: FloatArray) -> SampledPath:
+        """The joint path through the vertices ``q`` (K, 2) [rad], sampled at most
+        ``sample_step_rad`` apart per joint, with its tip path; the parameter is the joint-space
+        arc length [rad]."""
+        q_path = _resample_joint(q, self.sample_step_rad)
+        _, tip = forward_kinematics(scenario.arm, q_path)
+        tip[0], tip[-1] = scenario.start, scenario.goal
+        u = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(q_path, axis=0).T))])
+        return SampledPath(u, tip, q_path)
 
 
 def _delta(q: FloatArray, q0: FloatArray, wrap1: bool, wrap2: bool) -> FloatArray:

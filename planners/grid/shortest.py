@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import dijkstra
 from harness.core.fields import Fields
 from harness.core.scenario import Scenario
 from harness.core.workspace import MAX_GRID_POINTS
-from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners import BudgetTracker, Found, NoPath, Planner, PlanningError, SampledPath
 from planners.grid._freespace import FreeSpace, Grid, polyline_length
 from planners.grid._graph import astar, grid_graph
 from planners.grid._proof import prove_disconnected
@@ -470,13 +470,23 @@ def _taut_route(
 
 
 class TipGridPlanner(Planner):
-    """Shared options of the planners that search the tip-space grid (``shortest``, ``astar``).
+    """Shared options of the planners that search the tip-space grid (``shortest``,
+    ``astar``, ``theta_star``), and the sampling of their paths.
 
-    Subclasses set ``default_resolution_cm`` and ``default_connectivity``.
+    Subclasses set ``default_resolution_cm`` and ``default_connectivity``, and
+    ``connectivities`` where they search fewer grids than 8- and 16-connected ones (with
+    only one, the table has no ``connectivity`` to read).
     """
 
     default_resolution_cm: ClassVar[float]
     default_connectivity: ClassVar[int]
+    connectivities: ClassVar[tuple[int, ...]] = (8, 16)
+    input_names: ClassVar[tuple[str, ...]] = (
+        "resolution_cm",
+        "connectivity",
+        "safety_cm",
+        "sample_step_cm",
+    )
 
     def __init__(
         self,
@@ -490,29 +500,44 @@ class TipGridPlanner(Planner):
         super().__init__(name)
         self.resolution_cm = self.default_resolution_cm if resolution_cm is None else resolution_cm
         self.connectivity = self.default_connectivity if connectivity is None else connectivity
+        if self.connectivity not in self.connectivities:
+            raise ValueError(
+                f"connectivity must be {_choices(self.connectivities)} (got {connectivity!r})"
+            )
         self.safety_cm = safety_cm
         self.sample_step_cm = sample_step_cm
 
     @classmethod
     def from_fields(cls, name: str, fields: Fields) -> Self:
-        """Read ``resolution_cm``, ``connectivity``, ``safety_cm`` and ``sample_step_cm``,
-        each within the bounds of :mod:`planners.grid._bounds` (the grid over the workspace
-        holds at most ``MAX_GRID_POINTS`` nodes)."""
+        """Read ``resolution_cm``, ``connectivity`` (where there is a choice), ``safety_cm``
+        and ``sample_step_cm``, each within the bounds of :mod:`planners.grid._bounds` (the
+        grid over the workspace holds at most ``MAX_GRID_POINTS`` nodes)."""
         from planners.grid._bounds import read_safety, read_sample_step_cm, read_tip_resolution
 
         res = read_tip_resolution(fields, "resolution_cm", cls.default_resolution_cm)
-        conn = fields.integer("connectivity", cls.default_connectivity)
-        if conn not in (8, 16):
-            fields.fail("connectivity", "must be 8 or 16", conn)
+        conn = cls.default_connectivity
+        if len(cls.connectivities) > 1:
+            conn = fields.integer("connectivity", conn)
+            if conn not in cls.connectivities:
+                fields.fail("connectivity", f"must be {_choices(cls.connectivities)}", conn)
         safety = read_safety(fields, DEFAULT_SAFETY_CM)
         step = read_sample_step_cm(fields, DEFAULT_SAMPLE_STEP_CM)
         return cls(
             name, resolution_cm=res, connectivity=conn, safety_cm=safety, sample_step_cm=step
         )
 
+    def sampled(self, xy: FloatArray) -> SampledPath:
+        """The path through the vertices ``xy`` (K, 2) [cm], sampled ``sample_step_cm`` apart
+        at most, its parameter the arc length [cm]."""
+        return SampledPath(*resample(xy, self.sample_step_cm))
+
     @abstractmethod
-    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
         """Search the grid (each subclass its own way)."""
+
+
+def _choices(values: tuple[int, ...]) -> str:
+    return " or ".join(str(v) for v in values)
 
 
 class ShortestPlanner(TipGridPlanner):
@@ -521,7 +546,9 @@ class ShortestPlanner(TipGridPlanner):
     Scenario inputs (``[planners.NAME]`` with ``kind = "shortest"``), all optional:
     ``resolution_cm`` (search grid, default 1.0), ``connectivity`` (8 or 16, default 16),
     ``safety_cm`` (clearance kept on top of ``[task] min_clearance_cm``, default 0.01) and
-    ``sample_step_cm`` (spacing of the output samples, default 0.1).
+    ``sample_step_cm`` (spacing of the output samples, default 0.1); work budgets
+    ``budget_checks`` (tip points tested) and ``budget_iterations`` (refinement sweeps),
+    judged on the counts at the end.
     """
 
     kind = "shortest"
@@ -529,14 +556,12 @@ class ShortestPlanner(TipGridPlanner):
     default_connectivity = 16
     work_units = ("checks", "iterations")
 
-    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
         """Find the shortest path; deterministic, so ``seed`` is unused.
 
         Raises:
-            NoPath: no free path, or ``budget`` when the search outlasts ``budget_s`` or its
-                work budget (tip points tested, refinement sweeps).
+            NoPath: no free path (see :func:`shortest_path`).
         """
-        tracker = self.track_budget(budget_s)
         found = shortest_path(
             scenario,
             resolution_cm=self.resolution_cm,
@@ -544,15 +569,11 @@ class ShortestPlanner(TipGridPlanner):
             connectivity=self.connectivity,
             planner=self.name,
         )
-        tracker.check(checks=found.checks, iterations=found.sweeps)
-        elapsed = tracker.elapsed_s()
-        u, xy = resample(found.xy, self.sample_step_cm)
-        stats = PlanStats(
-            time_s=elapsed,
+        return Found(
+            lambda: self.sampled(found.xy),
+            checks=found.checks,
             iterations=found.sweeps,
             states=found.nodes,
-            collision_checks=found.checks,
-            deterministic=True,
             extra={
                 "grid_length_cm": found.grid_length_cm,
                 "pulled_length_cm": found.pulled_length_cm,
@@ -562,16 +583,6 @@ class ShortestPlanner(TipGridPlanner):
                 "stuck_corners": float(found.stuck),
             },
         )
-        return Solution(SampledPath(u, xy), stats)
-
-    def inputs(self) -> dict[str, Any]:
-        """The grid resolution, connectivity, safety gap and output spacing."""
-        return {
-            "resolution_cm": self.resolution_cm,
-            "connectivity": self.connectivity,
-            "safety_cm": self.safety_cm,
-            "sample_step_cm": self.sample_step_cm,
-        }
 
 
 PLANNER = ShortestPlanner

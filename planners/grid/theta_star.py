@@ -11,18 +11,15 @@ from __future__ import annotations
 
 import heapq
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.fields import Fields
 from harness.core.scenario import Scenario
-from planners import BudgetTracker, NoPath, Planner, PlanStats, SampledPath, Solution
-from planners.grid._bounds import read_safety, read_sample_step_cm, read_tip_resolution
+from planners import BudgetTracker, Found, NoPath
 from planners.grid._freespace import FreeSpace, Grid
 from planners.grid._graph import grid_graph
-from planners.grid.shortest import DEFAULT_SAFETY_CM, DEFAULT_SAMPLE_STEP_CM, resample
+from planners.grid.shortest import TipGridPlanner
 
 __all__ = ["PLANNER", "ThetaStarPlanner", "theta_star"]
 
@@ -118,75 +115,42 @@ def theta_star(
     raise NoPath(planner, "disconnected", "no route joins the start and the goal")
 
 
-class ThetaStarPlanner(Planner):
+class ThetaStarPlanner(TipGridPlanner):
     """Theta* (any-angle A*) on the tip-space grid.
 
     Scenario inputs (``[planners.NAME]`` with ``kind = "theta_star"``), all optional:
     ``resolution_cm`` (grid spacing, default 0.5), ``safety_cm`` (clearance kept on top of
     ``[task] min_clearance_cm``, default 0.01), ``sample_step_cm`` (output spacing, 0.1);
     work budgets ``budget_checks`` (tip points classified) and ``budget_iterations`` (nodes
-    expanded), judged after the grid and after every expansion.
+    expanded), judged after the grid and after every expansion. The grid is 8-connected.
     """
 
     kind = "theta_star"
     work_units = ("checks", "iterations")
+    default_resolution_cm = DEFAULT_RESOLUTION_CM
+    default_connectivity = 8
+    connectivities = (8,)
+    input_names = ("resolution_cm", "safety_cm", "sample_step_cm")
 
-    def __init__(
-        self,
-        name: str,
-        *,
-        resolution_cm: float = DEFAULT_RESOLUTION_CM,
-        safety_cm: float = DEFAULT_SAFETY_CM,
-        sample_step_cm: float = DEFAULT_SAMPLE_STEP_CM,
-    ) -> None:
-        super().__init__(name)
-        self.resolution_cm = resolution_cm
-        self.safety_cm = safety_cm
-        self.sample_step_cm = sample_step_cm
-
-    @classmethod
-    def from_fields(cls, name: str, fields: Fields) -> ThetaStarPlanner:
-        """Read ``resolution_cm``, ``safety_cm`` and ``sample_step_cm`` within the bounds of
-        :mod:`planners.grid._bounds`."""
-        res = read_tip_resolution(fields, "resolution_cm", DEFAULT_RESOLUTION_CM)
-        safety = read_safety(fields, DEFAULT_SAFETY_CM)
-        step = read_sample_step_cm(fields, DEFAULT_SAMPLE_STEP_CM)
-        return cls(name, resolution_cm=res, safety_cm=safety, sample_step_cm=step)
-
-    def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
         """Search the grid; deterministic, so ``seed`` is unused.
 
         Raises:
-            NoPath: no route, or ``budget`` when the search outlasts ``budget_s`` (kind
-                "time") or its work budget (kind "work").
+            NoPath: no route (see :func:`theta_star`).
         """
-        tracker = self.track_budget(budget_s)
         space = FreeSpace(scenario, scenario.min_clearance_cm + self.safety_cm)
         grid = Grid.build(space, self.resolution_cm)
         tracker.check(checks=space.checks)
         xy, expanded = theta_star(
             space, grid, scenario.start, scenario.goal, planner=self.name, tracker=tracker
         )
-        tracker.check(checks=space.checks, iterations=expanded)
-        elapsed = tracker.elapsed_s()
-        u, samples = resample(xy, self.sample_step_cm)
-        stats = PlanStats(
-            time_s=elapsed,
+        return Found(
+            lambda: self.sampled(xy),
+            checks=space.checks,
             iterations=expanded,
             states=int(grid.free.sum()),
-            collision_checks=space.checks,
-            deterministic=True,
             extra={"vertices": float(len(xy))},
         )
-        return Solution(SampledPath(u, samples), stats)
-
-    def inputs(self) -> dict[str, Any]:
-        """The grid resolution, safety gap and output spacing."""
-        return {
-            "resolution_cm": self.resolution_cm,
-            "safety_cm": self.safety_cm,
-            "sample_step_cm": self.sample_step_cm,
-        }
 
 
 PLANNER = ThetaStarPlanner

@@ -70,6 +70,22 @@ def _gauss(knots: FloatArray, degree: int, n_points: int, pieces: int) -> Quadra
     return Quadrature(np.concatenate(us), np.concatenate(ws))
 
 
+def _rational(
+    nb: FloatArray, dnb: FloatArray, points: FloatArray, weights: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """W, W', C and C' at K parameters, from the basis N (K, n), its derivative N' (K, n),
+    the control points (n, 2) [cm] and the weights (n,).
+
+    With A = sum N_i w_i P_i and W = sum N_i w_i: C = A / W [cm] and C' = (A' - C W') / W
+    [cm per unit of u], each shape (K, 2); W and W' have shape (K,).
+    """
+    big_w = nb @ weights
+    d_big_w = dnb @ weights
+    c = (nb @ (weights[:, None] * points)) / big_w[:, None]
+    dc = ((dnb @ (weights[:, None] * points)) - c * d_big_w[:, None]) / big_w[:, None]
+    return big_w, d_big_w, c, dc
+
+
 @dataclass(frozen=True)
 class CurveModel:
     """A rational B-spline layout with fixed end points, parameterised for optimisation.
@@ -166,10 +182,7 @@ class CurveModel:
         """
         nb, dnb = basis
         points, weights = self.unpack(theta)
-        big_w = nb @ weights
-        d_big_w = dnb @ weights
-        c = (nb @ (weights[:, None] * points)) / big_w[:, None]
-        dc = ((dnb @ (weights[:, None] * points)) - c * d_big_w[:, None]) / big_w[:, None]
+        big_w, d_big_w, c, dc = _rational(nb, dnb, points, weights)
         r = nb * weights / big_w[:, None]
         dr = (dnb * weights - r * d_big_w[:, None]) / big_w[:, None]
         k, m = nb.shape[0], self.n_free_points
@@ -207,10 +220,7 @@ class CurveModel:
         """
         nb, dnb = basis
         points, weights = self.unpack(theta)
-        big_w = nb @ weights
-        d_big_w = dnb @ weights
-        c = (nb @ (weights[:, None] * points)) / big_w[:, None]
-        dc = ((dnb @ (weights[:, None] * points)) - c * d_big_w[:, None]) / big_w[:, None]
+        big_w, d_big_w, c, dc = _rational(nb, dnb, points, weights)
         speed = np.sqrt(np.einsum("ki,ki->k", dc, dc))
         a = (self.quadrature.weights / np.maximum(speed, 1e-12))[:, None] * dc / big_w[:, None]
         # Points: dC'/dP_j = R_j' = (N_j' w_j - R_j W') / W with R_j = N_j w_j / W.
@@ -236,11 +246,7 @@ class CurveModel:
 
     def length(self, theta: FloatArray, basis: tuple[FloatArray, FloatArray]) -> float:
         """Arc length [cm] by Gauss quadrature, without the gradient (for metaheuristics)."""
-        nb, dnb = basis
-        points, weights = self.unpack(theta)
-        big_w = nb @ weights
-        c = (nb @ (weights[:, None] * points)) / big_w[:, None]
-        dc = ((dnb @ (weights[:, None] * points)) - c * (dnb @ weights)[:, None]) / big_w[:, None]
+        _, _, _, dc = _rational(*basis, *self.unpack(theta))
         return float(self.quadrature.weights @ np.linalg.norm(dc, axis=1))
 
     def fit(self, xy: FloatArray) -> FloatArray:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from harness.core.fields import MAX_SAMPLES
-from planners import NoPath, Planner, PlanningError, PlanStats, SampledPath, Solution
+from planners import BudgetTracker, Found, NoPath, Planner, PlanningError, SampledPath, Solution
 from planners.optimised._blas import single_blas_thread
 from planners.optimised._clearance import CurveCertificate, certify_curve
 from planners.optimised._model import CurveModel
@@ -279,27 +279,28 @@ class OptimisedCurvePlanner(Planner):
         )
 
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
-        """Seed, optimise and certify the curve (see the module docstring).
+        """Seed, optimise and certify the curve (see the module docstring and
+        :meth:`Planner.solve`).
 
         OpenBLAS runs on one thread meanwhile (:func:`single_blas_thread`).
+        """
+        with single_blas_thread():
+            return super().solve(scenario, budget_s=budget_s, seed=seed)
+
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
+        """Seed, optimise and certify the curve within ``tracker``'s budget.
 
         Raises:
             NoPath: ``"budget"`` when no certified curve was found in ``MAX_ROUNDS`` rounds
-                or within the work budget (kind "work") or within ``budget_s`` (kind
+                or within the work budget (kind "work") or within the wall clock (kind
                 "time"); the reference's own reason when it has no path.
         """
-        with single_blas_thread():
-            return self._solve(scenario, budget_s=budget_s, seed=seed)
-
-    def _solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
-        t0 = time.perf_counter()
-        tracker = self.track_budget(budget_s)
         self.curve, self.certificate = None, None
         try:
             reference = self.reference(scenario)
         except NoPath as e:
             raise NoPath(self.name, e.reason, f"no reference path to seed from: {e}") from e
-        t_ref = time.perf_counter() - t0
+        t_ref = tracker.elapsed_s()
         model = self.model(scenario)
         theta = model.fit(reference)
         seed_length = model.length(theta, model.basis(model.quadrature.u))
@@ -313,19 +314,17 @@ class OptimisedCurvePlanner(Planner):
         checks = 0  # clearance samples of the rounds so far, and certificate intervals
         ended = "work"  # what ends the loop without a certified curve: its rounds, or time
         for _ in range(MAX_ROUNDS):
-            left = budget_s - (time.perf_counter() - t0)
+            left = tracker.time_left_s()
             if left <= 0.0:
                 ended = "time"
                 break
+            if tracker.out_of_work(checks=checks, iterations=iterations):
+                break
             iterations_left = tracker.iterations_left(iterations)
             checks_left = tracker.checks_left(checks)
-            if (iterations_left is not None and iterations_left <= 0) or (
-                checks_left is not None and checks_left <= 0
-            ):
-                break
             rounds += 1
             problem = self._problem(scenario, model, theta, required + margin, k)
-            t_run = time.perf_counter() - t0
+            t_run = tracker.elapsed_s()
             run = self._optimise(
                 problem,
                 theta,
@@ -352,7 +351,6 @@ class OptimisedCurvePlanner(Planner):
             if cert.ok:
                 break
             margin, k = 2.0 * margin, 2 * k
-        elapsed = time.perf_counter() - t0
         if cert is None or run is None or not cert.ok:
             why = cert.reason if cert is not None else "no optimiser round fitted the budget"
             if ended == "work" and cert is not None and rounds == MAX_ROUNDS:
@@ -361,19 +359,23 @@ class OptimisedCurvePlanner(Planner):
                 ended, checks=checks, iterations=iterations, why=f"{self.optimizer}: {why}"
             )
         if not history or run.length_cm < history[-1][1]:
-            history.append((elapsed, run.length_cm))  # the certified result itself
-        self.curve = model.curve(theta)
-        self.certificate = cert
-        lo, hi = model.domain
-        u = np.linspace(lo, hi, self.samples)
-        xy = self.curve.evaluate(u)
-        xy[0], xy[-1] = scenario.start, scenario.goal
-        stats = PlanStats(
-            time_s=elapsed,
+            history.append((tracker.elapsed_s(), run.length_cm))  # the certified result itself
+        certified = cert
+
+        def sample() -> SampledPath:
+            """The certified curve, kept on the planner, at ``samples`` points."""
+            self.curve, self.certificate = model.curve(theta), certified
+            lo, hi = model.domain
+            u = np.linspace(lo, hi, self.samples)
+            xy = self.curve.evaluate(u)
+            xy[0], xy[-1] = scenario.start, scenario.goal
+            return SampledPath(u, xy)
+
+        return Found(
+            sample,
+            checks=checks,
             iterations=iterations,
             states=0,
-            collision_checks=checks,
-            deterministic=self.optimizer == "slsqp",
             history=tuple(history),
             extra={
                 "reference_time_s": t_ref,
@@ -388,4 +390,3 @@ class OptimisedCurvePlanner(Planner):
                 "rounds": float(rounds),
             },
         )
-        return Solution(SampledPath(u, xy), stats)

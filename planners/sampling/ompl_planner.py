@@ -25,7 +25,7 @@ point), with joint angles ``q`` in joint space. No exact solution within the bud
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -72,6 +72,7 @@ class OmplPlanner(Planner):
     kind = "ompl"
     deterministic = False
     work_units = ("checks",)
+    input_names = ("planner", "space", "simplify", "resolution_cm", "safety_cm")
 
     def __init__(
         self,
@@ -128,16 +129,6 @@ class OmplPlanner(Planner):
         """Checks, except for prm_star (see :func:`run_ompl`'s ``max_checks``)."""
         return () if self.planner == "prm_star" else self.work_units
 
-    def inputs(self) -> dict[str, Any]:
-        """The OMPL planner, space, simplification switch, motion resolution and safety gap."""
-        return {
-            "planner": self.planner,
-            "space": self.space,
-            "simplify": self.simplify,
-            "resolution_cm": self.resolution_cm,
-            "safety_cm": self.safety_cm,
-        }
-
     def solve(self, scenario: Scenario, *, budget_s: float, seed: int) -> Solution:
         """Plan with OMPL under ``budget_s`` [s] and the check budget (simplification after
         them) and ``seed``.
@@ -148,9 +139,8 @@ class OmplPlanner(Planner):
         Raises:
             NoPath: reason "budget" when OMPL has no exact solution when the budget is spent:
                 kind "work" when the check budget stopped it, else "time".
+            ValueError: ``budget_s`` is not in (0, :data:`planners.MAX_BUDGET_S`].
         """
-        if not budget_s > 0.0:
-            raise ValueError(f"budget_s must be positive (got {budget_s!r})")
         tracker = self.track_budget(budget_s)
         max_checks = self.budget.checks if "checks" in self.accepted_work_units() else None
         run = run_ompl(

@@ -1,5 +1,5 @@
-"""Every planner option has bounds from what it means; a value past one is refused when the
-table is read, naming the file, the field and the value."""
+"""Every planner option has bounds from what it means; a value past one, or a value of no
+meaning, is refused when the table is read, naming the file, the field and the value."""
 
 from __future__ import annotations
 
@@ -89,3 +89,44 @@ def test_a_value_at_or_inside_its_bound_is_accepted(
 ) -> None:
     scenario = load_scenario(_scenario_with(tmp_path, f"{table}\n{key} = {value!r}"))
     build_planner(scenario, "p")
+
+
+# (planner table without its header, ending in the bad line; the field; a word of the message)
+REFUSED = [
+    ('kind = "shortest"\nconnectivity = 12', "connectivity", "must be 8 or 16"),
+    ('kind = "shortest"\nresolution_cm = 0.0', "resolution_cm", "must be positive"),
+    ('kind = "shortest"\nsafety_cm = -0.1', "safety_cm", ">= 0"),
+    ('kind = "shortest"\nbudget_s = -1.0', "budget_s", "must be positive"),
+    ('kind = "shortest"\noptimiser = "pso"', "optimiser", "unknown key"),
+    ('kind = "theta_star"\nconnectivity = 8', "connectivity", "unknown key"),
+    ('kind = "bezier_opt"\noptimizer = "annealing"', "optimizer", "must be one of slsqp, pso"),
+    ('kind = "bezier_opt"\nbudget_s = 0.0', "budget_s", "positive"),
+    ('kind = "bezier_opt"\nepochs = 0', "epochs", "at least 1"),
+    ('kind = "bezier_opt"\nevaluations = 0', "evaluations", "at least 1"),
+    ('kind = "bezier_opt"\npopulation = 4', "population", "at least 5"),
+    ('kind = "bezier_opt"\nmargin_cm = 0.0', "margin_cm", "positive"),
+    ('kind = "bezier_opt"\ndegree = 1', "degree", "at least 2"),
+    ('kind = "ompl"\nplanner = "rrt_sharp"', "planner", "(got 'rrt_sharp')"),
+    ('kind = "ompl"\nplanner = "bit_star"\nspace = "cartesian"', "space", "'cartesian'"),
+    ('kind = "ompl"\nplanner = "bit_star"\nresolution_cm = 0.0', "resolution_cm", "0.0"),
+    ('kind = "ompl"\nplanner = "bit_star"\nsimplify = "yes"', "simplify", "'yes'"),
+    ('kind = "ompl"\nplanner = "bit_star"\nsafety_cm = -0.5', "safety_cm", "-0.5"),
+    ('kind = "ompl"\nplanner = "bit_star"\nbudget_s = -1.0', "budget_s", "-1.0"),
+    ('kind = "ompl"\nplanner = "bit_star"\nrange = 3.0', "range", "unknown key"),
+    ('kind = "ompl"\nspace = "tip"', "planner", "missing"),
+]
+
+
+@pytest.mark.parametrize(
+    ("table", "key", "word"),
+    REFUSED,
+    ids=[f"{t.split()[2][1:-1]}-{k}" for t, k, _ in REFUSED],
+)
+def test_a_value_of_no_meaning_names_the_file_the_field_and_why(
+    tmp_path: Path, table: str, key: str, word: str
+) -> None:
+    path = _scenario_with(tmp_path, table)
+    with pytest.raises(ScenarioError) as err:
+        build_planner(load_scenario(path), "p")
+    assert err.value.field == f"planners.p.{key}"
+    assert str(err.value).startswith(f"{path}: planners.p.{key}: ") and word in str(err.value)

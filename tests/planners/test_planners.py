@@ -5,9 +5,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from harness.core.fields import Fields
+from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass
-from planners import PathRejected, PlanningError, build_planner
+from planners import (
+    Budget,
+    BudgetTracker,
+    Found,
+    NoPath,
+    PathRejected,
+    Planner,
+    PlanningError,
+    SampledPath,
+    build_planner,
+)
 from tests.oracles import classify_loop
 
 
@@ -60,10 +72,8 @@ def test_solve_wraps_generate_and_times_it(case2) -> None:
     assert 0.0 < sol.stats.time_s < 1.0
 
 
-def test_a_planner_needs_solve_or_generate() -> None:
-    from planners import Planner
-
-    with pytest.raises(TypeError, match="must implement solve"):
+def test_a_planner_needs_search_generate_or_solve() -> None:
+    with pytest.raises(TypeError, match=r"must implement search\(\), generate\(\) or solve"):
 
         class Empty(Planner):
             kind = "empty"
@@ -77,8 +87,6 @@ def test_a_planner_needs_solve_or_generate() -> None:
 
 
 def test_no_path_names_its_reason_and_refuses_unknown_ones() -> None:
-    from planners import NoPath
-
     err = NoPath("shortest", "disconnected", "start and goal in different components")
     assert err.reason == "disconnected"
     assert "no path: disconnected" in str(err)
@@ -110,3 +118,47 @@ def test_a_joint_path_is_checked_on_its_own_angles(case2) -> None:
     # Angles whose tips are not the path's tips are refused.
     with pytest.raises(PlanningError, match="not the forward kinematics"):
         check_path(case2, "j", SampledPath(np.arange(len(q), dtype=float), xy, q + 0.01))
+
+
+class _Counted(Planner):
+    """A search that spends a fixed count of checks and iterations, and logs its steps."""
+
+    kind = "counted"
+    work_units = ("checks", "iterations")
+    input_names = ("checks",)
+
+    def __init__(self, name: str, checks: int) -> None:
+        super().__init__(name)
+        self.checks = checks
+        self.log: list[str] = []
+
+    @classmethod
+    def from_fields(cls, name: str, fields: Fields) -> _Counted:
+        return cls(name, fields.integer("checks"))
+
+    def search(self, scenario: Scenario, tracker: BudgetTracker, *, seed: int) -> Found:
+        self.log.append("search")
+
+        def sample() -> SampledPath:
+            self.log.append("sample")
+            return SampledPath(np.array([0.0, 1.0]), np.array([scenario.start, scenario.goal]))
+
+        return Found(sample, checks=self.checks, iterations=3, states=7, extra={"x_cm": 2.0})
+
+
+def test_solve_judges_a_search_on_its_final_counts_then_samples_it(case2) -> None:
+    planner = _Counted("c", checks=50)
+    assert planner.inputs() == {"checks": 50}
+    planner.budget = Budget(60.0, checks=50, iterations=3)  # exactly the counts: within
+    sol = planner.solve(case2, budget_s=60.0, seed=0)
+    assert planner.log == ["search", "sample"]
+    assert (sol.stats.collision_checks, sol.stats.iterations, sol.stats.states) == (50, 3, 7)
+    assert sol.stats.deterministic and sol.stats.extra == {"x_cm": 2.0}
+    assert 0.0 < sol.stats.time_s < 60.0
+    np.testing.assert_array_equal(sol.path.xy, [case2.start, case2.goal])
+    for budget, kind in ((Budget(60.0, checks=49), "work"), (Budget(1e-9), "time")):
+        planner.budget, planner.log = budget, []
+        with pytest.raises(NoPath) as err:
+            planner.solve(case2, budget_s=budget.time_s, seed=0)
+        assert (err.value.reason, err.value.budget_kind) == ("budget", kind)
+        assert planner.log == ["search"]  # a run over its budget is never sampled

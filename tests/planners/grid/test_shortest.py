@@ -125,28 +125,6 @@ def test_the_command_line_says_no_path_and_writes_nothing(make_scenario, tmp_pat
     assert not out.exists()
 
 
-@pytest.mark.parametrize(
-    ("option", "field", "fragment"),
-    [
-        ("connectivity = 12", "planners.shortest.connectivity", "must be 8 or 16"),
-        ("resolution_cm = 0.0", "planners.shortest.resolution_cm", "must be positive"),
-        ("safety_cm = -0.1", "planners.shortest.safety_cm", ">= 0"),
-        ("budget_s = -1.0", "planners.shortest.budget_s", "must be positive"),
-        ("optimiser = 'pso'", "planners.shortest.optimiser", "unknown key"),
-    ],
-)
-def test_bad_options_name_the_file_and_field(make_scenario, option, field, fragment) -> None:
-    from harness.core.errors import ScenarioError
-
-    sc = make_scenario(
-        (45.0, 10.0), (20.0, 40.0), planners=f'[planners.shortest]\nkind = "shortest"\n{option}\n'
-    )
-    with pytest.raises(ScenarioError) as err:
-        build_planner(sc, "shortest")
-    assert err.value.field == field
-    assert fragment in str(err.value) and str(sc.source) in str(err.value)
-
-
 def test_a_budget_too_small_is_no_path_budget(case1) -> None:
     with pytest.raises(NoPath) as err:
         build_planner(case1, "shortest").solve(case1, budget_s=1e-9, seed=0)

@@ -256,28 +256,6 @@ def test_no_certified_curve_is_no_path(edited_case) -> None:
     assert planner.curve is None
 
 
-@pytest.mark.parametrize(
-    ("line", "field", "words"),
-    [
-        ('optimizer = "annealing"', "planners.opt.optimizer", "must be one of slsqp, pso"),
-        ("budget_s = 0.0", "planners.opt.budget_s", "positive"),
-        ("budget_s = -1.0", "planners.opt.budget_s", "positive"),
-        ("epochs = 0", "planners.opt.epochs", "at least 1"),
-        ("evaluations = 0", "planners.opt.evaluations", "at least 1"),
-        ("population = 4", "planners.opt.population", "at least 5"),
-        ("margin_cm = 0.0", "planners.opt.margin_cm", "positive"),
-        ("degree = 1", "planners.opt.degree", "at least 2"),
-    ],
-)
-def test_bad_options_name_the_file_and_field(edited_case, line: str, field: str, words: str):
-    table = TABLES["bezier_opt"].replace("degree = 6", "") + f"\n{line}"
-    scenario = _with_planner(edited_case, table)
-    with pytest.raises(ScenarioError) as err:
-        build_planner(scenario, "opt")
-    message = str(err.value)
-    assert "edited.toml" in message and field in message and words in message
-
-
 def test_nurbs_needs_enough_control_points(edited_case) -> None:
     scenario = _with_planner(edited_case, 'kind = "nurbs_opt"\norder = 5\ncontrol_points = 4')
     with pytest.raises(ScenarioError, match=r"planners\.opt\.control_points.*order 5"):

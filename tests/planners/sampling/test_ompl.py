@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from harness.core.collision import clearance
-from harness.core.errors import ScenarioError
 from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, classify_points
@@ -194,29 +193,6 @@ def test_a_table_builds_the_planner_it_names(edited_case: Callable[..., Path]) -
         "safety_cm": 0.01,
     }  # fmt: skip
     assert (p.budget_s, p.seeds) == (0.5, 25)
-
-
-@pytest.mark.parametrize(
-    ("body", "field", "shown"),
-    [
-        ('planner = "rrt_sharp"', "planners.sampled.planner", "rrt_sharp"),
-        ("space = 'cartesian'\nplanner = 'bit_star'", "planners.sampled.space", "cartesian"),
-        ("planner = 'bit_star'\nresolution_cm = 0.0", "planners.sampled.resolution_cm", "0.0"),
-        ("planner = 'bit_star'\nsimplify = 'yes'", "planners.sampled.simplify", "yes"),
-        ("planner = 'bit_star'\nsafety_cm = -0.5", "planners.sampled.safety_cm", "-0.5"),
-        ("planner = 'bit_star'\nbudget_s = -1.0", "planners.sampled.budget_s", "-1.0"),
-        ("planner = 'bit_star'\nrange = 3.0", "planners.sampled.range", ""),
-        ("space = 'tip'", "planners.sampled.planner", "missing"),
-    ],
-)
-def test_a_bad_table_names_the_file_and_the_field(
-    edited_case: Callable[..., Path], body: str, field: str, shown: str
-) -> None:
-    sc = _with_table(edited_case, body)
-    with pytest.raises(ScenarioError) as err:
-        build_planner(sc, "sampled")
-    text = str(err.value)
-    assert "edited.toml" in text and field in text and shown in text
 
 
 def test_densify_keeps_vertices_and_bounds_the_step() -> None:
