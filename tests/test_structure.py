@@ -114,10 +114,14 @@ def third_party_imports(module: str) -> set[str]:
 
 
 def is_command_line(module: str) -> bool:
-    """A module run as a program: it has a ``__main__`` guard, or it is a ``__main__``."""
+    """A module that parses a command line: a ``__main__``, or a ``main`` run under a guard.
+
+    (``python -m hw.build`` builds with no arguments to parse: a library with a guard.)
+    """
     if module.endswith("__main__") or module == "harness.cli":
         return True
-    return 'if __name__ == "__main__"' in modules()[module].read_text(encoding="utf-8")
+    text = modules()[module].read_text(encoding="utf-8")
+    return 'if __name__ == "__main__"' in text and "\ndef main(" in text
 
 
 def test_the_scan_sees_every_layer_and_lazy_imports() -> None:
