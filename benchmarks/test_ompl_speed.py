@@ -19,7 +19,7 @@ from harness.core.checker import FastChecker
 from harness.core.collision import clearance
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, classify_points
-from planners.grid.shortest import ShortestPlanner
+from planners.grid import ShortestPlanner
 from planners.sampling._ompl_adapter import _CountingValidity, _state_space, run_ompl
 from planners.sampling.ompl_planner import DEFAULT_SAFETY_CM
 

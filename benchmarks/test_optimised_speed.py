@@ -19,10 +19,14 @@ import pytest
 from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
 from planners import NoPath
-from planners.optimised._optimise import METAHEURISTICS, OPTIMIZER_SOURCES
-from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference
-from planners.optimised.bezier_opt import bezier_planner
-from planners.optimised.nurbs_opt import nurbs_planner
+from planners.optimised import (
+    METAHEURISTICS,
+    OPTIMIZER_SOURCES,
+    OptimisedCurvePlanner,
+    bezier_planner,
+    nurbs_planner,
+    shortest_reference,
+)
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 WITHIN = 0.01  # the target: 1 % of the reference length

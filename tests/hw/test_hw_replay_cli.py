@@ -192,7 +192,7 @@ def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(
     from harness.core.kinematics import inverse_kinematics
     from harness.core.scenario_file import load_scenario
     from harness.core.trajectory import Trajectory, load_trajectory
-    from planners.curves.line import StraightLinePlanner
+    from planners.curves import StraightLinePlanner
 
     good = load_trajectory(traj)
     scenario = load_scenario(good.scenario_file)

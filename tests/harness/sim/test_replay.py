@@ -17,7 +17,7 @@ from harness.core.scenario_file import load_scenario
 from harness.core.trajectory import Trajectory, load_trajectory
 from harness.sim.model import build_model, mujoco_link_distance
 from harness.sim.replay import dynamic_replay, kinematic_replay, load_replay_inputs
-from planners.curves.line import StraightLinePlanner
+from planners.curves import StraightLinePlanner
 from tests.conftest import PLANNED, SCENARIOS
 
 
