@@ -18,39 +18,12 @@ from harness.core.atomic import output_path
 from harness.core.errors import HarnessError
 
 if TYPE_CHECKING:
+    from harness.bench.progress import Progress
     from harness.core.scenario import Scenario
 
 __all__ = ["main"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-
-
-class Progress:
-    """A one-line progress display on stderr, shown only once a task has run for a second."""
-
-    def __init__(self, total: int, *, enabled: bool = True) -> None:
-        self.total = total
-        self.done = 0
-        self.start = time.monotonic()
-        self.enabled = enabled and sys.stderr.isatty()
-        self.shown = False
-
-    def __call__(self, label: str) -> None:
-        """Report that the step called ``label`` begins."""
-        self.done += 1
-        if not self.enabled or time.monotonic() - self.start < 1.0:
-            return
-        self.shown = True
-        width = 24
-        filled = int(width * min(self.done, self.total) / max(self.total, 1))
-        bar = "#" * filled + "." * (width - filled)
-        sys.stderr.write(f"\r[{bar}] {self.done}/{self.total} {label[:48]:<48}")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        """End the progress line."""
-        if self.shown:
-            sys.stderr.write("\n")
 
 
 def load_checked(path: str | Path) -> Scenario:
@@ -90,13 +63,22 @@ def _analyse(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress(total: int, quiet: bool) -> Progress:
+    """The progress line of ``benchmark`` and ``planners``: on a terminal only, after 1 s."""
+    from harness.bench.progress import Progress
+
+    stream = None if quiet else sys.stderr
+    return Progress(total, stream, unit="steps", delay_s=1.0, log_every_s=None, failures=False)
+
+
 def _plan(args: argparse.Namespace) -> int:
-    from harness.bench import figures
-    from harness.bench.run import plan_scenario
-    from harness.sim.draw import save_figure
+    """Plan with one planner. Only its table is built (and refused when bad): a curve plan
+    loads none of the libraries the scenario's other planners need."""
+    from harness.bench.run import run_once
+    from harness.core.scenario_file import load_scenario
     from planners import NoPath, build_planner, known_kinds
 
-    scenario = load_checked(args.scenario)
+    scenario = load_scenario(args.scenario)
     if args.planner not in scenario.planners:
         print(
             f"error: {args.scenario}: no planner {args.planner!r}; this scenario has: "
@@ -106,12 +88,17 @@ def _plan(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     planner = build_planner(scenario, args.planner)
-    try:
-        run = plan_scenario(scenario, args.planner, planner=planner, seed=args.seed)
-    except NoPath as e:
+    outcome = run_once(scenario, args.planner, planner=planner, seed=args.seed)
+    if isinstance(outcome.error, NoPath):
+        e = outcome.error
         tail = f" ({e.detail})" if e.detail else ""
         print(f"{scenario.name}/{args.planner}: no path: {e.reason}{tail}", file=sys.stderr)
         return 3
+    run = outcome.unwrap()
+    # matplotlib only now: a run that fails has no figures to draw.
+    from harness.bench import figures
+    from harness.sim.draw import save_figure
+
     arc = "" if math.isnan(run.arc_length_cm) else f"arc length {run.arc_length_cm:.4f} cm, "
     print(
         f"{scenario.name}/{args.planner}: {arc}polyline "
@@ -144,7 +131,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     n_plans = sum(len(table3_planners(sc)) for sc in scenarios)
     # Steps: one per analysis and plan, one per figure (3 + a map each + 2 per plan), videos.
     steps = len(scenarios) + n_plans + 3 + len(scenarios) + 2 * n_plans + 1
-    progress = Progress(steps, enabled=not args.quiet)
+    progress = _progress(steps, args.quiet)
     try:
         result = run_benchmark(scenarios, repeats=args.repeats, progress=progress)
         written = write_results(result, out, videos=not args.no_video, progress=progress)
@@ -165,7 +152,7 @@ def _planners(args: argparse.Namespace) -> int:
         return 2
     scenarios = [load_checked(p) for p in paths]
     by_name = {sc.name: sc for sc in scenarios}
-    progress = Progress(sum(len(sc.planners) for sc in scenarios), enabled=not args.quiet)
+    progress = _progress(sum(len(sc.planners) for sc in scenarios), args.quiet)
     try:
         table = run_planner_table(scenarios, seeds=args.seeds, jobs=args.jobs, progress=progress)
     finally:

@@ -1,31 +1,35 @@
-"""The paper's figures redrawn from our code (matplotlib, Agg backend, PNG)."""
+"""The paper's figures redrawn from our code (matplotlib's object API, Agg canvas, PNG).
+
+Figures are drawn on a :class:`~matplotlib.figure.Figure` with an Agg canvas of its own
+rather than through ``pyplot``, which loads a backend, the figure manager and every
+colormap; the pixels are the same.
+"""
 
 from __future__ import annotations
 
 import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
-from scipy.interpolate import BSpline
 
 from harness.bench.run import RunResult
 from harness.core.kinematics import forward_kinematics
+from harness.core.polyline import polyline_length
 from harness.core.scenario import Scenario
 from harness.core.workspace import PointClass, WorkspaceMap
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles
-from planners.curves._rational import RationalCurve, bezier_knots, open_uniform_knots
 
 __all__ = [
+    "basis_functions",
     "basis_functions_figure",
     "bezier_weight_figure",
+    "convergence_figure",
     "joints_figure",
     "nurbs_weight_figure",
     "path_figure",
+    "planners_figure",
     "workspace_figure",
 ]
 
@@ -33,9 +37,35 @@ WEIGHTS = (0.0, 0.5, 1.0, 2.0, 5.0)
 TABLE2_POINTS = np.array([[49.0, 2.0], [29.0, 6.0], [23.0, 23.0], [3.0, 31.0], [1.0, 45.0]])
 
 
+def _figure(figsize: tuple[float, float]) -> Figure:
+    """An empty figure of ``figsize`` [inch] on an Agg canvas, as pyplot would make it."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _draw_class_map(ax: Axes, wsmap: WorkspaceMap, alpha: float | None = None) -> None:
+    """The workspace map's point classes as an image, one colour a class."""
+    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
+    half = wsmap.resolution_cm / 2.0
+    extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
+    ax.imshow(
+        wsmap.classes,
+        origin="lower",
+        extent=extent,
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(PointClass) - 0.5,
+        interpolation="nearest",
+        alpha=alpha,
+    )
+
+
 def _weight_curves(
     ax: Axes, points: np.ndarray, index: int, degree: int, knots: np.ndarray
 ) -> None:
+    from planners.curves._rational import RationalCurve
+
     ax.plot(*points.T, "o--", color="grey", lw=1, label="control polygon")
     for w in WEIGHTS:
         weights = np.ones(len(points))
@@ -52,7 +82,10 @@ def _weight_curves(
 
 def bezier_weight_figure() -> Figure:
     """Figure 3: the weight w1 of a quadratic rational Bezier curve from 0 to 5."""
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    from planners.curves._rational import bezier_knots
+
+    fig = _figure((6, 4.5))
+    ax = fig.subplots()
     points = np.array([[0.0, 0.0], [5.0, 10.0], [10.0, 0.0]])
     _weight_curves(ax, points, 1, 2, np.array(bezier_knots(2)))
     ax.set_title("Weight effect on a 2nd degree rational Bezier curve (cf. paper Fig. 3)")
@@ -62,7 +95,10 @@ def bezier_weight_figure() -> Figure:
 
 def nurbs_weight_figure() -> Figure:
     """Figure 5: the weight w2 of a quadratic NURBS (5 points, k = 3) from 0 to 5."""
-    fig, ax = plt.subplots(figsize=(6, 5))
+    from planners.curves._rational import open_uniform_knots
+
+    fig = _figure((6, 5))
+    ax = fig.subplots()
     _weight_curves(ax, TABLE2_POINTS, 2, 2, np.array(open_uniform_knots(5, 3)))
     ax.set_title("Weight effect on a NURBS curve, n+1 = 5, k = 3 (cf. paper Fig. 5)")
     fig.tight_layout()
@@ -77,20 +113,46 @@ FIGURE4_KNOTS = {
 }
 
 
+def basis_functions(knots: np.ndarray, order: int, u: np.ndarray) -> np.ndarray:
+    """Every B-spline basis function N_ik of ``knots`` at ``u``, by the Cox-de Boor recursion.
+
+    Each N_i1 is 1 on its half-open knot span [t_i, t_(i+1)) and 0 elsewhere; a term whose
+    knot span is empty (a repeated knot) is 0.
+
+    Args:
+        knots: the knot vector t, non-decreasing, shape (m,).
+        order: the order k (degree k - 1), at least 1.
+        u: parameter values, shape (P,).
+
+    Returns:
+        Shape (m - k, P): row i is N_ik(u).
+    """
+    t = np.asarray(knots, dtype=float)
+    u = np.asarray(u, dtype=float)
+    n = ((t[:-1, None] <= u) & (u < t[1:, None])).astype(float)
+    for k in range(2, order + 1):
+        left = t[k - 1 : -1] - t[:-k]
+        right = t[k:] - t[1 : -k + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.where(left[:, None] > 0, (u - t[:-k, None]) / left[:, None], 0.0)
+            b = np.where(right[:, None] > 0, (t[k:, None] - u) / right[:, None], 0.0)
+        n = a * n[:-1] + b * n[1:]
+    return n
+
+
 def basis_functions_figure(order: int = 3) -> Figure:
     """Figure 4: B-spline basis functions N_ik of the paper's four knot vectors.
 
     The paper's captions say n + 1 = 5, but its periodic vectors (c) and (d) have 7 knots,
     which carry 7 - k = 4 basis functions for k = 3; each panel draws what its knots carry.
     """
-    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharey=True)
+    fig = _figure((10, 6.5))
+    axes = fig.subplots(2, 2, sharey=True)
     for ax, (title, knots) in zip(axes.ravel(), FIGURE4_KNOTS.items(), strict=True):
         t = np.asarray(knots, dtype=float)
         n = t.size - order
         u = np.linspace(t[0], t[-1] - 1e-9 * (t[-1] - t[0]), 600)  # basis elements are half-open
-        for i in range(n):
-            element = BSpline.basis_element(t[i : i + order + 1], extrapolate=False)
-            y = np.nan_to_num(element(u))
+        for i, y in enumerate(basis_functions(t, order, u)):
             ax.plot(u, y, label=f"$N_{{{i},{order}}}$")
         ax.set_title(f"{title}: T = [{' '.join(f'{k:g}' for k in knots)}]", fontsize=9)
         ax.set_xlabel("t")
@@ -104,19 +166,9 @@ def basis_functions_figure(order: int = 3) -> Figure:
 
 def workspace_figure(scenario: Scenario, wsmap: WorkspaceMap) -> Figure:
     """Figure 8: the classified workspace with the obstacles, start and goal."""
-    fig, ax = plt.subplots(figsize=(9, 5))
-    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
-    half = wsmap.resolution_cm / 2.0
-    extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
-    ax.imshow(
-        wsmap.classes,
-        origin="lower",
-        extent=extent,
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(PointClass) - 0.5,
-        interpolation="nearest",
-    )
+    fig = _figure((9, 5))
+    ax = fig.subplots()
+    _draw_class_map(ax, wsmap)
     draw_obstacles(ax, scenario.obstacles)
     ax.plot(*scenario.start, "g^", ms=9, label="start")
     ax.plot(*scenario.goal, "rs", ms=8, label="goal")
@@ -140,7 +192,8 @@ def workspace_figure(scenario: Scenario, wsmap: WorkspaceMap) -> Figure:
 def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 5) -> Figure:
     """Figures 9 and 11: a planned path with obstacles, control polygon and arm poses."""
     scenario, plan = run.scenario, run.plan
-    fig, ax = plt.subplots(figsize=(8, 5))
+    fig = _figure((8, 5))
+    ax = fig.subplots()
     if wsmap is not None:
         forbidden = (wsmap.classes != PointClass.ACCEPTABLE).astype(float)
         half = wsmap.resolution_cm / 2.0
@@ -185,7 +238,8 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
 def joints_figure(run: RunResult) -> Figure:
     """Figures 10 and 12: both joint angles against time."""
     traj = run.trajectory
-    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    fig = _figure((7, 5))
+    axes = fig.subplots(2, 1, sharex=True)
     for j, (ax, name) in enumerate(zip(axes, (r"$\theta_1$", r"$\theta_2$"), strict=True)):
         ax.plot(traj.time_s, np.degrees(traj.q_rad[:, j]))
         ax.set_ylabel(f"{name} [deg]")
@@ -215,24 +269,13 @@ def planners_figure(
         reference_cm: the reference (shortest) length [cm].
         reference: the name of the reference planner, drawn in black on top.
     """
-    fig, ax = plt.subplots(figsize=(10, 5.5))
-    cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
-    half = wsmap.resolution_cm / 2.0
-    extent = (wsmap.x[0] - half, wsmap.x[-1] + half, wsmap.y[0] - half, wsmap.y[-1] + half)
-    ax.imshow(
-        wsmap.classes,
-        origin="lower",
-        extent=extent,
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(PointClass) - 0.5,
-        interpolation="nearest",
-        alpha=0.6,
-    )
+    fig = _figure((10, 5.5))
+    ax = fig.subplots()
+    _draw_class_map(ax, wsmap, alpha=0.6)
     draw_obstacles(ax, scenario.obstacles)
-    colours = plt.get_cmap("tab20")
+    colours = matplotlib.colormaps["tab20"]
     for k, (name, xy) in enumerate(paths.items()):
-        length = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        length = polyline_length(xy)
         gap = 100.0 * (length - reference_cm) / reference_cm
         ax.plot(
             *np.asarray(xy).T,
@@ -263,8 +306,9 @@ def convergence_figure(
         histories: per planner, each run's (time [s], best length [cm]) pairs.
         reference_cm: the reference length [cm], drawn as a line.
     """
-    fig, ax = plt.subplots(figsize=(8, 5))
-    colours = plt.get_cmap("tab10")
+    fig = _figure((8, 5))
+    ax = fig.subplots()
+    colours = matplotlib.colormaps["tab10"]
     for k, (name, runs) in enumerate(histories.items()):
         for j, run in enumerate(runs):
             t, length = np.asarray(run, dtype=float).T

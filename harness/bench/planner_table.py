@@ -1,11 +1,13 @@
 """``results/planners.md``: every planner of every scenario on one table, against the reference.
 
-Each planner a scenario names runs through the same pipeline as the paper's curves (check,
-time law, continuous certificate of the written trajectory), over ``seeds`` seeds (one for a
-deterministic planner, whose planning time is then the median of repeated runs). Each run is
-one flat record (:class:`PlannerRun`); the table row of a planner (:class:`PlannerRow`) sums
-its runs up: success, tip length and its gap to the reference (the ``shortest`` planner),
-certified clearance, smoothness, motion time, planning time median and quartiles.
+Each planner a scenario names runs through the same run as the paper's curves
+(:func:`harness.bench.run.run_once`: check, time law, continuous certificate of the written
+trajectory), over ``seeds`` seeds (one for a deterministic planner, whose planning time is
+then the median of repeated runs). Each run is one flat record (:class:`PlannerRun`: the
+run's :class:`~harness.bench.run.RunRecord` and the table's words for a failure); the table
+row of a planner (:class:`PlannerRow`) sums its runs up: success, tip length and its gap to
+the reference (the ``shortest`` planner), certified clearance, smoothness, motion time,
+planning time median and quartiles.
 """
 
 from __future__ import annotations
@@ -19,15 +21,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from numpy.typing import NDArray
 
-from harness.bench import figures
-from harness.bench.run import RunResult, TrajectoryCollides, plan_scenario
-from harness.core.atomic import output_path, write_atomic
+from harness.bench.run import RunOutcome, RunRecord, RunResult, TrajectoryCollides, run_once
+from harness.core.atomic import output_path, write_text_atomic
 from harness.core.errors import HarnessError
 from harness.core.scenario import Scenario
 from harness.core.workspace import WorkspaceMap, analyse_workspace
-from harness.sim.draw import save_figure
 from planners import NoPath, PathRejected, Planner, build_planners
 from planners.grid.shortest import ShortestPlanner, shortest_path
 
@@ -35,88 +34,47 @@ __all__ = [
     "PlannerRow",
     "PlannerRun",
     "PlannerTable",
-    "path_smoothness",
     "run_planner_table",
     "write_planner_table",
 ]
 
-FloatArray = NDArray[np.float64]
 DETERMINISTIC_REPEATS = 5
 REFERENCE_KIND = ShortestPlanner.kind
 
 
-def path_smoothness(xy: FloatArray) -> tuple[float, float]:
-    """Curvature of a sampled tip path: its largest value and the integral of its square.
-
-    The discrete curvature at an interior sample is the turn of the heading there divided
-    by the mean length of its two segments; a corner of a polyline therefore counts as a
-    large curvature over one sample, as it should for a path the arm must stop at.
-
-    Args:
-        xy: tip positions, shape (N, 2) [cm]; repeated points are dropped.
-
-    Returns:
-        (max curvature [1/cm], integral of curvature squared over arc length [1/cm]).
-    """
-    xy = np.asarray(xy, dtype=float)
-    seg = np.diff(xy, axis=0)
-    ds = np.hypot(*seg.T)
-    keep = ds > 1e-12
-    seg, ds = seg[keep], ds[keep]
-    if len(ds) < 2:
-        return 0.0, 0.0
-    heading = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
-    turn = np.abs(np.diff(heading))
-    ds_mid = 0.5 * (ds[:-1] + ds[1:])
-    kappa = turn / ds_mid
-    return float(kappa.max()), float(np.sum(kappa**2 * ds_mid))
-
-
 @dataclass(frozen=True)
 class PlannerRun:
-    """One planner run on one scenario with one seed (a flat record, as OMPL's benchmark keeps).
+    """One planner run on one scenario with one seed, as the table keeps it.
 
     Attributes:
-        case: scenario name.
-        planner: planner name in the scenario.
-        kind: planner kind.
-        seed: the seed.
-        success: whether a path was found, checked, timed and certified.
-        reason: why not ("" on success): a ``NoPath`` reason, or the first words of the error.
-        plan_time_ms: wall-clock planning time (median of repeats for a deterministic planner) [ms].
-        plan_time_p25_ms: its 25th percentile over repeats (= median for one run) [ms].
-        plan_time_p75_ms: its 75th percentile [ms].
-        tip_length_cm: length of the sampled tip path [cm] (NaN on failure).
-        joint_length_rad: length of the joint path, Euclidean in (theta1, theta2) [rad].
-        min_clearance_cm: certified clearance of the written trajectory, between samples too [cm].
-        max_curvature_per_cm: largest curvature of the tip path [1/cm].
-        curvature_sq_integral_per_cm: integral of curvature squared along the tip path [1/cm].
-        motion_time_s: duration of the time-optimal trajectory [s].
-        iterations: the planner's iterations.
-        states: states in its graph or tree.
-        collision_checks: validity checks it made.
-        history: (time [s], best length [cm]) pairs of an anytime planner.
+        record: the run's metrics (NaN, or 0 for a count, where it failed).
+        reason: why it failed ("" on success): a ``NoPath`` reason, where the path was
+            rejected, or the first words of the error.
     """
 
-    case: str
-    planner: str
-    kind: str
-    seed: int
-    success: bool
+    record: RunRecord
     reason: str = ""
-    plan_time_ms: float = math.nan
-    plan_time_p25_ms: float = math.nan
-    plan_time_p75_ms: float = math.nan
-    tip_length_cm: float = math.nan
-    joint_length_rad: float = math.nan
-    min_clearance_cm: float = math.nan
-    max_curvature_per_cm: float = math.nan
-    curvature_sq_integral_per_cm: float = math.nan
-    motion_time_s: float = math.nan
-    iterations: int = 0
-    states: int = 0
-    collision_checks: int = 0
-    history: tuple[tuple[float, float], ...] = field(default=(), repr=False)
+
+
+#: The columns of ``planner_runs.csv``, one a run: record fields, two of them renamed.
+RUN_COLUMNS = (
+    *("case", "planner", "kind", "seed", "success", "reason"),
+    *("plan_time_ms", "plan_time_p25_ms", "plan_time_p75_ms", "tip_length_cm"),
+    *("joint_length_rad", "min_clearance_cm", "max_curvature_per_cm"),
+    *("curvature_sq_integral_per_cm", "motion_time_s", "iterations", "states"),
+    "collision_checks",
+)
+_RECORD_FIELD = {"case": "scenario", "tip_length_cm": "length_cm"}
+
+
+def _run_row(run: PlannerRun) -> dict[str, object]:
+    """A run's row of ``planner_runs.csv``."""
+    return {
+        column: run.reason
+        if column == "reason"
+        else getattr(run.record, _RECORD_FIELD.get(column, column))
+        for column in RUN_COLUMNS
+    }
 
 
 @dataclass(frozen=True)
@@ -216,56 +174,34 @@ class PlannerTable:
     scenarios: dict[str, Scenario] = field(default_factory=dict)
 
 
+def _failure_reason(outcome: RunOutcome) -> str:
+    """The table's words for why a run failed: the no-path reason, where a path was
+    rejected, or the first words of the error.
+
+    Raises:
+        Exception: the error of a run that a planner's bug ended (not a harness error).
+    """
+    e, failure = outcome.error, outcome.record.failure
+    if failure.startswith("no_path_"):
+        return failure.removeprefix("no_path_")
+    if isinstance(e, PathRejected):
+        return f"path rejected at sample {e.sample}: {e.reason.describe(e.obstacle)}"
+    if isinstance(e, TrajectoryCollides):
+        return "trajectory collides between samples"
+    if isinstance(e, HarnessError):
+        return _short(str(e))
+    outcome.unwrap()
+    raise AssertionError("unreachable: a failed run raises")
+
+
 def _one_run(
-    scenario: Scenario,
-    name: str,
-    planner: Planner,
-    seed: int,
-    repeats: int,
-    wsmap: WorkspaceMap,
+    scenario: Scenario, name: str, planner: Planner, seed: int, repeats: int
 ) -> tuple[PlannerRun, RunResult | None]:
-    case, kind = scenario.name, planner.kind
-    try:
-        run = plan_scenario(
-            scenario, name, planner=planner, seed=seed, repeats=repeats, workspace=wsmap
-        )
-    except NoPath as e:
-        return PlannerRun(case, name, kind, seed, success=False, reason=e.reason), None
-    except PathRejected as e:
-        why = f"path rejected at sample {e.sample}: {e.reason.describe(e.obstacle)}"
-        return PlannerRun(case, name, kind, seed, success=False, reason=why), None
-    except TrajectoryCollides:
-        why = "trajectory collides between samples"
-        return PlannerRun(case, name, kind, seed, success=False, reason=why), None
-    except HarnessError as e:
-        return PlannerRun(case, name, kind, seed, success=False, reason=_short(str(e))), None
-    t = run.times["planning"]
-    kmax, ksq = path_smoothness(run.plan.path.xy)
-    q = run.plan.check.q
-    stats = run.plan.stats
-    return (
-        PlannerRun(
-            case,
-            name,
-            kind,
-            seed,
-            success=True,
-            plan_time_ms=t.median_ms,
-            plan_time_p25_ms=t.p25_ms,
-            plan_time_p75_ms=t.p75_ms,
-            tip_length_cm=run.polyline_length_cm,
-            joint_length_rad=float(np.hypot(*np.diff(q, axis=0).T).sum()),
-            min_clearance_cm=run.min_clearance_cm,
-            max_curvature_per_cm=kmax,
-            curvature_sq_integral_per_cm=ksq,
-            motion_time_s=run.trajectory.duration_s,
-            iterations=stats.iterations,
-            states=stats.states,
-            collision_checks=stats.collision_checks,
-            history=stats.history,
-        ),
-        run,
-    )
+    """One run, as the table's record and, when it succeeded, its result."""
+    outcome = run_once(scenario, name, planner=planner, seed=seed, repeats=repeats)
+    if outcome.ok:
+        return PlannerRun(outcome.record), outcome.result
+    return PlannerRun(outcome.record, _failure_reason(outcome)), None
 
 
 def _seed_in_worker(source: str, name: str, seed: int) -> PlannerRun:
@@ -275,7 +211,7 @@ def _seed_in_worker(source: str, name: str, seed: int) -> PlannerRun:
 
     sc = load_scenario(source)
     planner = build_planner(sc, name)
-    record, _ = _one_run(sc, name, planner, seed, 0, analyse_workspace(sc))
+    record, _ = _one_run(sc, name, planner, seed, 0)
     return record
 
 
@@ -302,7 +238,7 @@ def _short(message: str) -> str:
 def _summarise(
     scenario: Scenario, planner: Planner, runs: Sequence[PlannerRun], reference: float
 ) -> PlannerRow:
-    ok = [r for r in runs if r.success]
+    ok = [r.record for r in runs if r.record.success]
 
     def med(attr: str) -> float:
         vals = [getattr(r, attr) for r in ok]
@@ -318,14 +254,15 @@ def _summarise(
         p25 = p50 = p75 = math.nan
     reasons: dict[str, int] = {}
     for r in runs:
-        if not r.success:
+        if not r.record.success:
             reasons[r.reason] = reasons.get(r.reason, 0) + 1
-    length = med("tip_length_cm")
-    paper = scenario.paper_results.get(runs[0].planner)
+    length = med("length_cm")
+    name = runs[0].record.planner
+    paper = scenario.paper_results.get(name)
     return PlannerRow(
         case=scenario.name,
         paper_case=scenario.paper_case,
-        planner=runs[0].planner,
+        planner=name,
         kind=planner.kind,
         deterministic=planner.deterministic,
         runs=len(runs),
@@ -401,9 +338,9 @@ def run_planner_table(
             runs = []
             if not planner.deterministic:
                 # One untimed run first, so that no seed pays for imports or compilation
-                # (plan_scenario warms a deterministic planner up before its repeats); its
+                # (run_once warms a deterministic planner up before its repeats); its
                 # path is the one drawn and written.
-                _, warm = _one_run(sc, name, planner, 0, 0, wsmap)
+                _, warm = _one_run(sc, name, planner, 0, 0)
                 if warm is not None:
                     examples[name] = warm
             parallel = jobs > 1 and not planner.deterministic and sc.source is not None
@@ -412,7 +349,7 @@ def run_planner_table(
             else:
                 for seed in range(n_seeds):
                     rep = repeats if planner.deterministic else 0
-                    record, run = _one_run(sc, name, planner, seed, rep, wsmap)
+                    record, run = _one_run(sc, name, planner, seed, rep)
                     runs.append(record)
                     if run is not None and name not in examples:
                         examples[name] = run
@@ -518,10 +455,6 @@ def render_planner_markdown(table: PlannerTable) -> str:
     return "\n".join(out)
 
 
-def _write_text(path: Path, text: str) -> Path:
-    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-
-
 def write_planner_table(
     table: PlannerTable, out_dir: Path, *, trajectories_of: Callable[[str, str], bool]
 ) -> list[Path]:
@@ -536,15 +469,18 @@ def write_planner_table(
     Returns:
         The paths written, each through a temporary file and a rename.
     """
+    from harness.bench import figures
+    from harness.sim.draw import save_figure
+
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = pd.DataFrame([asdict(r) for r in table.rows])
-    runs = pd.DataFrame(
-        [{k: v for k, v in asdict(r).items() if k != "history"} for r in table.runs]
-    )
+    runs = pd.DataFrame([_run_row(r) for r in table.runs], columns=list(RUN_COLUMNS))
     written = [
-        _write_text(out_dir / "planners.csv", rows.to_csv(index=False, float_format="%.6g")),
-        _write_text(out_dir / "planner_runs.csv", runs.to_csv(index=False, float_format="%.6g")),
-        _write_text(out_dir / "planners.md", render_planner_markdown(table)),
+        write_text_atomic(out_dir / "planners.csv", rows.to_csv(index=False, float_format="%.6g")),
+        write_text_atomic(
+            out_dir / "planner_runs.csv", runs.to_csv(index=False, float_format="%.6g")
+        ),
+        write_text_atomic(out_dir / "planners.md", render_planner_markdown(table)),
     ]
     for case, examples in table.examples.items():
         sc, wsmap = table.scenarios[case], table.maps[case]
@@ -555,8 +491,9 @@ def write_planner_table(
         fig = figures.planners_figure(sc, wsmap, paths, table.reference_cm[case], ref)
         written.append(save_figure(fig, output_path(out_dir, f"{case}_planners.png")))
         grouped: dict[str, list[tuple[tuple[float, float], ...]]] = {}
-        for r in table.runs:
-            if r.case == case and r.success and r.history:
+        for kept in table.runs:
+            r = kept.record
+            if r.scenario == case and r.success and r.history:
                 grouped.setdefault(r.planner, []).append(r.history)
         if grouped:
             fig = figures.convergence_figure(sc, grouped, table.reference_cm[case])

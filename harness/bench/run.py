@@ -1,32 +1,85 @@
-"""One run of the paper's pipeline: workspace analysis, planning, validation, time law."""
+"""One run: a planner of a scenario with one seed, from planning to a certified trajectory.
+
+:func:`run_once` is the one run that every caller makes: ``python -m harness plan``, Table 3
+(:mod:`harness.bench.table3`), the planner table (:mod:`harness.bench.planner_table`) and a
+sweep's run (:func:`harness.sweep.engine.run_planner`). It plans (outside the budget, numba's
+kernels are compiled or loaded first), checks every sample, applies the time law and
+certifies the written trajectory between its samples too, and returns a
+:class:`RunOutcome`: a flat :class:`RunRecord` of the run's metrics, and the
+:class:`RunResult` when the run succeeded.
+
+A failed run is not an exception: its record names one word of :data:`FAILURES` and keeps
+the exception, so that each caller chooses what a failure does (the command line and
+Table 3 raise it again, the planner table and the sweep record it). As in OMPL's
+``Benchmark``, hooks run before planning (``pre_run``) and after each run (``post_run``, with
+its outcome: Table 3 replays the trajectory in MuJoCo there).
+"""
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import numpy as np
 
 from harness.core.certificate import MotionCertificate, certify_joint_path
 from harness.core.errors import HarnessError
+from harness.core.polyline import discrete_curvature, polyline_length
 from harness.core.scenario import Scenario
 from harness.core.timelaw import trajectory_from_path
 from harness.core.trajectory import Trajectory
-from harness.core.workspace import WorkspaceMap, analyse_workspace
-from planners import Planner, PlanResult, PlanStats, build_planner, check_path
+from planners import (
+    NO_PATH_REASONS,
+    NoPath,
+    PathCheck,
+    PathRejected,
+    Planner,
+    PlanningError,
+    PlanResult,
+    PlanStats,
+    Solution,
+    build_planner,
+    check_path,
+)
 from planners.warmup import warm_kernels
 
 __all__ = [
+    "FAILURES",
+    "PostRunHook",
+    "PreRunHook",
+    "RunOutcome",
+    "RunRecord",
     "RunResult",
     "StageTime",
     "TrajectoryCollides",
     "certify_trajectory",
     "plan_scenario",
-    "polyline_length",
+    "run_once",
     "time_stage",
+    "trajectory_meta",
 ]
+
+#: Why a run failed, one word each (a record's ``failure``; "" when it succeeded):
+#:
+#: - ``no_path_REASON``, REASON one of the planners' ``NO_PATH_REASONS``: the planner found
+#:   no path (``no_path_budget``: its budget ran out; ``no_path_disconnected``: start and
+#:   goal lie in different parts of the free space; ...);
+#: - ``path_rejected``: a sample of the path leaves the acceptable area;
+#: - ``trajectory_collides``: the re-timed trajectory collides at or between its samples;
+#: - ``planning_error``: the path misses the start or the goal, or another planning error;
+#: - ``error``: anything else the planner raised (a bug in it, not a verdict).
+FAILURES: tuple[str, ...] = (
+    *(f"no_path_{reason}" for reason in NO_PATH_REASONS),
+    "path_rejected",
+    "trajectory_collides",
+    "planning_error",
+    "error",
+)
+#: The longest ``failure_detail`` of an ``error`` [characters].
+ERROR_DETAIL_CHARS = 500
 
 T = TypeVar("T")
 
@@ -65,11 +118,6 @@ def time_stage(fn: Callable[[], T], repeats: int) -> tuple[T, StageTime]:
     return result, StageTime(float(med), float(p25), float(p75), repeats)
 
 
-def polyline_length(xy: np.ndarray) -> float:
-    """Length of the polyline through samples of shape (N, 2) [cm]."""
-    return float(np.hypot(*np.diff(np.asarray(xy, dtype=float), axis=0).T).sum())
-
-
 @dataclass(frozen=True)
 class RunResult:
     """Everything one scenario-planner run produces.
@@ -80,7 +128,7 @@ class RunResult:
         trajectory: the timed trajectory.
         arc_length_cm: true arc length of the planned curve [cm], or NaN for a polyline planner.
         polyline_length_cm: length of the polyline through the path samples [cm].
-        times: stage name ("workspace", "planning", "validation", "trajectory") to timing.
+        times: stage name ("planning", "validation", "trajectory") to timing.
         motion: the continuous certificate of the re-timed trajectory, samples and between;
             its ``min_clearance_cm`` is the clearance that is reported.
         planner: the planner that ran, built from the scenario's table.
@@ -161,26 +209,271 @@ def trajectory_meta(
     }
 
 
+@dataclass(frozen=True)
+class RunRecord:
+    """The metrics of one run, flat (one row of a table, as OMPL's benchmark log keeps one).
+
+    Attributes:
+        scenario: scenario name.
+        planner: planner name in the scenario.
+        kind: planner kind.
+        seed: planning seed.
+        success: whether a path was found, checked, timed and certified.
+        failure: "" on success, else one word of :data:`FAILURES`.
+        failure_detail: "" on success, else one sentence (the error's message).
+        budget_ended: for ``no_path_budget``, which budget ended the run ("time" or
+            "work"); else "".
+        budget_s: the wall-clock planning budget the run had [s].
+        budget_checks: its work budget in pose validity checks, 0 if none.
+        budget_iterations: its work budget in planner iterations, 0 if none.
+        iterations: the planner's iterations.
+        states: states in its graph or tree.
+        collision_checks: validity checks it made.
+        samples: samples of the planned path.
+        plan_time_ms: wall-clock time of ``Planner.solve`` (the median over repeats) [ms].
+        plan_time_p25_ms: its 25th percentile over repeats (the median for one run) [ms].
+        plan_time_p75_ms: its 75th percentile [ms].
+        planner_time_s: the planning time the planner itself reports [s].
+        simplification_time_s: path simplification time the planner reports [s], else NaN.
+        history: (time [s], best length [cm]) pairs of an anytime planner.
+        length_cm: length of the polyline through the path's tip samples [cm].
+        arc_length_cm: true arc length of a curve planner's curve [cm], else NaN.
+        joint_length_rad: length of the joint path, Euclidean in (theta1, theta2) [rad].
+        min_clearance_cm: certified smallest clearance of the written trajectory, between
+            samples too [cm].
+        max_curvature_per_cm: largest discrete curvature of the tip path [1/cm].
+        curvature_sq_integral_per_cm: integral of curvature squared along it [1/cm].
+        motion_time_s: duration of the time-optimal trajectory [s].
+
+    A failed run's metrics are NaN (0 for a count), whichever stage it failed at, as a
+    table of runs counts only successful runs' figures.
+    """
+
+    scenario: str
+    planner: str
+    kind: str
+    seed: int
+    success: bool
+    failure: str = ""
+    failure_detail: str = ""
+    budget_ended: str = ""
+    budget_s: float = math.nan
+    budget_checks: int = 0
+    budget_iterations: int = 0
+    iterations: int = 0
+    states: int = 0
+    collision_checks: int = 0
+    samples: int = 0
+    plan_time_ms: float = math.nan
+    plan_time_p25_ms: float = math.nan
+    plan_time_p75_ms: float = math.nan
+    planner_time_s: float = math.nan
+    simplification_time_s: float = math.nan
+    history: tuple[tuple[float, float], ...] = field(default=(), repr=False)
+    length_cm: float = math.nan
+    arc_length_cm: float = math.nan
+    joint_length_rad: float = math.nan
+    min_clearance_cm: float = math.nan
+    max_curvature_per_cm: float = math.nan
+    curvature_sq_integral_per_cm: float = math.nan
+    motion_time_s: float = math.nan
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What :func:`run_once` returns: the record, and the result or the error.
+
+    Attributes:
+        record: the run's metrics.
+        result: everything the run produced, when it succeeded; else None.
+        error: the exception that ended a failed run; else None.
+        planner: the planner that ran.
+    """
+
+    record: RunRecord
+    result: RunResult | None
+    error: Exception | None
+    planner: Planner
+
+    @property
+    def ok(self) -> bool:
+        """Whether the run succeeded."""
+        return self.result is not None
+
+    def unwrap(self) -> RunResult:
+        """The result of a successful run.
+
+        Raises:
+            Exception: the run's own error (``NoPath``, ``PathRejected``,
+                ``TrajectoryCollides``, ``PlanningError``, or the planner's bug), unchanged.
+        """
+        if self.result is None:
+            assert self.error is not None
+            raise self.error
+        return self.result
+
+
+#: Called before planning, untimed, with the scenario, the planner and the seed.
+PreRunHook = Callable[[Scenario, Planner, int], None]
+#: Called after each run, successful or not, with its outcome.
+PostRunHook = Callable[[RunOutcome], None]
+
+
+def _failure_of(error: Exception) -> tuple[str, str, str]:
+    """The (failure word, detail, budget_ended) of an exception that ended a run."""
+    if isinstance(error, NoPath):
+        return f"no_path_{error.reason}", str(error), error.budget_kind
+    if isinstance(error, PathRejected):
+        return "path_rejected", str(error), ""
+    if isinstance(error, TrajectoryCollides):
+        return "trajectory_collides", str(error), ""
+    if isinstance(error, PlanningError):
+        return "planning_error", str(error), ""
+    return "error", f"{type(error).__name__}: {error}"[:ERROR_DETAIL_CHARS], ""
+
+
+def _planning_metrics(solution: Solution, timing: StageTime) -> dict[str, Any]:
+    stats: PlanStats = solution.stats
+    return {
+        "samples": len(solution.path.xy),
+        "length_cm": polyline_length(solution.path.xy),
+        "plan_time_ms": timing.median_ms,
+        "plan_time_p25_ms": timing.p25_ms,
+        "plan_time_p75_ms": timing.p75_ms,
+        "planner_time_s": stats.time_s,
+        "simplification_time_s": float(stats.extra.get("simplification_time_s", math.nan)),
+        "iterations": stats.iterations,
+        "states": stats.states,
+        "collision_checks": stats.collision_checks,
+        "history": stats.history,
+    }
+
+
+def run_once(
+    scenario: Scenario,
+    planner_name: str,
+    *,
+    planner: Planner | None = None,
+    seed: int = 0,
+    repeats: int = 0,
+    budget_s: float | None = None,
+    pre_run: Sequence[PreRunHook] = (),
+    post_run: Sequence[PostRunHook] = (),
+) -> RunOutcome:
+    """Run one planner of a scenario with one seed: plan, check, time law, certificate.
+
+    Stages (planning, validation, time law) are timed under ``perf_counter``; with
+    ``repeats`` > 1 each runs once untimed, then ``repeats`` times timed. The planner's numba
+    kernels are compiled or loaded before planning, outside its budget.
+
+    Args:
+        scenario: the scenario.
+        planner_name: a ``[planners.NAME]`` of the scenario.
+        planner: the planner already built from that table (built here when None).
+        seed: the planning seed.
+        repeats: timed repetitions per stage (0 or 1: each stage runs once, timed once).
+        budget_s: planning budget [s]; the planner's own ``budget_s`` when None.
+        pre_run: hooks called before planning, in order.
+        post_run: hooks called after the run, in order, with its outcome.
+
+    Returns:
+        The outcome: the record, and the result or the error. A failure of the run (no
+        path, a rejected path, a colliding trajectory, an error the planner raised) is in
+        the outcome, not raised.
+
+    Raises:
+        ScenarioError: no such planner in the scenario, or a bad planner table (only when
+            ``planner`` is None: the run does not start).
+        MemoryError: the run ran out of memory.
+    """
+    if planner is None:
+        planner = build_planner(scenario, planner_name)
+    built = planner
+    budget = planner.budget_s if budget_s is None else budget_s
+    ident: dict[str, Any] = {
+        "scenario": scenario.name,
+        "planner": planner_name,
+        "kind": planner.kind,
+        "seed": seed,
+        "budget_s": budget,
+        "budget_checks": planner.budget.checks or 0,
+        "budget_iterations": planner.budget.iterations or 0,
+    }
+    warm_kernels([planner.kind])
+    for hook in pre_run:
+        hook(scenario, planner, seed)
+    times: dict[str, StageTime] = {}
+    try:
+        solution, times["planning"] = time_stage(
+            lambda: built.solve(scenario, budget_s=budget, seed=seed), repeats
+        )
+        path = solution.path
+        check: PathCheck
+        check, times["validation"] = time_stage(
+            lambda: check_path(scenario, planner_name, path), repeats
+        )
+        plan = PlanResult(planner_name, planner.kind, path, check, solution.stats)
+        meta = trajectory_meta(scenario, plan, planner)
+        trajectory, times["trajectory"] = time_stage(
+            lambda: trajectory_from_path(
+                scenario.arm, check.q, path.xy, meta, scenario_file=scenario.source
+            ),
+            repeats,
+        )
+        motion = certify_trajectory(scenario, planner_name, trajectory)
+    except MemoryError:
+        raise
+    except Exception as e:  # every failure of the run is its record
+        failure, detail, ended = _failure_of(e)
+        record = RunRecord(
+            **ident,
+            success=False,
+            failure=failure,
+            failure_detail=detail,
+            budget_ended=ended,
+        )
+        outcome = RunOutcome(record, None, e, planner)
+    else:
+        curve = getattr(planner, "curve", None)
+        arc = curve.arc_length() if curve is not None else math.nan
+        kappa = discrete_curvature(path.xy)
+        record = RunRecord(
+            **ident,
+            success=True,
+            **_planning_metrics(solution, times["planning"]),
+            arc_length_cm=arc,
+            joint_length_rad=polyline_length(check.q),
+            min_clearance_cm=motion.min_clearance_cm,
+            max_curvature_per_cm=kappa.max_per_cm,
+            curvature_sq_integral_per_cm=kappa.squared_integral_per_cm,
+            motion_time_s=trajectory.duration_s,
+        )
+        result = RunResult(
+            scenario=scenario,
+            plan=plan,
+            trajectory=trajectory,
+            arc_length_cm=arc,
+            polyline_length_cm=record.length_cm,
+            times=times,
+            motion=motion,
+            planner=planner,
+        )
+        outcome = RunOutcome(record, result, None, planner)
+    for post in post_run:
+        post(outcome)
+    return outcome
+
+
 def plan_scenario(
     scenario: Scenario,
     planner_name: str,
     *,
     repeats: int = 0,
-    workspace: WorkspaceMap | None = None,
     planner: Planner | None = None,
     budget_s: float | None = None,
     seed: int = 0,
 ) -> RunResult:
-    """Plan one scenario with one of its planners, check the path and time it.
-
-    Args:
-        scenario: the scenario.
-        planner_name: a ``[planners.NAME]`` of the scenario.
-        repeats: timed repetitions per stage (0 or 1: each stage runs once, timed once).
-        workspace: a workspace map already computed, to skip timing that stage.
-        planner: the planner already built from that table (built here when None).
-        budget_s: planning budget [s]; the planner's own ``budget_s`` when None.
-        seed: the planning seed.
+    """:func:`run_once`, raising a failure: the result of a run that must succeed.
 
     Raises:
         ScenarioError: no such planner in the scenario, or a bad planner table.
@@ -189,40 +482,6 @@ def plan_scenario(
         PlanningError: the path misses the start or the goal.
         TrajectoryCollides: the re-timed trajectory collides between or at its samples.
     """
-    if planner is None:
-        planner = build_planner(scenario, planner_name)
-    budget = planner.budget_s if budget_s is None else budget_s
-    built = planner
-    # numba's compilation (or cache load) is not planning: done here, outside the budget.
-    warm_kernels([planner.kind])
-    times: dict[str, StageTime] = {}
-    if workspace is None:
-        _, times["workspace"] = time_stage(lambda: analyse_workspace(scenario), repeats)
-    solution, times["planning"] = time_stage(
-        lambda: built.solve(scenario, budget_s=budget, seed=seed), repeats
-    )
-    path = solution.path
-    check, times["validation"] = time_stage(
-        lambda: check_path(scenario, planner_name, path), repeats
-    )
-    plan = PlanResult(planner_name, planner.kind, path, check, solution.stats)
-    meta = trajectory_meta(scenario, plan, planner)
-    trajectory, times["trajectory"] = time_stage(
-        lambda: trajectory_from_path(
-            scenario.arm, check.q, path.xy, meta, scenario_file=scenario.source
-        ),
-        repeats,
-    )
-    motion = certify_trajectory(scenario, planner_name, trajectory)
-    curve = getattr(planner, "curve", None)
-    arc = curve.arc_length() if curve is not None else float("nan")
-    return RunResult(
-        scenario=scenario,
-        plan=plan,
-        trajectory=trajectory,
-        arc_length_cm=arc,
-        polyline_length_cm=polyline_length(path.xy),
-        times=times,
-        motion=motion,
-        planner=planner,
-    )
+    return run_once(
+        scenario, planner_name, planner=planner, seed=seed, repeats=repeats, budget_s=budget_s
+    ).unwrap()

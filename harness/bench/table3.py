@@ -10,23 +10,24 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
-from harness.bench import figures
-from harness.bench.run import RunResult, StageTime, plan_scenario, time_stage
-from harness.core.atomic import output_path, write_atomic
+from harness.bench.run import RunOutcome, RunResult, StageTime, run_once, time_stage
+from harness.core.atomic import output_path, write_text_atomic
 from harness.core.kinematics import inverse_kinematics
+from harness.core.polyline import polyline_length
 from harness.core.scenario import Scenario
 from harness.core.workspace import WorkspaceMap, analyse_workspace
-from harness.sim.draw import save_figure
-from harness.sim.model import build_model
+from harness.sim.model import ArmModel, build_model
 from harness.sim.replay import DynamicReport, KinematicReport, dynamic_replay, kinematic_replay
-from harness.sim.video import render_videos
 from planners import build_planners
 from planners.curves.line import StraightLinePlanner
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["BenchmarkResult", "run_benchmark", "table3_planners", "write_results"]
 
@@ -101,6 +102,18 @@ def _row(
     return row
 
 
+def _replay(
+    arm_model: ArmModel, scenario: Scenario, result: BenchmarkResult, outcome: RunOutcome
+) -> None:
+    """Table 3's post-run hook: replay a run's trajectory in MuJoCo, kinematically (contacts
+    and clearances against the geometric analysis) and under physics."""
+    if outcome.result is None:
+        return
+    trajectory = outcome.result.trajectory
+    result.kinematic.append(kinematic_replay(arm_model, scenario, trajectory.q_rad))
+    result.dynamic.append(dynamic_replay(arm_model, trajectory))
+
+
 def run_benchmark(
     scenarios: Sequence[Scenario],
     *,
@@ -134,13 +147,10 @@ def run_benchmark(
                 continue
             if progress:
                 progress(f"{sc.name}: {name}")
-            run = plan_scenario(sc, name, repeats=repeats, workspace=wsmap, planner=planner)
-            kin = kinematic_replay(arm_model, sc, run.trajectory.q_rad)
-            dyn = dynamic_replay(arm_model, run.trajectory)
+            replay = partial(_replay, arm_model, sc, result)
+            run = run_once(sc, name, planner=planner, repeats=repeats, post_run=(replay,)).unwrap()
             result.runs.append(run)
-            result.kinematic.append(kin)
-            result.dynamic.append(dyn)
-            rows.append(_row(run, ws_time, kin, dyn))
+            rows.append(_row(run, ws_time, result.kinematic[-1], result.dynamic[-1]))
     result.table = _label_inputs(pd.DataFrame(rows))
     return result
 
@@ -197,7 +207,7 @@ def _reproduction_notes(table: pd.DataFrame, runs: Sequence[RunResult]) -> list[
         )
         curve = run.planner.curve  # type: ignore[union-attr]
         xy = curve.evaluate(np.linspace(0.0, 1.0, 101))
-        coarse = float(np.hypot(*np.diff(xy, axis=0).T).sum())
+        coarse = polyline_length(xy)
         lines.append(
             f"  A polyline through 101 samples (t step 0.01) measures {coarse:.4f} cm, which "
             "suggests the paper reported the length of such a sampled polyline."
@@ -340,10 +350,6 @@ def render_markdown(result: BenchmarkResult) -> str:
     return "\n".join(out)
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
-
-
 def write_results(
     result: BenchmarkResult,
     out_dir: Path,
@@ -361,13 +367,18 @@ def write_results(
     Returns:
         The paths written.
     """
+    from harness.bench import figures
+    from harness.sim.draw import save_figure
+    from harness.sim.video import render_videos
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    written: list[Path] = []
-    csv_path = output_path(out_dir, "table3.csv")
-    _write_text_atomic(csv_path, result.table.to_csv(index=False, float_format="%.6g"))
-    md_path = output_path(out_dir, "table3.md")
-    _write_text_atomic(md_path, render_markdown(result))
-    written += [csv_path, md_path]
+    written = [
+        write_text_atomic(
+            output_path(out_dir, "table3.csv"),
+            result.table.to_csv(index=False, float_format="%.6g"),
+        ),
+        write_text_atomic(output_path(out_dir, "table3.md"), render_markdown(result)),
+    ]
     for name, wsmap in result.maps.items():
         written.append(wsmap.save(output_path(out_dir, f"{name}_workspace.npz")))
     trajectories = []

@@ -7,7 +7,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["output_path", "write_atomic"]
+__all__ = ["output_path", "write_atomic", "write_text_atomic"]
 
 
 def write_atomic(path: Path, write: Callable[[str], object]) -> Path:
@@ -28,6 +28,11 @@ def write_atomic(path: Path, write: Callable[[str], object]) -> Path:
     finally:
         Path(tmp).unlink(missing_ok=True)
     return path
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` as UTF-8, whole or not at all (see :func:`write_atomic`)."""
+    return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def output_path(out_dir: Path, filename: str) -> Path:

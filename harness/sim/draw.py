@@ -5,6 +5,7 @@ Obstacles on an axes, the colour of each point class, and saving a figure as a P
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -12,7 +13,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
@@ -40,11 +40,17 @@ CLASS_COLOURS = {
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` as PNG to ``path`` through a temporary file and a rename, then close it."""
+    """Write ``fig`` as PNG to ``path`` through a temporary file and a rename, then close it.
+
+    A figure drawn through pyplot is closed there; one made with the object API (as
+    :mod:`harness.bench.figures` makes them) is not known to pyplot, which is then not loaded.
+    """
     try:
         return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
-        plt.close(fig)
+        pyplot = sys.modules.get("matplotlib.pyplot")
+        if pyplot is not None:
+            pyplot.close(fig)
 
 
 def draw_obstacles(ax: Axes, obstacles: Sequence[Obstacle]) -> None:

@@ -35,10 +35,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
 import pyarrow as pa  # type: ignore[import-untyped]
 import pyarrow.parquet as pq  # type: ignore[import-untyped]
 
+from harness.bench.progress import Progress
 from harness.core.atomic import write_atomic
 from harness.core.errors import HarnessError, ScenarioError
 from harness.core.scenario import Scenario
@@ -48,6 +48,7 @@ from harness.sweep.suite import Suite, generate_scenario, load_suite
 __all__ = [
     "COLUMNS",
     "Limits",
+    "Progress",
     "RunFn",
     "RunSpec",
     "SweepError",
@@ -203,84 +204,42 @@ class RunFailed(Exception):
         self.budget_ended = budget_ended
 
 
-def tip_curvature(xy: np.ndarray) -> tuple[float, float]:
-    """Discrete curvature of a tip polyline of shape (N, 2) [cm].
-
-    At each interior vertex the curvature is the turning angle over the mean length of the
-    two segments beside it.
-
-    Returns:
-        (largest curvature [1/cm], integral of squared curvature over length [1/cm]); both 0
-        for a straight path.
-    """
-    d = np.diff(np.asarray(xy, dtype=float), axis=0)
-    seg = np.hypot(d[:, 0], d[:, 1])
-    keep = seg > 1e-12
-    d, seg = d[keep], seg[keep]
-    if len(seg) < 2:
-        return 0.0, 0.0
-    turn = np.abs(
-        np.arctan2(
-            d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0], np.einsum("ij,ij->i", d[:-1], d[1:])
-        )
-    )
-    ds = 0.5 * (seg[:-1] + seg[1:])
-    kappa = turn / ds
-    return float(kappa.max()), float(np.sum(kappa**2 * ds))
-
-
 def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, Any]:
-    """The default run: plan, check every sample, time the path, certify the trajectory.
+    """The default run: :func:`harness.bench.run.run_once` (plan, check every sample, time the
+    path, certify the trajectory), as the outcome columns of its row.
 
     Returns:
         The outcome columns of a successful run.
 
     Raises:
-        RunFailed: no path, a rejected path, or a trajectory that collides, with the reason.
+        RunFailed: no path, a rejected path, a trajectory that collides or another planning
+            error, with its reason word (one of :data:`harness.bench.run.FAILURES`).
+        Exception: an error the planner raised, unchanged.
     """
-    from harness.bench.run import (
-        TrajectoryCollides,
-        certify_trajectory,
-        polyline_length,
-        trajectory_meta,
-    )
-    from harness.core.timelaw import trajectory_from_path
-    from planners import NoPath, PathRejected, PlanningError, PlanResult, build_planner, check_path
+    from harness.bench.run import run_once
 
-    planner = build_planner(scenario, planner_name)
-    try:
-        solution = planner.solve(scenario, budget_s=planner.budget_s, seed=seed)
-        path = solution.path
-        check = check_path(scenario, planner_name, path)
-        plan = PlanResult(planner_name, planner.kind, path, check, solution.stats)
-        meta = trajectory_meta(scenario, plan, planner)
-        trajectory = trajectory_from_path(scenario.arm, check.q, path.xy, meta)
-        motion = certify_trajectory(scenario, planner_name, trajectory)
-    except NoPath as e:
-        raise RunFailed(f"no_path_{e.reason}", str(e), budget_ended=e.budget_kind) from None
-    except PathRejected as e:
-        raise RunFailed("path_rejected", str(e)) from None
-    except TrajectoryCollides as e:
-        raise RunFailed("trajectory_collides", str(e)) from None
-    except PlanningError as e:
-        raise RunFailed("planning_error", str(e)) from None
-    stats = solution.stats
-    curve = getattr(planner, "curve", None)
-    kappa_max, smooth = tip_curvature(path.xy)
+    outcome = run_once(scenario, planner_name, seed=seed)
+    r = outcome.record
+    if not r.success:
+        # A verdict on the run is stored under its own word; any other error goes on to
+        # _outcome, which names it (a bad planner table, memory, a planner's bug).
+        if r.failure != "error":
+            raise RunFailed(r.failure, r.failure_detail, budget_ended=r.budget_ended)
+        outcome.unwrap()
     return {
-        "planner_kind": planner.kind,
+        "planner_kind": r.kind,
         "success": True,
-        "length_cm": polyline_length(path.xy),
-        "arc_length_cm": curve.arc_length() if curve is not None else math.nan,
-        "min_clearance_cm": motion.min_clearance_cm,
-        "max_curvature_per_cm": kappa_max,
-        "smoothness_per_cm": smooth,
-        "motion_time_s": trajectory.duration_s,
-        "planning_time_s": stats.time_s,
-        "simplification_time_s": float(stats.extra.get("simplification_time_s", math.nan)),
-        "iterations": stats.iterations,
-        "states": stats.states,
-        "collision_checks": stats.collision_checks,
+        "length_cm": r.length_cm,
+        "arc_length_cm": r.arc_length_cm,
+        "min_clearance_cm": r.min_clearance_cm,
+        "max_curvature_per_cm": r.max_curvature_per_cm,
+        "smoothness_per_cm": r.curvature_sq_integral_per_cm,
+        "motion_time_s": r.motion_time_s,
+        "planning_time_s": r.planner_time_s,
+        "simplification_time_s": r.simplification_time_s,
+        "iterations": r.iterations,
+        "states": r.states,
+        "collision_checks": r.collision_checks,
     }
 
 
@@ -649,60 +608,6 @@ def _stored_ids(sweep_dir: Path) -> set[str]:
 
 
 # -- the driver ------------------------------------------------------------------------------
-
-
-class Progress:
-    """A progress bar of runs done, failures and the estimated time left, on a stream."""
-
-    def __init__(self, total: int, stream: TextIO | None, *, already: int = 0) -> None:
-        self.total = total
-        self.done = already
-        self.failed = 0
-        self.already = already
-        self.stream = stream
-        self.start = time.monotonic()
-        self.tty = bool(stream is not None and stream.isatty())
-        self.last = -1.0
-
-    def text(self) -> str:
-        """The bar as one line of text."""
-        ran = self.done - self.already
-        elapsed = time.monotonic() - self.start
-        left = self.total - self.done
-        eta = "?" if ran <= 0 else _clock(elapsed / ran * left)
-        width = 28
-        filled = int(width * self.done / max(self.total, 1))
-        return (
-            f"[{'#' * filled}{'.' * (width - filled)}] {self.done:,}/{self.total:,} runs, "
-            f"{self.failed:,} failed, {ran / max(elapsed, 1e-9):.1f} runs/s, ETA {eta}"
-        )
-
-    def update(self, done: int, failed: int) -> None:
-        """Count ``done`` more runs, ``failed`` of them failed, and redraw."""
-        self.done += done
-        self.failed += failed
-        if self.stream is None:
-            return
-        now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r" + self.text())
-        elif now - self.last >= 5.0 or self.done == self.total:
-            self.stream.write(self.text() + "\n")
-        else:
-            return
-        self.last = now
-        self.stream.flush()
-
-    def close(self) -> None:
-        """End the bar's line."""
-        if self.stream is not None and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _clock(seconds: float) -> str:
-    s = round(seconds)
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,35 @@ def test_help_lists_the_commands() -> None:
         assert command in out
 
 
+#: What a curve plan must not load: numba and its compiler, OMPL, the optimisers, Dask,
+#: MuJoCo and pyplot (its figures are drawn with matplotlib's object API).
+HEAVY = ("numba", "llvmlite", "ompl", "mealpy", "opytimizer", "dask", "distributed", "mujoco")
+
+
+def test_a_curve_plan_loads_no_compiler_ompl_optimiser_dask_or_pyplot(tmp_path: Path) -> None:
+    # `python -m harness plan` itself, in a fresh process, on Case 1: its scenario names
+    # grid, OMPL and optimised planners too, whose libraries a Bezier plan must not load.
+    code = (
+        "import runpy, sys\n"
+        "sys.argv = ['harness', 'plan', 'scenarios/case1.toml', '--planner', 'bezier', "
+        f"'--out', {str(tmp_path)!r}]\n"
+        "try:\n"
+        "    runpy.run_module('harness', run_name='__main__', alter_sys=True)\n"
+        "except SystemExit as e:\n"
+        "    assert not e.code, e.code\n"
+        f"heavy = {HEAVY!r}\n"
+        "found = [m for m in sys.modules if m.split('.')[0] in heavy or m == 'matplotlib.pyplot']\n"
+        "print('loaded:', ','.join(sorted(found)))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert "case1/bezier: arc length" in done.stdout
+    assert done.stdout.splitlines()[-1] == "loaded: "
+    assert (tmp_path / "case1_bezier_path.png").is_file()
+    assert load_trajectory(tmp_path / "case1_bezier.npz").meta["planner"] == "bezier"
+
+
 def test_plan_writes_a_loadable_trajectory(tmp_path: Path, capsys) -> None:
     assert (
         main(["plan", str(SCENARIOS / "case2.toml"), "--planner", "bezier", "--out", str(tmp_path)])

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness.bench.planner_table import path_smoothness, run_planner_table, write_planner_table
+from harness.bench.planner_table import run_planner_table, write_planner_table
 from planners import NoPath, Planner, PlanStats, SampledPath, Solution, build_planner
 
 
@@ -39,15 +39,6 @@ class _Zigzag(Planner):
         return Solution(SampledPath(np.linspace(0, 1, len(xy)), xy), stats)
 
 
-def test_smoothness_of_a_circle_is_its_curvature() -> None:
-    t = np.linspace(0.0, np.pi / 2, 2001)
-    r = 5.0
-    kmax, ksq = path_smoothness(np.stack([r * np.cos(t), r * np.sin(t)], axis=1))
-    assert kmax == pytest.approx(1.0 / r, rel=1e-3)
-    assert ksq == pytest.approx((1.0 / r) ** 2 * r * np.pi / 2, rel=1e-3)
-    assert path_smoothness(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])) == (0.0, 0.0)
-
-
 def test_the_table_runs_any_planner_and_writes_its_files(case2, tmp_path) -> None:
     def planners_for(sc):  # type: ignore[no-untyped-def]
         return {
@@ -64,7 +55,8 @@ def test_the_table_runs_any_planner_and_writes_its_files(case2, tmp_path) -> Non
     assert rows["bezier"].paper_length_cm == case2.paper_results["bezier"].length_cm
     zig = rows["zigzag"]
     assert (zig.runs, zig.successes) == (5, 4) and zig.failures == "budget x1"
-    lengths = sorted(r.tip_length_cm for r in table.runs if r.planner == "zigzag" and r.success)
+    zigzags = [r.record for r in table.runs if r.record.planner == "zigzag"]
+    lengths = sorted(r.length_cm for r in zigzags if r.success)
     assert zig.tip_length_cm == pytest.approx(float(np.median(lengths)))
     assert all(r.min_clearance_cm > 0 for r in table.rows)
     conv = table.convergence["case2"]
@@ -85,17 +77,14 @@ def test_the_table_runs_any_planner_and_writes_its_files(case2, tmp_path) -> Non
 
 def test_seeds_run_in_worker_processes_give_the_same_records(case2) -> None:
     from harness.bench.planner_table import _one_run, _seeds_in_workers
-    from harness.core.workspace import analyse_workspace
 
     records = _seeds_in_workers(case2, "astar", 3, 2)
-    assert [r.seed for r in records] == [0, 1, 2]
-    here, _ = _one_run(
-        case2, "astar", build_planner(case2, "astar"), 0, 0, analyse_workspace(case2)
-    )
+    assert [r.record.seed for r in records] == [0, 1, 2]
+    here, _ = _one_run(case2, "astar", build_planner(case2, "astar"), 0, 0)
     for r in records:
-        assert r.success
-        assert r.tip_length_cm == here.tip_length_cm
-        assert r.collision_checks == here.collision_checks
+        assert r.record.success
+        assert r.record.length_cm == here.record.length_cm
+        assert r.record.collision_checks == here.record.collision_checks
 
 
 def test_planners_that_find_no_path_are_rows_with_their_reasons(edited_case, tmp_path) -> None:

@@ -21,12 +21,10 @@ from harness.cli import main
 from harness.sweep.engine import (
     VOLATILE,
     Limits,
-    Progress,
     RunSpec,
     read_runs,
     run_batch,
     run_sweep,
-    tip_curvature,
 )
 from tests.conftest import ROOT
 from tests.harness.sweep import sweep_faults
@@ -298,25 +296,6 @@ def test_resume_refuses_a_folder_of_another_suite_naming_both(reference, tmp_pat
     assert "'tiny'" in line and "'other'" in line and str(other) in line
     code = main(["sweep", str(_suite(tmp_path / "tiny.toml")), "--out", str(reference)])
     assert "already holds a sweep" in _refused(capsys, code)
-
-
-def test_the_progress_bar_shows_done_failures_and_time_left() -> None:
-    bar = Progress(10, None, already=2)
-    bar.update(3, 1)
-    text = bar.text()
-    assert "5/10 runs" in text and "1 failed" in text and "ETA 0:" in text
-
-
-def test_tip_curvature_of_a_sampled_circle_is_its_inverse_radius() -> None:
-    import numpy as np
-
-    r = 7.0
-    t = np.linspace(0.0, np.pi, 2001)
-    kmax, integral = tip_curvature(np.stack([r * np.cos(t), r * np.sin(t)], axis=1))
-    assert kmax == pytest.approx(1.0 / r, rel=1e-4)
-    # The integral of k^2 over the arc length pi r is pi / r.
-    assert integral == pytest.approx(np.pi / r, rel=1e-3)
-    assert tip_curvature(np.array([[0.0, 0.0], [1.0, 1.0], [3.0, 3.0]])) == (0.0, 0.0)
 
 
 @pytest.mark.parametrize(
