@@ -64,7 +64,7 @@ def _draw_class_map(ax: Axes, wsmap: WorkspaceMap, alpha: float | None = None) -
 def _weight_curves(
     ax: Axes, points: np.ndarray, index: int, degree: int, knots: np.ndarray
 ) -> None:
-    from planners.curves._rational import RationalCurve
+    from planners.curves import RationalCurve
 
     ax.plot(*points.T, "o--", color="grey", lw=1, label="control polygon")
     for w in WEIGHTS:
@@ -82,7 +82,7 @@ def _weight_curves(
 
 def bezier_weight_figure() -> Figure:
     """Figure 3: the weight w1 of a quadratic rational Bezier curve from 0 to 5."""
-    from planners.curves._rational import bezier_knots
+    from planners.curves import bezier_knots
 
     fig = _figure((6, 4.5))
     ax = fig.subplots()
@@ -95,7 +95,7 @@ def bezier_weight_figure() -> Figure:
 
 def nurbs_weight_figure() -> Figure:
     """Figure 5: the weight w2 of a quadratic NURBS (5 points, k = 3) from 0 to 5."""
-    from planners.curves._rational import open_uniform_knots
+    from planners.curves import open_uniform_knots
 
     fig = _figure((6, 5))
     ax = fig.subplots()

@@ -28,7 +28,7 @@ from harness.core.errors import HarnessError
 from harness.core.scenario import Scenario
 from harness.core.workspace import WorkspaceMap, analyse_workspace
 from planners import NoPath, PathRejected, Planner, build_planners
-from planners.grid.shortest import ShortestPlanner, shortest_path
+from planners.grid import ShortestPlanner, shortest_path
 
 __all__ = [
     "PlannerRow",

@@ -24,7 +24,7 @@ from harness.core.workspace import WorkspaceMap, analyse_workspace
 from harness.sim.model import ArmModel, build_model
 from harness.sim.replay import DynamicReport, KinematicReport, dynamic_replay, kinematic_replay
 from planners import build_planners
-from planners.curves.line import StraightLinePlanner
+from planners.curves import StraightLinePlanner
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

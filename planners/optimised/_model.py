@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import BSpline
 
-from planners.curves._rational import RationalCurve, bezier_knots, open_uniform_knots
+from planners.curves import RationalCurve, bezier_knots, open_uniform_knots
 
 __all__ = ["CurveJets", "CurveModel", "Quadrature"]
 
