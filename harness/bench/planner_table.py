@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from harness.bench.metrics import extra_metrics
 from harness.bench.run import RunOutcome, RunRecord, RunResult, TrajectoryCollides, run_once
 from harness.core.atomic import output_path, write_text_atomic
 from harness.core.errors import HarnessError
@@ -34,6 +35,7 @@ __all__ = [
     "PlannerRow",
     "PlannerRun",
     "PlannerTable",
+    "run_columns",
     "run_planner_table",
     "write_planner_table",
 ]
@@ -56,7 +58,8 @@ class PlannerRun:
     reason: str = ""
 
 
-#: The columns of ``planner_runs.csv``, one a run: record fields, two of them renamed.
+#: The columns of ``planner_runs.csv`` before the registered metrics that are not fields of
+#: the record: record fields, two of them renamed.
 RUN_COLUMNS = (
     *("case", "planner", "kind", "seed", "success", "reason"),
     *("plan_time_ms", "plan_time_p25_ms", "plan_time_p75_ms", "tip_length_cm"),
@@ -67,13 +70,19 @@ RUN_COLUMNS = (
 _RECORD_FIELD = {"case": "scenario", "tip_length_cm": "length_cm"}
 
 
-def _run_row(run: PlannerRun) -> dict[str, object]:
+def run_columns() -> tuple[str, ...]:
+    """The columns of ``planner_runs.csv``, one a run: :data:`RUN_COLUMNS`, then each
+    registered metric that is not a field of the record
+    (:func:`harness.bench.metrics.extra_metrics`) under its name."""
+    return (*RUN_COLUMNS, *(m.name for m in extra_metrics()))
+
+
+def _run_row(run: PlannerRun, columns: Sequence[str]) -> dict[str, object]:
     """A run's row of ``planner_runs.csv``."""
+    record = run.record
+    cells: Mapping[str, object] = {"reason": run.reason, **record.metrics}
     return {
-        column: run.reason
-        if column == "reason"
-        else getattr(run.record, _RECORD_FIELD.get(column, column))
-        for column in RUN_COLUMNS
+        c: cells[c] if c in cells else getattr(record, _RECORD_FIELD.get(c, c)) for c in columns
     }
 
 
@@ -474,7 +483,8 @@ def write_planner_table(
 
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = pd.DataFrame([asdict(r) for r in table.rows])
-    runs = pd.DataFrame([_run_row(r) for r in table.runs], columns=list(RUN_COLUMNS))
+    columns = run_columns()
+    runs = pd.DataFrame([_run_row(r, columns) for r in table.runs], columns=list(columns))
     written = [
         write_text_atomic(out_dir / "planners.csv", rows.to_csv(index=False, float_format="%.6g")),
         write_text_atomic(

@@ -5,8 +5,9 @@
 sweep's run (:func:`harness.sweep.engine.run_planner`). It plans (outside the budget, numba's
 kernels are compiled or loaded first), checks every sample, applies the time law and
 certifies the written trajectory between its samples too, and returns a
-:class:`RunOutcome`: a flat :class:`RunRecord` of the run's metrics, and the
-:class:`RunResult` when the run succeeded.
+:class:`RunOutcome`: a flat :class:`RunRecord` of the run's metrics (the planner's
+statistics, the stage times, and every quality metric registered in
+:data:`harness.bench.metrics.METRICS`), and the :class:`RunResult` when the run succeeded.
 
 A failed run is not an exception: its record names one word of :data:`FAILURES` and keeps
 the exception, so that each caller chooses what a failure does (the command line and
@@ -20,14 +21,16 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 import numpy as np
 
+from harness.bench.metrics import RunRecord, record_metrics
+from harness.bench.result import RunResult, StageTime
 from harness.core.certificate import MotionCertificate, certify_joint_path
 from harness.core.errors import HarnessError
-from harness.core.polyline import discrete_curvature, polyline_length
+from harness.core.polyline import polyline_length
 from harness.core.scenario import Scenario
 from harness.core.timelaw import trajectory_from_path
 from harness.core.trajectory import Trajectory
@@ -84,23 +87,6 @@ ERROR_DETAIL_CHARS = 500
 T = TypeVar("T")
 
 
-@dataclass(frozen=True)
-class StageTime:
-    """Wall-clock time of one stage over repeated runs.
-
-    Attributes:
-        median_ms: median [ms].
-        p25_ms: 25th percentile [ms].
-        p75_ms: 75th percentile [ms].
-        repeats: number of timed runs.
-    """
-
-    median_ms: float
-    p25_ms: float
-    p75_ms: float
-    repeats: int
-
-
 def time_stage(fn: Callable[[], T], repeats: int) -> tuple[T, StageTime]:
     """Time ``fn`` under ``perf_counter``: once when ``repeats`` <= 1, else after a warm-up run."""
     samples = []
@@ -116,42 +102,6 @@ def time_stage(fn: Callable[[], T], repeats: int) -> tuple[T, StageTime]:
         samples.append((time.perf_counter() - t0) * 1e3)
     p25, med, p75 = np.percentile(samples, [25, 50, 75])
     return result, StageTime(float(med), float(p25), float(p75), repeats)
-
-
-@dataclass(frozen=True)
-class RunResult:
-    """Everything one scenario-planner run produces.
-
-    Attributes:
-        scenario: the scenario.
-        plan: the checked path.
-        trajectory: the timed trajectory.
-        arc_length_cm: true arc length of the planned curve [cm], or NaN for a polyline planner.
-        polyline_length_cm: length of the polyline through the path samples [cm].
-        times: stage name ("planning", "validation", "trajectory") to timing.
-        motion: the continuous certificate of the re-timed trajectory, samples and between;
-            its ``min_clearance_cm`` is the clearance that is reported.
-        planner: the planner that ran, built from the scenario's table.
-    """
-
-    scenario: Scenario
-    plan: PlanResult
-    trajectory: Trajectory
-    arc_length_cm: float
-    polyline_length_cm: float
-    times: dict[str, StageTime]
-    motion: MotionCertificate
-    planner: Planner | None = None
-
-    @property
-    def stats(self) -> PlanStats:
-        """The statistics of the planning run whose path was kept."""
-        return self.plan.stats
-
-    @property
-    def min_clearance_cm(self) -> float:
-        """Certified smallest clearance of the written trajectory, between samples too [cm]."""
-        return self.motion.min_clearance_cm
 
 
 class TrajectoryCollides(HarnessError):
@@ -207,76 +157,6 @@ def trajectory_meta(
         "configuration": scenario.arm.elbow.value,
         "units": {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"},
     }
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    """The metrics of one run, flat (one row of a table, as OMPL's benchmark log keeps one).
-
-    Attributes:
-        scenario: scenario name.
-        planner: planner name in the scenario.
-        kind: planner kind.
-        seed: planning seed.
-        success: whether a path was found, checked, timed and certified.
-        failure: "" on success, else one word of :data:`FAILURES`.
-        failure_detail: "" on success, else one sentence (the error's message).
-        budget_ended: for ``no_path_budget``, which budget ended the run ("time" or
-            "work"); else "".
-        budget_s: the wall-clock planning budget the run had [s].
-        budget_checks: its work budget in pose validity checks, 0 if none.
-        budget_iterations: its work budget in planner iterations, 0 if none.
-        iterations: the planner's iterations.
-        states: states in its graph or tree.
-        collision_checks: validity checks it made.
-        samples: samples of the planned path.
-        plan_time_ms: wall-clock time of ``Planner.solve`` (the median over repeats) [ms].
-        plan_time_p25_ms: its 25th percentile over repeats (the median for one run) [ms].
-        plan_time_p75_ms: its 75th percentile [ms].
-        planner_time_s: the planning time the planner itself reports [s].
-        simplification_time_s: path simplification time the planner reports [s], else NaN.
-        history: (time [s], best length [cm]) pairs of an anytime planner.
-        length_cm: length of the polyline through the path's tip samples [cm].
-        arc_length_cm: true arc length of a curve planner's curve [cm], else NaN.
-        joint_length_rad: length of the joint path, Euclidean in (theta1, theta2) [rad].
-        min_clearance_cm: certified smallest clearance of the written trajectory, between
-            samples too [cm].
-        max_curvature_per_cm: largest discrete curvature of the tip path [1/cm].
-        curvature_sq_integral_per_cm: integral of curvature squared along it [1/cm].
-        motion_time_s: duration of the time-optimal trajectory [s].
-
-    A failed run's metrics are NaN (0 for a count), whichever stage it failed at, as a
-    table of runs counts only successful runs' figures.
-    """
-
-    scenario: str
-    planner: str
-    kind: str
-    seed: int
-    success: bool
-    failure: str = ""
-    failure_detail: str = ""
-    budget_ended: str = ""
-    budget_s: float = math.nan
-    budget_checks: int = 0
-    budget_iterations: int = 0
-    iterations: int = 0
-    states: int = 0
-    collision_checks: int = 0
-    samples: int = 0
-    plan_time_ms: float = math.nan
-    plan_time_p25_ms: float = math.nan
-    plan_time_p75_ms: float = math.nan
-    planner_time_s: float = math.nan
-    simplification_time_s: float = math.nan
-    history: tuple[tuple[float, float], ...] = field(default=(), repr=False)
-    length_cm: float = math.nan
-    arc_length_cm: float = math.nan
-    joint_length_rad: float = math.nan
-    min_clearance_cm: float = math.nan
-    max_curvature_per_cm: float = math.nan
-    curvature_sq_integral_per_cm: float = math.nan
-    motion_time_s: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -336,7 +216,6 @@ def _planning_metrics(solution: Solution, timing: StageTime) -> dict[str, Any]:
     stats: PlanStats = solution.stats
     return {
         "samples": len(solution.path.xy),
-        "length_cm": polyline_length(solution.path.xy),
         "plan_time_ms": timing.median_ms,
         "plan_time_p25_ms": timing.p25_ms,
         "plan_time_p75_ms": timing.p75_ms,
@@ -431,32 +310,26 @@ def run_once(
             failure=failure,
             failure_detail=detail,
             budget_ended=ended,
+            **record_metrics(None),
         )
         outcome = RunOutcome(record, None, e, planner)
     else:
         curve = getattr(planner, "curve", None)
-        arc = curve.arc_length() if curve is not None else math.nan
-        kappa = discrete_curvature(path.xy)
-        record = RunRecord(
-            **ident,
-            success=True,
-            **_planning_metrics(solution, times["planning"]),
-            arc_length_cm=arc,
-            joint_length_rad=polyline_length(check.q),
-            min_clearance_cm=motion.min_clearance_cm,
-            max_curvature_per_cm=kappa.max_per_cm,
-            curvature_sq_integral_per_cm=kappa.squared_integral_per_cm,
-            motion_time_s=trajectory.duration_s,
-        )
         result = RunResult(
             scenario=scenario,
             plan=plan,
             trajectory=trajectory,
-            arc_length_cm=arc,
-            polyline_length_cm=record.length_cm,
+            arc_length_cm=curve.arc_length() if curve is not None else math.nan,
+            polyline_length_cm=polyline_length(path.xy),
             times=times,
             motion=motion,
             planner=planner,
+        )
+        record = RunRecord(
+            **ident,
+            success=True,
+            **_planning_metrics(solution, times["planning"]),
+            **record_metrics(result),
         )
         outcome = RunOutcome(record, result, None, planner)
     for post in post_run:

@@ -67,7 +67,8 @@ MAX_BATCH = 64
 
 def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, Any]:
     """The default run: :func:`harness.bench.run.run_once` (plan, check every sample, time the
-    path, certify the trajectory), as the outcome columns of its row.
+    path, certify the trajectory), as the outcome columns of its row: the record's own
+    metrics under the sweep's names, and every other registered metric under its own.
 
     Returns:
         The outcome columns of a successful run.
@@ -96,6 +97,7 @@ def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, A
         "max_curvature_per_cm": r.max_curvature_per_cm,
         "smoothness_per_cm": r.curvature_sq_integral_per_cm,
         "motion_time_s": r.motion_time_s,
+        **r.metrics,
         "planning_time_s": r.planner_time_s,
         "simplification_time_s": r.simplification_time_s,
         "iterations": r.iterations,

@@ -444,7 +444,7 @@ def reference_check(
     reference run is not checked against itself, but it is against the scenario file.
 
     Args:
-        rows: sweep rows (:data:`harness.sweep.storage.COLUMNS`); a missing column counts as empty.
+        rows: sweep rows (:func:`harness.sweep.storage.columns`); a missing column counts as empty.
         reasons: per scene, the scenario file's no-path reason; None where the file holds no
             verdict (the generator ran no reference), which skips the scenario-file check of
             that scene's "no path". A scene not given: ``"path_exists = false"``.

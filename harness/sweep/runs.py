@@ -5,7 +5,7 @@ A run is one planner of one scenario with one seed (:class:`RunSpec`). Whatever 
 turns either, or any other exception, into the columns of a finished run, and
 :func:`base_row` gives the columns known before it starts: the scenario's family
 parameters, the planner's table, where and with what software it runs. The column set is
-:data:`harness.sweep.storage.COLUMNS`.
+:func:`harness.sweep.storage.columns`.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ class Limits:
 
 
 #: What runs one planner on one scenario with one seed and returns its outcome columns
-#: (a subset of :data:`harness.sweep.storage.COLUMNS`). Raising is a failed run; must be
+#: (a subset of :func:`harness.sweep.storage.columns`). Raising is a failed run; must be
 #: importable on the workers.
 RunFn = Callable[[Scenario, str, int], dict[str, Any]]
 

@@ -4,7 +4,7 @@ A sweep folder holds ``sweep.json`` (which suite it runs), ``scenarios/NAME.toml
 ``runs/part-*.parquet``: each finished batch is one part, written under a temporary name,
 flushed to disk and renamed, so a sweep killed at any point keeps every finished run. When
 every run is stored, ``runs.parquet`` holds them all. :func:`read_runs` gives the table, one
-row a run (:data:`COLUMNS`); :func:`stored_ids` what ``--resume`` need not run again.
+row a run (:func:`columns`); :func:`stored_ids` what ``--resume`` need not run again.
 """
 
 from __future__ import annotations
@@ -19,18 +19,19 @@ from typing import Any
 import pyarrow as pa  # type: ignore[import-untyped]
 import pyarrow.parquet as pq  # type: ignore[import-untyped]
 
+from harness.bench.metrics import extra_metrics
 from harness.core.atomic import write_atomic
 from harness.sweep.runs import SweepError
 from harness.sweep.suite import Suite
 
 __all__ = [
-    "COLUMNS",
     "MANIFEST",
-    "SCHEMA",
     "VOLATILE",
     "check_folder",
+    "columns",
     "part_name",
     "read_runs",
+    "schema",
     "stored_ids",
     "write_all_runs",
     "write_manifest",
@@ -41,8 +42,11 @@ __all__ = [
 MANIFEST = "sweep.json"
 SWEEP_FORMAT = 1
 
-#: One row per run: column name, Arrow type, meaning (units in the name).
-COLUMNS: tuple[tuple[str, pa.DataType, str], ...] = (
+#: A column: its name, Arrow type and meaning (units in the name).
+Column = tuple[str, pa.DataType, str]
+
+#: The columns of every sweep; :func:`columns` adds the registered metrics after them.
+_COLUMNS: tuple[Column, ...] = (
     ("run_id", pa.string(), "scenario/planner/seed"),
     ("suite", pa.string(), "suite name"),
     ("scenario", pa.string(), "scenario name"),
@@ -86,7 +90,26 @@ COLUMNS: tuple[tuple[str, pa.DataType, str], ...] = (
     ("versions", pa.string(), "software versions, JSON"),
     ("finished_utc", pa.string(), "when the run ended, ISO 8601"),
 )
-SCHEMA = pa.schema([(name, typ) for name, typ, _ in COLUMNS])
+
+
+def columns() -> tuple[Column, ...]:
+    """One row per run: column name, Arrow type, meaning (units in the name).
+
+    Last come the registered metrics that are not fields of the run record
+    (:func:`harness.bench.metrics.extra_metrics`), each under its name, float64 or int64 by
+    its type, with its meaning.
+    """
+    added = tuple(
+        (m.name, pa.int64() if m.dtype is int else pa.float64(), m.meaning) for m in extra_metrics()
+    )
+    return (*_COLUMNS, *added)
+
+
+def schema() -> pa.Schema:
+    """The Arrow schema of a sweep's rows: :func:`columns` without their meanings."""
+    return pa.schema([(name, typ) for name, typ, _ in columns()])
+
+
 #: Columns that depend on when and where a run ran, not on what it computed.
 VOLATILE = (
     "planning_time_s",
@@ -98,8 +121,6 @@ VOLATILE = (
     "versions",
     "finished_utc",
 )
-_INT_COLUMNS = {n for n, t, _ in COLUMNS if pa.types.is_integer(t)}
-_FLOAT_COLUMNS = {n for n, t, _ in COLUMNS if pa.types.is_floating(t)}
 
 
 def write_text(path: Path, text: str) -> Path:
@@ -158,19 +179,21 @@ def write_manifest(out: Path, suite: Suite) -> None:
         write_text(out / MANIFEST, json.dumps(_manifest(suite), indent=2) + "\n")
 
 
+def _empty(typ: pa.DataType) -> Any:
+    """What a column of type ``typ`` holds where a row has no value: NaN, 0, False or ""."""
+    if pa.types.is_floating(typ):
+        return math.nan
+    if pa.types.is_integer(typ):
+        return 0
+    return False if pa.types.is_boolean(typ) else ""
+
+
 def _table(rows: Sequence[Mapping[str, Any]]) -> pa.Table:
-    cols: dict[str, list[Any]] = {name: [] for name, _, _ in COLUMNS}
-    for row in rows:
-        for name in cols:
-            v = row.get(name)
-            if v is None:
-                v = math.nan if name in _FLOAT_COLUMNS else (0 if name in _INT_COLUMNS else None)
-                if name in ("success", "path_exists"):
-                    v = False
-                elif v is None:
-                    v = ""
-            cols[name].append(v)
-    return pa.table(cols, schema=SCHEMA)
+    cols: dict[str, list[Any]] = {}
+    for name, typ, _ in columns():
+        empty = _empty(typ)
+        cols[name] = [empty if row.get(name) is None else row[name] for row in rows]
+    return pa.table(cols, schema=schema())
 
 
 def part_name(stamp: str, batch: int) -> str:
@@ -207,9 +230,10 @@ def read_runs(sweep_dir: str | Path) -> pa.Table:
     if not (Path(sweep_dir) / MANIFEST).is_file():
         raise SweepError(f"{sweep_dir}: holds no sweep (no {MANIFEST})")
     parts = sorted(runs_dir.glob("part-*.parquet"))
+    stored = schema()
     if not parts:
-        return SCHEMA.empty_table()
-    table = pa.concat_tables([pq.read_table(p, schema=SCHEMA) for p in parts])
+        return stored.empty_table()
+    table = pa.concat_tables([pq.read_table(p, schema=stored) for p in parts])
     return table.sort_by("run_id")
 
 

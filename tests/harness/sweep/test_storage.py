@@ -9,11 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from harness.bench.metrics import METRICS
 from harness.sweep.runs import SweepError
 from harness.sweep.storage import (
-    COLUMNS,
     MANIFEST,
     check_folder,
+    columns,
     read_runs,
     stored_ids,
     write_manifest,
@@ -38,7 +39,7 @@ def test_rows_come_back_sorted_with_every_column_and_the_missing_ones_empty(tmp_
     write_part(out / "runs", "part-a.parquet", [{"run_id": "a/line/1", "length_cm": 3.5}])
     rows = read_runs(out).to_pylist()
     assert [r["run_id"] for r in rows] == ["a/line/1", "z/line/0"]
-    assert list(rows[0]) == [name for name, _, _ in COLUMNS]
+    assert list(rows[0]) == [name for name, _, _ in columns()]
     first, last = rows
     assert first["length_cm"] == 3.5 and math.isnan(last["length_cm"])
     assert last["success"] is True and first["success"] is False
@@ -86,3 +87,35 @@ def test_only_a_new_or_empty_folder_or_a_resume_of_the_same_suite_is_accepted(tm
         check_folder(out, _suite("other"), resume=True)
     with pytest.raises(SweepError, match="holds a sweep of suite 's'"):
         check_folder(out, _suite(digest="cd" * 32), resume=True)
+
+
+#: The columns of every sweep stored so far, in order, with their Arrow types.
+STORED = (
+    *(("run_id", "string"), ("suite", "string"), ("scenario", "string")),
+    *(("scenario_sha256", "string"), ("family", "string"), ("family_index", "int64")),
+    *(("obstacle_count", "int64"), ("clutter", "double"), ("shapes", "string")),
+    *(("link_radius_cm", "double"), ("elbow", "string"), ("path_exists", "bool")),
+    *(("reference_length_cm", "double"), ("planner", "string"), ("planner_kind", "string")),
+    *(("planner_options", "string"), ("budget_s", "double"), ("budget_checks", "int64")),
+    *(("budget_iterations", "int64"), ("seed", "int64"), ("success", "bool")),
+    *(("failure_reason", "string"), ("failure_detail", "string"), ("budget_ended", "string")),
+    *(("length_cm", "double"), ("arc_length_cm", "double"), ("gap_pct", "double")),
+    *(("min_clearance_cm", "double"), ("max_curvature_per_cm", "double")),
+    *(("smoothness_per_cm", "double"), ("motion_time_s", "double")),
+    *(("planning_time_s", "double"), ("simplification_time_s", "double")),
+    *(("iterations", "int64"), ("states", "int64"), ("collision_checks", "int64")),
+    *(("run_time_s", "double"), ("worker", "string"), ("host", "string")),
+    *(("machine", "string"), ("versions", "string"), ("finished_utc", "string")),
+)
+
+
+def test_the_columns_are_those_of_every_stored_sweep_and_the_metrics_in_their_order() -> None:
+    assert [(name, str(typ)) for name, typ, _ in columns()] == list(STORED)
+    # The quality columns are the registered metrics in the registry's order, under the
+    # sweep's names (it calls the integral of curvature squared smoothness_per_cm and keeps
+    # no joint length), with the gap to the reference after the arc length.
+    names = [name for name, _ in STORED]
+    quality = names[names.index("budget_ended") + 1 : names.index("planning_time_s")]
+    sweep_name = {"curvature_sq_integral_per_cm": "smoothness_per_cm"}
+    metrics = [sweep_name.get(m.name, m.name) for m in METRICS if m.name != "joint_length_rad"]
+    assert quality == [*metrics[:2], "gap_pct", *metrics[2:]]
