@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from harness.core.kinematics import Arm, forward_kinematics
+from harness.core.spline import NotAKnotSpline
 from harness.core.trajectory import Trajectory
 
 __all__ = [
@@ -87,7 +87,7 @@ class _PiecewiseSpline:
         self.s = s
         self.bounds = np.concatenate([[0], corners, [s.size - 1]]).astype(int)
         self.pieces = [
-            CubicSpline(s[a : b + 1], q[a : b + 1], axis=0)
+            NotAKnotSpline(s[a : b + 1], q[a : b + 1])
             for a, b in zip(self.bounds[:-1], self.bounds[1:], strict=True)
         ]
 
