@@ -240,7 +240,7 @@ def joints_figure(run: RunResult) -> Figure:
     traj = run.trajectory
     fig = _figure((7, 5))
     axes = fig.subplots(2, 1, sharex=True)
-    for j, (ax, name) in enumerate(zip(axes, (r"$\theta_1$", r"$\theta_2$"), strict=True)):
+    for j, (ax, name) in enumerate(zip(axes, ("θ₁", "θ₂"), strict=True)):
         ax.plot(traj.time_s, np.degrees(traj.q_rad[:, j]))
         ax.set_ylabel(f"{name} [deg]")
         ax.grid(alpha=0.3)
