@@ -57,3 +57,25 @@ def test_free_space_compiled_100k(benchmark, scenario) -> None:
 def test_free_space_numpy_100k(benchmark, scenario) -> None:
     benchmark.extra_info["points"] = len(POINTS)
     benchmark(classify_points, scenario, POINTS)
+
+
+SEGMENT_STARTS = POINTS[:2_000]
+SEGMENT_ENDS = SEGMENT_STARTS + np.random.default_rng(1).normal(scale=2.0, size=(2_000, 2))
+
+
+def test_free_space_segments_compiled_2k(benchmark, scenario) -> None:
+    # The grid planners' line-of-sight test: 2,000 short segments sampled every 0.05 cm.
+    space = FreeSpace(scenario, 0.01)
+    space.segments_free(SEGMENT_STARTS[:2], SEGMENT_ENDS[:2], 0.05)
+    benchmark.extra_info["segments"] = len(SEGMENT_STARTS)
+    benchmark(space.segments_free, SEGMENT_STARTS, SEGMENT_ENDS, 0.05)
+
+
+def test_free_space_bisect_compiled_2k(benchmark, scenario) -> None:
+    # The taut string's boundary search: 2,000 rays, 20 halvings each.
+    space = FreeSpace(scenario, 0.01)
+    base, direction = SEGMENT_STARTS, SEGMENT_ENDS - SEGMENT_STARTS
+    lo, hi = np.zeros(len(base)), np.ones(len(base))
+    space.bisect(base[:2], direction[:2], lo[:2], hi[:2], 2)
+    benchmark.extra_info["rays"] = len(base)
+    benchmark(space.bisect, base, direction, lo, hi, 20)

@@ -78,7 +78,7 @@ def test_batch_1m_poses_fastcheck(benchmark, scenario, space: str, capsys) -> No
     ok = benchmark(check, poses)
     assert 0 < ok.sum() < BATCH
     rate = BATCH / benchmark.stats.stats.median / 1e6
-    _report(capsys, f"fastcheck {space} batch: {rate:.1f} million poses/s")
+    _report(capsys, f"compiled checker {space} batch: {rate:.1f} million poses/s")
 
 
 @pytest.mark.parametrize("space", ["tip", "joint"])
@@ -141,7 +141,7 @@ def test_shortest_against_bit_star_to_the_same_length(benchmark, case_name: str,
     runs = [_bit_star_times(scenario, targets, s) for s in range(BIT_STAR_SEEDS)]
     lines = [
         f"{case_name}: shortest {ref_len:.4f} cm, median {shortest_s * 1e3:.1f} ms (15 runs); "
-        f"BIT* in tip space on fastcheck, 0.1 cm motion steps, median of {BIT_STAR_SEEDS} "
+        f"BIT* in tip space on the checker, 0.1 cm motion steps, median of {BIT_STAR_SEEDS} "
         f"seeds, inf = not within {BIT_STAR_LADDER_S[-1]:g} s:"
     ]
     for k, (label, target) in enumerate(

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.collision import clearance
+from harness.core.collision import clearance, keeps_margin
 from harness.core.kinematics import forward_kinematics
 from harness.core.workspace import PointClass, classify_points
 from planners.errors import PathRejected, PlanningError
@@ -56,7 +56,7 @@ def _check_joint_path(scenario: Scenario, planner: str, path: SampledPath) -> Pa
         return PathCheck(q=q, min_clearance_cm=math.inf, clearance_by_obstacle_cm=np.zeros(0))
     c = clearance(arm, scenario.obstacles, q)
     worst = np.argmin(c, axis=1)
-    hit = np.flatnonzero(c[np.arange(len(q)), worst] <= 0.0)
+    hit = np.flatnonzero(~keeps_margin(c[np.arange(len(q)), worst], 0.0))
     if hit.size:
         i = int(hit[0])
         raise PathRejected(planner, i, path.xy[i], PointClass.COLLISION, int(worst[i]))

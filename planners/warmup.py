@@ -9,15 +9,17 @@ same wrappers the planners call, so that the specialisations made are exactly th
 production ones (``tests/planners/test_warmup.py`` checks that a real plan after the warm-up
 compiles nothing more).
 
-The kernels come in groups, warmed on demand:
+Every collision kernel is :mod:`harness.core.checker`'s; they come in groups, warmed on
+demand:
 
-- ``"grid"``: the tip free-space and taut-string kernels of ``planners/grid`` and the serial
-  link-clearance batch its proof of disconnection uses (the grid planners, and the optimised
-  curves, which start from the ``shortest`` path);
-- ``"pose"``: the per-pose validity kernels of :mod:`harness.core.checker` (the OMPL callbacks);
-- ``"batch"``: the batch methods of :class:`harness.core.checker.FastChecker` (benchmarks and
-  tests; no planner calls them). Two of them run in parallel threads, so a process that
-  forks afterwards (a sweep worker) should not warm this group.
+- ``"grid"``: the checker's serial tip tests (points, segments, rays) behind
+  ``planners.grid``'s free space, the serial link-clearance batch its proof of disconnection
+  uses, and the taut-string kernel (the grid planners, and the optimised curves, which start
+  from the ``shortest`` path);
+- ``"pose"``: the checker's per-pose validity kernels (the OMPL callbacks);
+- ``"batch"``: the other batch methods of :class:`harness.core.checker.FastChecker`
+  (benchmarks and tests; no planner calls them). Two of them run in parallel threads, so a
+  process that forks afterwards (a sweep worker) should not warm this group.
 
 A curve planner needs no group, and warming for it imports no kernel module. (The planner
 registry imports every planner module, numba among them, as soon as any planner is built.)
@@ -136,7 +138,7 @@ def _warm_grid() -> None:
     from planners.grid._freespace import FreeSpace
     from planners.grid._taut import _upper_hull
 
-    # Through FreeSpace, as the planners call the kernels: the same dtypes and layouts.
+    # Through FreeSpace, as the planners call the checker: the same dtypes and layouts.
     space = FreeSpace(_tiny_scene(), margin_cm=0.0)
     a = np.array([[40.0, 10.0]])
     b = np.array([[10.0, 40.0]])

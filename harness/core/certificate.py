@@ -9,21 +9,32 @@ most that displacement. So with clearances ``c_a`` and ``c_b`` at the two ends a
 ``(c_a + c_b - D) / 2``. Steps whose bound is too low are split at their middle until the
 bound holds (certified), a pose in between collides (refuted), or the split depth runs out
 (not certified, reported as a failure: the certificate is conservative).
+
+"Keeps the margin" is the margin rule of :mod:`harness.core.collision`, the same function the
+classifier and the compiled checker apply: a clearance > 0 and >= the margin. The
+certificate measures clearances with the numpy geometry (:func:`link_clearance`), which the
+compiled checker equals (tested), so that a curve planner's run never imports numba.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.collision import link_clearance
+from harness.core.collision import keeps_margin, link_clearance
 from harness.core.geometry import Obstacle
 from harness.core.kinematics import Arm
 
-__all__ = ["MotionCertificate", "certify_joint_path", "link_displacement_bound"]
+__all__ = [
+    "MotionCertificate",
+    "certify_joint_path",
+    "link_displacement_bound",
+    "link_displacement_per_rad",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -38,8 +49,8 @@ class MotionCertificate:
     """What :func:`certify_joint_path` proved about a joint-linear motion.
 
     Attributes:
-        ok: the whole motion keeps at least ``margin_cm`` clearance and stays inside the
-            joint limits.
+        ok: the whole motion keeps ``margin_cm`` (the margin rule: a clearance > 0 and
+            >= ``margin_cm``) and stays inside the joint limits.
         min_clearance_cm: a lower bound on the clearance of either link to any obstacle over
             the whole motion, samples and between [cm] (``inf`` without obstacles). Within
             ``tolerance_cm`` of the true minimum unless the depth ran out.
@@ -76,6 +87,36 @@ def link_displacement_bound(arm: Arm, dq: FloatArray) -> tuple[FloatArray, Float
     return l1 * d1, l1 * d1 + l2 * np.abs(dq[..., 0] + dq[..., 1])
 
 
+def link_displacement_per_rad(arm: Arm) -> float:
+    """Largest distance [cm] any point of the arm moves per radian of joint-space step.
+
+    The largest value of :func:`link_displacement_bound` over steps of unit Euclidean length:
+    link 2's bound l1 |u1| + l2 |u1 + u2| is at most (l1 + l2) |u1| + l2 |u2|, whose largest
+    value on the unit circle is sqrt((l1 + l2)^2 + l2^2) (Cauchy-Schwarz), reached where the
+    two bounds agree (u1 and u2 of one sign); link 1's l1 |u1| is smaller.
+
+    Args:
+        arm: the arm (its link lengths).
+
+    Returns:
+        The bound [cm/rad]: a joint-linear step of length s [rad] moves no point of either
+        link more than s times this.
+    """
+    l1, l2 = arm.link_lengths
+    return math.hypot(l1 + l2, l2)
+
+
+def _meets(c: FloatArray, margin_cm: float) -> NDArray[np.bool_]:
+    """The margin rule at clearances ``c`` [cm]; below a margin of 0 only ``c >= margin_cm``.
+
+    A negative margin asks for a clearance bound, not for a free motion (it measures a
+    motion that may touch or cross an obstacle), so the rule's "c > 0" does not apply there.
+    """
+    if margin_cm >= 0.0:
+        return keeps_margin(c, margin_cm)
+    return np.asarray(c >= margin_cm)
+
+
 def _link_minima(arm: Arm, obstacles: Sequence[Obstacle], q: FloatArray) -> FloatArray:
     """Each link's smallest clearance over the obstacles, shape (N, 2) [cm]."""
     c1, c2 = link_clearance(arm, obstacles, q)
@@ -96,13 +137,17 @@ def certify_joint_path(
         arm: the arm: link lengths, capsule radius, joint limits.
         obstacles: the scenario's obstacles.
         q: poses in order, shape (N, 2) [rad], N >= 1.
-        margin_cm: the clearance the whole motion must keep [cm].
+        margin_cm: the clearance the whole motion must keep [cm]: for a margin >= 0, ``ok``
+            means free by the margin rule (a clearance > 0 and >= the margin); a negative
+            margin asks only that the clearance stay >= it (a bound on a motion that may
+            collide).
         tolerance_cm: refine steps until the certified bound is within this of the smallest
             clearance found [cm], so that the reported clearance is the motion's own.
 
     Returns:
         The certificate; ``ok`` is False if a pose is outside the joint limits, a pose on the
-        motion has less than ``margin_cm`` clearance, or a step cannot be certified.
+        motion breaks the margin rule (clearance <= 0 or < ``margin_cm``), or a step cannot
+        be certified.
     """
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2 or q.shape[0] < 1:
@@ -125,7 +170,7 @@ def certify_joint_path(
     c = _link_minima(arm, obstacles, q)
     evaluations = q.shape[0]
     sample_min = float(c.min())
-    bad_sample = np.flatnonzero(c.min(axis=1) < margin_cm)
+    bad_sample = np.flatnonzero(~_meets(c.min(axis=1), margin_cm))
     if q.shape[0] == 1:
         ok = bad_sample.size == 0
         why = "" if ok else f"pose 0 has a clearance of {sample_min:.4g} cm (margin {margin_cm:g})"
@@ -152,15 +197,15 @@ def certify_joint_path(
             np.minimum(0.5 * (ca[:, 1] + cb[:, 1] - d2), np.minimum(ca[:, 1], cb[:, 1])),
         )
         end_min = np.minimum(ca.min(axis=1), cb.min(axis=1))
-        settled = (lower >= margin_cm) & (lower >= sample_min - tolerance_cm)
-        # A step with an end below the margin is refuted already; no need to refine it.
-        refuted = end_min < margin_cm
+        settled = _meets(lower, margin_cm) & (lower >= sample_min - tolerance_cm)
+        # A step with an end that breaks the margin is refuted already; no need to refine it.
+        refuted = ~_meets(end_min, margin_cm)
         done = settled | refuted
         bounds.append(lower[settled])
         if depth == MAX_DEPTH:
             stuck = ~done
             bounds.append(lower[stuck])
-            uncertified.extend(int(i) for i in seg[stuck & (lower < margin_cm)])
+            uncertified.extend(int(i) for i in seg[stuck & ~_meets(lower, margin_cm)])
             break
         keep = ~done
         qa, dq, ca, cb, seg = qa[keep], dq[keep], ca[keep], cb[keep], seg[keep]
@@ -172,9 +217,8 @@ def certify_joint_path(
         evaluations += mid.shape[0]
         sample_min = min(sample_min, float(cm.min()))
         low = cm.min(axis=1)
-        for k, value in zip(
-            seg[low < margin_cm].tolist(), low[low < margin_cm].tolist(), strict=True
-        ):
+        broken = ~_meets(low, margin_cm)
+        for k, value in zip(seg[broken].tolist(), low[broken].tolist(), strict=True):
             bad_steps[k] = min(bad_steps.get(k, np.inf), value)
         qa = np.concatenate([qa, mid])
         dq = np.concatenate([half, half])

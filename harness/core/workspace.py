@@ -2,7 +2,8 @@
 
 This is the first half of the paper's Figures 6 and 7 and its Figure 8: a point is acceptable
 when the arm's configured IK branch reaches it inside the joint limits and neither link then
-touches an obstacle.
+touches an obstacle (the margin rule of :mod:`harness.core.collision` with margin 0: a
+clearance of exactly 0 is a collision).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from harness.core.atomic import write_atomic
-from harness.core.collision import clearance
+from harness.core.collision import clearance, keeps_margin
 from harness.core.errors import WorkspaceFileError
 from harness.core.kinematics import inverse_kinematics
 from harness.core.npzfile import read_npz
@@ -123,7 +124,8 @@ def classify_points(scenario: Scenario, xy: FloatArray) -> Classification:
         worst = np.argmin(c, axis=1)
         obstacle[live] = worst
         clear[live] = c
-        classes[live[c[np.arange(live.size), worst] <= 0.0]] = PointClass.COLLISION
+        free = keeps_margin(c[np.arange(live.size), worst], 0.0)
+        classes[live[~free]] = PointClass.COLLISION
     return Classification(classes, obstacle, q_all, clear)
 
 

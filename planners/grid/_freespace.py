@@ -2,8 +2,10 @@
 
 With the scenario's IK branch fixed, every tip point has one pose, so the free space is the
 acceptable region of the workspace map (inside the workspace rectangle), shrunk by the
-clearance margin. Every test goes through :func:`harness.core.workspace.classify_points`, the exact
-geometry, and is counted.
+clearance margin under the margin rule of :mod:`harness.core.collision` (free: a clearance
+> 0 and >= the margin). Every test is exact geometry and is counted: the compiled checker
+(:class:`harness.core.checker.FastChecker`) answers, or, for an obstacle shape it has no
+kernel for, :func:`harness.core.workspace.classify_points`.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.core.checker import FastChecker
+from harness.core.collision import keeps_margin
 from harness.core.scenario import Scenario
 from harness.core.workspace import PointClass, classify_points
-from planners.grid._fastfree import compile_scene
 
 __all__ = ["FreeSpace", "Grid", "polyline_length"]
 
@@ -35,11 +38,11 @@ class FreeSpace:
 
     Attributes:
         scenario: the problem.
-        margin_cm: clearance every free point keeps from every obstacle [cm]; a point with
-            clearance exactly ``margin_cm`` is free when the margin is positive, and never
-            when it is 0 (a touching pose is a collision).
+        margin_cm: clearance every free point keeps from every obstacle [cm], >= 0; a point
+            with clearance exactly ``margin_cm`` is free when the margin is positive, and
+            never when it is 0 (a touching pose is a collision): the margin rule.
         checks: number of tip points classified so far.
-        compiled: use the compiled kernel where it applies (the default).
+        compiled: use the compiled checker where it applies (the default).
     """
 
     scenario: Scenario
@@ -48,26 +51,30 @@ class FreeSpace:
     compiled: bool = True
 
     def __post_init__(self) -> None:
-        self._scene = compile_scene(self.scenario) if self.compiled else None
+        self._checker: FastChecker | None = None
+        if self.compiled:
+            try:
+                self._checker = FastChecker.from_scenario(
+                    self.scenario, min_clearance_cm=self.margin_cm
+                )
+            except TypeError:  # an obstacle shape without a kernel: numpy answers
+                self._checker = None
 
     def free(self, xy: FloatArray) -> BoolArray:
         """Whether each tip point of shape (N, 2) [cm] is free, shape (N,).
 
-        The compiled kernel answers when every obstacle is a shape it knows; otherwise (or
+        The compiled checker answers when every obstacle is a shape it knows; otherwise (or
         with ``compiled=False``) the numpy classifier does, with the same rules.
         """
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         self.checks += len(xy)
-        if self._scene is not None:
-            return self._scene.free(xy, self.margin_cm)
+        if self._checker is not None:
+            return self._checker.tip_free(xy)
         (x0, x1), (y0, y1) = self.scenario.workspace.x_range, self.scenario.workspace.y_range
         inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
         found = classify_points(self.scenario, xy)
         ok = inside & (found.classes == PointClass.ACCEPTABLE)
-        if self.scenario.obstacles:
-            c = found.min_clearance
-            ok &= (c >= self.margin_cm) if self.margin_cm > 0.0 else (c > 0.0)
-        return np.asarray(ok)
+        return np.asarray(ok & keeps_margin(found.min_clearance, self.margin_cm))
 
     def bisect(
         self,
@@ -85,9 +92,9 @@ class FreeSpace:
         """
         if not len(base):
             return np.asarray(hi, dtype=float).copy()
-        if self._scene is not None:
+        if self._checker is not None:
             self.checks += len(base) * iterations
-            return self._scene.bisect(base, direction, lo, hi, iterations, self.margin_cm)
+            return self._checker.bisect(base, direction, lo, hi, iterations)
         lo, hi = np.array(lo, dtype=float), np.array(hi, dtype=float)
         for _ in range(iterations):
             mid = 0.5 * (lo + hi)
@@ -110,8 +117,8 @@ class FreeSpace:
         b = np.asarray(b, dtype=float).reshape(-1, 2)
         if not len(a):
             return np.zeros(0, dtype=bool)
-        if self._scene is not None:
-            ok, tested = self._scene.segments_free(a, b, step_cm, self.margin_cm)
+        if self._checker is not None:
+            ok, tested = self._checker.segments_free(a, b, step_cm)
             self.checks += tested
             return ok
         n = np.maximum(np.ceil(np.hypot(*(b - a).T) / step_cm).astype(int), 1)

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from harness.core.checker import FastChecker
-from harness.core.collision import link_clearance
+from harness.core.collision import keeps_margin, link_clearance
 from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle, point_segment_distance
 from harness.core.kinematics import Arm, Elbow, forward_kinematics, inverse_kinematics
 from harness.core.scenario import Scenario
@@ -206,7 +206,7 @@ def _witness_blocked(
         width[0] ** 2 * rho / 8.0,
         (width[0] ** 2 * (l1 + rho) + width[1] ** 2 * rho) / 8.0,
     )
-    return np.asarray(worst + curl + 1e-9 - arm.link_radius < margin_cm)
+    return np.asarray(~keeps_margin(worst + curl + 1e-9 - arm.link_radius, margin_cm))
 
 
 def _classify(
@@ -226,10 +226,13 @@ def _classify(
     x, y = tip[:, 0], tip[:, 1]
     outside = (x < x0 - d2) | (x > x1 + d2) | (y < y0 - d2) | (y > y1 + d2)
     inside = (x >= x0 + d2) & (x <= x1 - d2) & (y >= y0 + d2) & (y <= y1 - d2)
-    blocked = outside | (c[:, 0] + d1 < margin_cm) | (c[:, 1] + d2 < margin_cm)
-    clear = inside & (c[:, 0] - d1 > margin_cm) & (c[:, 1] - d2 > margin_cm)
+    # The margin rule is monotone in the clearance: a cell is blocked where the largest
+    # clearance it can hold breaks it, free where the smallest keeps it.
+    blocked = outside | ~keeps_margin(c[:, 0] + d1, margin_cm)
+    blocked |= ~keeps_margin(c[:, 1] + d2, margin_cm)
+    clear = inside & keeps_margin(c[:, 0] - d1, margin_cm) & keeps_margin(c[:, 1] - d2, margin_cm)
     # The witness can miss the margin at every corner only where the centre pose does.
-    tight = ~blocked & ~clear & (c.min(axis=1) < margin_cm)
+    tight = ~blocked & ~clear & ~keeps_margin(c.min(axis=1), margin_cm)
     if scenario.obstacles and tight.any():
         k = np.flatnonzero(tight)
         width = np.array([2.0 * half[0], 2.0 * half[1]])
@@ -252,7 +255,8 @@ def prove_disconnected(
 
     Args:
         scenario: the problem (its IK branch, joint limits, workspace and obstacles).
-        margin_cm: the clearance a free pose keeps [cm]: free means > 0 at 0, >= margin above.
+        margin_cm: the clearance a free pose keeps [cm], by the margin rule of
+            :mod:`harness.core.collision` (a clearance > 0 and >= the margin).
         finest_bound_cm: stop refining once a cell's displacement bound is below this [cm].
 
     Returns:

@@ -2,7 +2,9 @@
 
 OMPL sees the problem as its planners expect it (a bounded R^2 state space, a state validity
 checker and OMPL's discrete motion validator at a stated resolution) and never the scenario.
-Validity is :mod:`harness.core.checker`, called once per state through a Python callable.
+Validity is the compiled checker (:mod:`harness.core.checker`), called once per state through
+a Python callable: a state is valid when its pose is free by the margin rule of
+:mod:`harness.core.collision` (a clearance > 0 and >= the margin).
 
 Two state spaces:
 
@@ -12,16 +14,17 @@ Two state spaces:
 
 The motion resolution is one length for both: between two checked states of a motion, the
 tip moves at most ``resolution_cm`` in tip space, and no point of either link moves more
-than ``resolution_cm`` in joint space (a joint step dq moves a link point by at most
-(l1 + l2)|dq1| + l2|dq2| <= sqrt((l1 + l2)^2 + l2^2) |dq| [cm]).
+than ``resolution_cm`` in joint space (the motion certificate's bound,
+:func:`harness.core.certificate.link_displacement_per_rad`, per radian of joint step).
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +34,7 @@ from ompl import base as ob  # type: ignore[import-untyped]
 from ompl import geometric as og
 from ompl import util as ou
 
+from harness.core.certificate import link_displacement_per_rad
 from harness.core.checker import FastChecker, joint_valid, tip_valid
 from harness.core.kinematics import forward_kinematics, inverse_kinematics
 
@@ -43,7 +47,6 @@ __all__ = [
     "SAMPLE_STEP_CM",
     "SPACES",
     "OmplRun",
-    "arm_motion_bound_cm_per_rad",
     "densify",
     "run_ompl",
     "tip_length_cm",
@@ -68,11 +71,6 @@ MIN_SLICE_S = 0.005
 # Paths come back sampled this finely: the tip (tip space) or any link point (joint space)
 # moves at most this far between samples [cm].
 SAMPLE_STEP_CM = 0.25
-
-
-def arm_motion_bound_cm_per_rad(l1: float, l2: float) -> float:
-    """Largest motion of any link point per unit joint-space distance, sqrt((l1+l2)^2+l2^2)."""
-    return math.hypot(l1 + l2, l2)
 
 
 def densify(vertices: FloatArray, step: float) -> FloatArray:
@@ -199,8 +197,7 @@ def tip_path(scenario: Scenario, space: str, vertices: FloatArray, step_cm: floa
     """
     if space == "tip":
         return densify(vertices, step_cm)
-    l1, l2 = scenario.arm.link_lengths
-    return densify(vertices, step_cm / arm_motion_bound_cm_per_rad(l1, l2))
+    return densify(vertices, step_cm / link_displacement_per_rad(scenario.arm))
 
 
 def _best_tip_length(scenario: Scenario, space: str, path: Any) -> float:
@@ -211,15 +208,22 @@ def _best_tip_length(scenario: Scenario, space: str, path: Any) -> float:
     return tip_length_cm(tip)
 
 
+@contextlib.contextmanager
+def _ompl_log_level(level: Any) -> Iterator[None]:
+    """OMPL's log level set to ``level`` for the block, the previous one restored after it."""
+    before = ou.getLogLevel()
+    ou.setLogLevel(level)
+    try:
+        yield
+    finally:
+        ou.setLogLevel(before)
+
+
 def _seed_ompl(seed: int) -> None:
     # OMPL refuses seed 0 and logs an error when its generator has been used before; a new
     # seed still applies to every generator created after it, which is all a run uses.
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_NONE)
-    try:
+    with _ompl_log_level(ou.LOG_NONE):
         ou.RNG.setSeed(seed + 1)
-    finally:
-        ou.setLogLevel(level)
 
 
 def _iterations(planner: Any) -> int:
@@ -269,54 +273,87 @@ def run_ompl(
         # PRM* evaluates the termination condition in a second thread; a Python condition
         # there waits for the interpreter lock that the solving thread holds.
         raise ValueError("max_checks cannot stop prm_star (its solution thread cannot run Python)")
-    level = ou.getLogLevel()
-    ou.setLogLevel(ou.LOG_WARN)  # OMPL's info lines come once per slice
-    try:
-        return _run(
-            scenario, planner, space, resolution_cm, budget_s, seed, simplify, safety_cm, max_checks
+    with _ompl_log_level(ou.LOG_WARN):  # OMPL's info lines come once per slice
+        _seed_ompl(seed)
+        si, rv, validity = _space_information(scenario, space, resolution_cm, safety_cm)
+        start, goal = _endpoints(scenario, space)
+        pdef = ob.ProblemDefinition(si)
+        pdef.setStartAndGoalStates(_state(rv, start), _state(rv, goal))
+        pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+        algo = PLANNERS[planner](si)
+        algo.setProblemDefinition(pdef)
+        algo.setup()
+        status, history, solve_time = _solve_in_slices(
+            scenario, space, planner, pdef, algo, budget_s, validity, max_checks
         )
-    finally:
-        ou.setLogLevel(level)
+        checks = validity.calls
+        data = ob.PlannerData(si)
+        algo.getPlannerData(data)
+        solved = bool(pdef.hasExactSolution())
+        raw = vertices = np.zeros((0, 2))
+        simplify_time = 0.0
+        if solved:
+            path = pdef.getSolutionPath()
+            raw = _vertices(path)
+            if simplify:
+                t1 = time.perf_counter()
+                og.PathSimplifier(si).simplifyMax(path)
+                simplify_time = time.perf_counter() - t1
+            vertices = _vertices(path)
+        return OmplRun(
+            solved, "no call" if status is None else status.asString(), vertices, raw,
+            solve_time, simplify_time, checks, validity.calls - checks,
+            int(data.numVertices()), _iterations(algo), tuple(history),
+        )  # fmt: skip
 
 
-def _run(
-    scenario: Scenario,
-    planner: str,
-    space: str,
-    resolution_cm: float,
-    budget_s: float,
-    seed: int,
-    simplify: bool,
-    safety_cm: float,
-    max_checks: int | None,
-) -> OmplRun:
-    _seed_ompl(seed)
+def _space_information(
+    scenario: Scenario, space: str, resolution_cm: float, safety_cm: float
+) -> tuple[Any, Any, _CountingValidity]:
+    """OMPL's view of the problem: (space information, state space, counting validity).
+
+    A state is valid when it keeps the scenario's margin plus ``safety_cm``; motions are
+    checked every ``resolution_cm`` (module doc).
+    """
     rv = _state_space(scenario, space)
     si = ob.SpaceInformation(rv)
     margin = scenario.min_clearance_cm + safety_cm
-    checker = FastChecker.from_scenario(scenario, min_clearance_cm=margin)
-    validity = _CountingValidity(space, checker)
+    validity = _CountingValidity(
+        space, FastChecker.from_scenario(scenario, min_clearance_cm=margin)
+    )
     si.setStateValidityChecker(validity.valid)
-    l1, l2 = scenario.arm.link_lengths
-    step = resolution_cm if space == "tip" else resolution_cm / arm_motion_bound_cm_per_rad(l1, l2)
+    step = resolution_cm
+    if space == "joint":
+        step = resolution_cm / link_displacement_per_rad(scenario.arm)
     si.setStateValidityCheckingResolution(step / rv.getMaximumExtent())
     si.setup()
+    return si, rv, validity
 
-    start, goal = _endpoints(scenario, space)
-    pdef = ob.ProblemDefinition(si)
-    pdef.setStartAndGoalStates(_state(rv, start), _state(rv, goal))
-    pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    algo = PLANNERS[planner](si)
-    algo.setProblemDefinition(pdef)
-    algo.setup()
+
+def _solve_in_slices(
+    scenario: Scenario,
+    space: str,
+    planner: str,
+    pdef: Any,
+    algo: Any,
+    budget_s: float,
+    validity: _CountingValidity,
+    max_checks: int | None,
+) -> tuple[Any, list[tuple[float, float]], float]:
+    """Run the planner for ``budget_s`` [s]: an anytime one in slices, recording its best path.
+
+    Returns:
+        (OMPL's last planner status, None without a call; the best path's (time [s], tip
+        length [cm]) after each slice that has an exact solution; the time spent [s]).
+    """
 
     def stop() -> bool:
         return max_checks is not None and validity.calls >= max_checks
 
-    history: list[tuple[float, float]] = []
     slices = 1
     if planner in ANYTIME and max_checks is None:
         slices = max(1, min(HISTORY_SLICES, math.floor(budget_s / MIN_SLICE_S)))
+    history: list[tuple[float, float]] = []
     status: Any = None
     t0 = time.perf_counter()
     for k in range(slices):
@@ -333,35 +370,4 @@ def _run(
                 break
         if time.perf_counter() - t0 >= budget_s or stop():
             break
-    solve_time = time.perf_counter() - t0
-    checks = validity.calls
-    data = ob.PlannerData(si)
-    algo.getPlannerData(data)
-    status_text = "no call" if status is None else status.asString()
-    solved = bool(pdef.hasExactSolution())
-    empty = np.zeros((0, 2))
-    if not solved:
-        return OmplRun(
-            False, status_text, empty, empty, solve_time, 0.0, checks, 0,
-            int(data.numVertices()), _iterations(algo), tuple(history),
-        )  # fmt: skip
-    path = pdef.getSolutionPath()
-    raw = _vertices(path)
-    simplify_time = 0.0
-    if simplify:
-        t1 = time.perf_counter()
-        og.PathSimplifier(si).simplifyMax(path)
-        simplify_time = time.perf_counter() - t1
-    return OmplRun(
-        solved=True,
-        status=status_text,
-        vertices=_vertices(path),
-        raw_vertices=raw,
-        solve_time_s=solve_time,
-        simplification_time_s=simplify_time,
-        checks=checks,
-        simplification_checks=validity.calls - checks,
-        states=int(data.numVertices()),
-        iterations=_iterations(algo),
-        history=tuple(history),
-    )
+    return status, history, time.perf_counter() - t0

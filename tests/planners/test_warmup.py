@@ -145,8 +145,8 @@ from pathlib import Path
 from harness.sweep.engine import Limits, RunSpec, run_batch
 
 def probe(scenario, planner, seed):
-    from planners.grid._fastfree import _free
-    return {"success": True, "states": len(_free.signatures)}
+    from harness.core.checker import _segments_free
+    return {"success": True, "states": len(_segments_free.signatures)}
 
 text = Path(sys.argv[1]).read_text()
 specs = [RunSpec("x", name, 0) for name in sys.argv[2:]]

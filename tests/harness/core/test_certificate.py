@@ -5,7 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.core.certificate import certify_joint_path, link_displacement_bound
+from harness.core.certificate import (
+    certify_joint_path,
+    link_displacement_bound,
+    link_displacement_per_rad,
+)
 from harness.core.collision import clearance
 from harness.core.geometry import Circle, ConvexPolygon, Rectangle
 from harness.core.kinematics import Arm, forward_kinematics
@@ -34,6 +38,15 @@ def test_displacement_bound_holds_for_every_point_of_both_links():
             p2a, p2b = e_a + r * (t_a - e_a), e_b + r * (t_b - e_b)
             assert np.all(np.hypot(*(p1b - p1a).T) <= frac * d1 + 1e-9)
             assert np.all(np.hypot(*(p2b - p2a).T) <= frac * d2 + 1e-9)
+
+
+def test_the_bound_per_radian_is_the_largest_displacement_of_a_unit_step():
+    angle = np.linspace(0.0, 2.0 * np.pi, 200_001)
+    unit = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    d1, d2 = link_displacement_bound(ARM, unit)
+    per_rad = link_displacement_per_rad(ARM)
+    assert np.all(np.maximum(d1, d2) <= per_rad + 1e-12)
+    assert np.max(d2) == pytest.approx(per_rad, rel=1e-9)
 
 
 def test_a_collision_between_two_clear_samples_is_found():
@@ -91,3 +104,20 @@ def test_a_pose_outside_the_joint_limits_is_refused():
 def test_no_obstacles_is_clear_everywhere():
     cert = certify_joint_path(ARM, [], np.array([[0.5, -0.5], [1.0, -1.0]]))
     assert cert.ok and cert.min_clearance_cm == np.inf
+
+
+@pytest.mark.parametrize(("height", "margin", "ok"), [
+    (5.0, 2.5, True),  # clearance exactly the margin: free
+    (5.0, 0.0, True),
+    (2.5, 0.0, False),  # touching (clearance exactly 0): a collision, even at margin 0
+])  # fmt: skip
+def test_the_certificate_follows_the_margin_rule_at_the_boundary(height, margin, ok):
+    # Stretched along x, link 1 passes under a disc of radius 2 at (15, height): the
+    # capsule of radius 0.5 clears it by exactly height - 2.5 cm at the pose and the least
+    # over a small symmetric swing of the elbow.
+    disc = Circle((15.0, height), 2.0)
+    q = np.array([[0.0, -0.1], [0.0, 0.0], [0.0, 0.1]])
+    assert clearance(ARM, [disc], q[1:2]).min() == height - 2.5
+    cert = certify_joint_path(ARM, [disc], q, margin_cm=margin)
+    assert cert.ok is ok
+    assert cert.min_sample_clearance_cm == height - 2.5

@@ -1,4 +1,5 @@
-"""Link clearance: the vectorised routine equals a plain loop over poses and obstacles."""
+"""Link clearance: the vectorised routine equals a plain loop over poses and obstacles; the
+margin rule is the documented one."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import numpy as np
 
-from harness.core.collision import clearance, link_clearance
+from harness.core.collision import clearance, keeps_margin, link_clearance
 from harness.core.geometry import Circle, Rectangle
 from harness.core.kinematics import Arm
 
@@ -47,3 +48,28 @@ def test_a_link_through_an_obstacle_has_negative_clearance() -> None:
     # Stretched along x, link 1 passes through a disc at (15, 0).
     c = clearance(arm, [Circle((15.0, 0.0), 2.0)], np.array([[0.0, 0.0]]))
     assert c[0, 0] == -2.0
+
+
+# (clearance, margin, free): touching is a collision at any margin, exactly the margin is free.
+_RULE = [
+    (0.0, 0.0, False),
+    (1e-300, 0.0, True),
+    (-1e-300, 0.0, False),
+    (2.5, 2.5, True),
+    (math.nextafter(2.5, 0.0), 2.5, False),
+    (0.0, 2.5, False),
+    (3.0, 2.5, True),
+    (math.inf, 2.5, True),
+    (math.nan, 0.0, False),
+]
+
+
+def test_the_margin_rule_is_positive_and_at_least_the_margin() -> None:
+    for c, margin, free in _RULE:
+        assert keeps_margin(c, margin) is free, (c, margin)
+    # The same verdicts element by element on arrays, with one margin per call.
+    for margin in {m for _, m, _ in _RULE}:
+        rows = [(c, f) for c, m, f in _RULE if m == margin]
+        got = keeps_margin(np.array([c for c, _ in rows]), margin)
+        assert got.dtype == np.bool_
+        assert got.tolist() == [f for _, f in rows]

@@ -1,6 +1,9 @@
-"""The grid planners' free-space test: the compiled kernel equals the numpy classifier."""
+"""The grid planners' free-space test: the compiled checker equals the numpy classifier, the
+boundary of the margin rule included."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
@@ -9,6 +12,7 @@ from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, classify_points
 from planners.grid._freespace import FreeSpace
 from tests.conftest import SCENARIOS
+from tests.harness.core.margin_edge import EDGE_OBSTACLES, EDGE_TIP, edge_scenario
 
 
 def _oracle(scenario, xy, margin):
@@ -30,7 +34,7 @@ def test_compiled_kernel_equals_the_numpy_classifier(name: str, margin: float) -
     # Points within 1e-9 cm of a threshold may round either way; none should be that close.
     assert np.nanmin(np.abs(c - margin)) > 1e-9
     got = FreeSpace(scenario, margin).free(xy)
-    assert FreeSpace(scenario, margin)._scene is not None
+    assert FreeSpace(scenario, margin)._checker is not None
     np.testing.assert_array_equal(got, want)
     assert 0 < got.sum() < len(xy)
 
@@ -62,3 +66,16 @@ def test_compiled_segment_tests_and_bisection_equal_the_numpy_path(name: str) ->
     want = slow.bisect(lo_pts[:k], d, lo, hi, 12)
     np.testing.assert_array_equal(got, want)
     assert np.all(slow.free(lo_pts[:k] + got[:, None] * d))
+
+
+@pytest.mark.parametrize("margin", [0.0, 2.5, math.nextafter(2.5, math.inf)])
+@pytest.mark.parametrize("case", sorted(EDGE_OBSTACLES))
+def test_the_margin_rule_at_its_boundary_in_both_paths(case: str, margin: float) -> None:
+    obstacle, clearance = EDGE_OBSTACLES[case]
+    scenario = edge_scenario(obstacle)
+    tip = np.array([EDGE_TIP])
+    assert classify_points(scenario, tip).min_clearance[0] == clearance
+    # The rule: touching is a collision, a clearance of exactly the margin is free.
+    free = clearance == 2.5 and margin <= 2.5
+    assert bool(FreeSpace(scenario, margin).free(tip)[0]) is free
+    assert bool(FreeSpace(scenario, margin, compiled=False).free(tip)[0]) is free

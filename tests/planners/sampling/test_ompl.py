@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness.core.certificate import link_displacement_per_rad
 from harness.core.collision import clearance
 from harness.core.errors import ScenarioError
 from harness.core.scenario import Scenario
@@ -20,7 +21,6 @@ from planners.grid.shortest import ShortestPlanner
 from planners.sampling._ompl_adapter import (
     ANYTIME,
     PLANNERS,
-    arm_motion_bound_cm_per_rad,
     densify,
     run_ompl,
 )
@@ -48,8 +48,7 @@ def _numpy_recheck(scenario: Scenario, xy: np.ndarray, q: np.ndarray | None) -> 
         bad = found.classes != PointClass.ACCEPTABLE
         assert not bad.any(), f"{bad.sum()} of {len(pts)} re-checked points are not acceptable"
         return float(found.min_clearance.min())
-    l1, l2 = scenario.arm.link_lengths
-    poses = densify(q, fine / arm_motion_bound_cm_per_rad(l1, l2))
+    poses = densify(q, fine / link_displacement_per_rad(scenario.arm))
     assert scenario.arm.within_limits(poses).all()
     return float(clearance(scenario.arm, scenario.obstacles, poses).min())
 
