@@ -135,17 +135,9 @@ def _tiny_scene() -> Scenario:
 
 
 def _warm_grid() -> None:
-    from planners.grid._freespace import FreeSpace
-    from planners.grid._taut import _upper_hull
+    from planners.grid.warmup import warm_grid
 
-    # Through FreeSpace, as the planners call the checker: the same dtypes and layouts.
-    space = FreeSpace(_tiny_scene(), margin_cm=0.0)
-    a = np.array([[40.0, 10.0]])
-    b = np.array([[10.0, 40.0]])
-    space.free(np.concatenate([a, b]))
-    space.segments_free(a, b, 1.0)
-    space.bisect(a, np.array([[0.0, 1.0]]), np.zeros(1), np.ones(1), 2)
-    _upper_hull(np.array([0.0, 1.0, 2.0]), np.array([0.0, 1.0, 0.0]))
+    warm_grid(_tiny_scene())
     # The proof of disconnection (planners.grid._proof) measures link clearances in batches
     # (a serial kernel: safe before a fork).
     _checker().link_clearance(np.array([[0.5, -0.5]]))

@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from harness.core.collision import keeps_margin
-from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
+from harness.core.geometry import Circle, ConvexPolygon, Obstacle
 from harness.core.kinematics import Arm, Elbow
 from harness.core.workspace import PointClass
 
@@ -399,22 +399,13 @@ def _tip_classify_batch(
 
 
 def _obstacle_rows(obstacles: Sequence[Obstacle]) -> FloatArray:
-    polys: list[ConvexPolygon | None] = []
-    for ob in obstacles:
-        if isinstance(ob, Circle):
-            polys.append(None)
-        elif isinstance(ob, Rectangle):
-            polys.append(ob.polygon)
-        elif isinstance(ob, ConvexPolygon):
-            polys.append(ob)
-        else:
-            raise TypeError(f"the compiled checker has no kernel for obstacle shape {ob.shape!r}")
-    v_max = max((len(p.vertices) for p in polys if p is not None), default=0)
+    # Every shape packs as the disc or convex polygon it is exactly (Obstacle.primitive).
+    primitives = [ob.primitive for ob in obstacles]
+    v_max = max((len(p.vertices) for p in primitives if isinstance(p, ConvexPolygon)), default=0)
     table = np.zeros((len(obstacles), _HEADER + _PER_VERTEX * v_max))
-    for m, (ob, poly) in enumerate(zip(obstacles, polys, strict=True)):
-        if poly is None:
-            assert isinstance(ob, Circle)
-            table[m, :5] = (_KIND_DISC, 0.0, ob.center[0], ob.center[1], ob.radius)
+    for m, poly in enumerate(primitives):
+        if isinstance(poly, Circle):
+            table[m, :5] = (_KIND_DISC, 0.0, poly.center[0], poly.center[1], poly.radius)
             continue
         v = np.asarray(poly.vertices, dtype=float)
         e = np.roll(v, -1, axis=0) - v
@@ -454,13 +445,12 @@ class FastChecker:
 
         Args:
             arm: the arm (its IK branch decides tip-space poses).
-            obstacles: discs, rectangles and convex polygons.
+            obstacles: any shapes; each packs as its primitive, a disc or a convex polygon.
             min_clearance_cm: the margin of the margin rule [cm] (module doc): free means a
                 clearance > 0 and >= this; 0 is the workspace analysis's rule.
             workspace: the rectangle :meth:`tip_free` keeps the tip in; None for no bound.
 
         Raises:
-            TypeError: an obstacle shape without a kernel.
             ValueError: a negative or non-finite margin.
         """
         if not (math.isfinite(min_clearance_cm) and min_clearance_cm >= 0.0):

@@ -53,12 +53,9 @@ class FreeSpace:
     def __post_init__(self) -> None:
         self._checker: FastChecker | None = None
         if self.compiled:
-            try:
-                self._checker = FastChecker.from_scenario(
-                    self.scenario, min_clearance_cm=self.margin_cm
-                )
-            except TypeError:  # an obstacle shape without a kernel: numpy answers
-                self._checker = None
+            self._checker = FastChecker.from_scenario(
+                self.scenario, min_clearance_cm=self.margin_cm
+            )
 
     def free(self, xy: FloatArray) -> BoolArray:
         """Whether each tip point of shape (N, 2) [cm] is free, shape (N,).

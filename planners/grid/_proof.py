@@ -32,8 +32,8 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from harness.core.checker import FastChecker
-from harness.core.collision import keeps_margin, link_clearance
-from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle, point_segment_distance
+from harness.core.collision import keeps_margin
+from harness.core.geometry import Circle, Obstacle, point_segment_distance
 from harness.core.kinematics import Arm, Elbow, forward_kinematics, inverse_kinematics
 from harness.core.scenario import Scenario
 
@@ -103,23 +103,17 @@ def _domain(scenario: Scenario) -> tuple[tuple[float, float], tuple[float, float
 
 
 class _Clearance:
-    """Per-link signed clearance of poses, shape (N, 2) [cm] (compiled where it can be)."""
+    """Per-link signed clearance of poses, shape (N, 2) [cm], by the compiled checker."""
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
-        try:
-            self._fast: FastChecker | None = FastChecker.from_scenario(scenario)
-        except TypeError:
-            self._fast = None
+        self._fast = FastChecker.from_scenario(scenario)
 
     def __call__(self, q: FloatArray) -> tuple[FloatArray, NDArray[np.intp]]:
         """(per-link smallest clearance, (N, 2) [cm]; the obstacle giving it, (N, 2))."""
         if not self.scenario.obstacles:
             return np.full((len(q), 2), np.inf), np.zeros((len(q), 2), dtype=np.intp)
-        if self._fast is not None:
-            c1, c2 = self._fast.link_clearance(q)
-        else:
-            c1, c2 = link_clearance(self.scenario.arm, self.scenario.obstacles, q)
+        c1, c2 = self._fast.link_clearance(q)
         c = np.stack([c1.min(axis=1), c2.min(axis=1)], axis=1)
         return c, np.stack([c1.argmin(axis=1), c2.argmin(axis=1)], axis=1)
 
@@ -129,16 +123,10 @@ _WITNESS_SAMPLES = 17
 
 
 def _point_signed_distance(obstacle: Obstacle, x: FloatArray) -> FloatArray:
-    """Signed distance [cm] of points (N, 2) to a convex obstacle, < 0 inside; convex in x.
-
-    Raises:
-        TypeError: a shape this proof does not know (it is then not tried).
-    """
-    if isinstance(obstacle, Circle):
-        return np.hypot(*(x - np.asarray(obstacle.center)).T) - obstacle.radius
-    poly = obstacle.polygon if isinstance(obstacle, Rectangle) else obstacle
-    if not isinstance(poly, ConvexPolygon):
-        raise TypeError(f"no signed point distance for {type(obstacle).__name__}")
+    """Signed distance [cm] of points (N, 2) to a convex obstacle, < 0 inside; convex in x."""
+    poly = obstacle.primitive
+    if isinstance(poly, Circle):
+        return np.hypot(*(x - np.asarray(poly.center)).T) - poly.radius
     v = np.asarray(poly.vertices, dtype=float)
     w = np.roll(v, -1, axis=0)
     e = w - v
