@@ -94,7 +94,10 @@ def read_npz(
                 if len(data) != nbytes:
                     fail(name, f"holds {len(data):,} bytes of data; its header declares {nbytes:,}")
                 flat = np.frombuffer(data, dtype=dtype, count=count)
-                arrays[name] = flat.reshape(shape, order="F" if fortran else "C")
+                try:
+                    arrays[name] = flat.reshape(shape, order="F" if fortran else "C")
+                except ValueError as e:  # an empty array of an impossible shape, (0, 2**62)
+                    fail(name, f"declares shape {shape}, which no array can have ({e})")
     except zipfile.BadZipFile as e:
         fail("", f"not a readable .npz file ({e})")
     except (OSError, EOFError, zlib.error, zipfile.LargeZipFile, NotImplementedError) as e:

@@ -274,6 +274,8 @@ def _huge_header(shape: tuple[int, ...]) -> bytes:
     [
         ("q_rad", _huge_header((10**12, 2)), "q_rad", "declares shape (1000000000000, 2)"),
         ("time_s", _huge_header((2**40,)), "time_s", "declares shape"),
+        # Empty, so within every byte limit, but no array can have the shape.
+        ("q_rad", _huge_header((0, 2**62, 2**62))[:-64], "q_rad", "which no array can have"),
         ("format_version", _npy(np.array(1.5)), "format_version", "must be a whole number"),
         ("format_version", _npy(np.array([1])), "format_version", "of shape (1,)"),
         ("format_version", _npy(np.array("1")), "format_version", "must be a whole number"),
@@ -285,6 +287,7 @@ def _huge_header(shape: tuple[int, ...]) -> bytes:
     ids=[
         "huge-q",
         "huge-t",
+        "impossible-empty-q",
         "version-1.5",
         "version-array",
         "version-string",

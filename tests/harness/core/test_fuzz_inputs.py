@@ -28,8 +28,10 @@ from tests.conftest import SCENARIOS
 
 T = TypeVar("T")
 
+# Derandomised: the same examples on every run, so that a failure is found again, not by luck.
 SETTINGS = settings(
     max_examples=150,
+    derandomize=True,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
