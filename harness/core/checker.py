@@ -400,13 +400,15 @@ def _tip_classify_batch(
 
 def _obstacle_rows(obstacles: Sequence[Obstacle]) -> FloatArray:
     # Every shape packs as the disc or convex polygon it is exactly (Obstacle.primitive).
-    primitives = [getattr(ob, "primitive", None) for ob in obstacles]
-    for ob, primitive in zip(obstacles, primitives, strict=True):
+    primitives: list[Circle | ConvexPolygon] = []
+    for ob in obstacles:
+        primitive = getattr(ob, "primitive", None)
         if not isinstance(primitive, Circle | ConvexPolygon):
             raise TypeError(
                 f"obstacle shape {getattr(ob, 'shape', type(ob).__name__)!r} gives no disc or "
                 f"convex polygon as its primitive (got {primitive!r})"
             )
+        primitives.append(primitive)
     v_max = max((len(p.vertices) for p in primitives if isinstance(p, ConvexPolygon)), default=0)
     table = np.zeros((len(obstacles), _HEADER + _PER_VERTEX * v_max))
     for m, poly in enumerate(primitives):
