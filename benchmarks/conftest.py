@@ -21,11 +21,11 @@ TARGETS_MS = {
     "test_build_mujoco_model": 5.0,
     "test_kinematic_replay_10k_samples": 200.0,  # 50,000 samples/s
     "test_render_30_frames": 1033.0,  # 30 frames/s at 640 x 480 (31 frames)
-    "test_shortest": 20.0,  # issue 8: the reference path on a paper case
-    "test_single_pose_through_ompl_callback": 0.002,  # issue 8: one pose through OMPL, 2 us
-    "test_batch_1m_poses_fastcheck": 100.0,  # issue 8: 10 million poses/s
-    "test_optimised_curve_slsqp": 100.0,  # issue 8: the gradient-optimised curve
-    "test_refuse_hostile_scenario": 2000.0,  # issue 7: a refusal within about 2 s
+    "test_shortest": 20.0,  # the reference path on a paper case
+    "test_single_pose_through_ompl_callback": 0.002,  # one pose through OMPL, 2 us
+    "test_batch_1m_poses_fastcheck": 100.0,  # 10 million poses/s
+    "test_optimised_curve_slsqp": 100.0,  # the gradient-optimised curve
+    "test_refuse_hostile_scenario": 2000.0,  # a refusal within about 2 s
     "test_refuse_hostile_trajectory": 2000.0,
 }
 

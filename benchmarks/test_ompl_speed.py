@@ -1,6 +1,6 @@
 """Speed of the compiled checker and of OMPL against the reference, printed side by side.
 
-Targets (issue 8): one pose's check through OMPL's callback <= 2 us; a batch >= 10 million
+Targets: one pose's check through OMPL's callback <= 2 us; a batch >= 10 million
 poses/s (numpy: about 2 million); ``shortest`` >= 50x faster than OMPL BIT* reaching the
 same length with the same kind of checker (both compiled kernels equal to the numpy path).
 """

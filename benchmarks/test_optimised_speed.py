@@ -1,4 +1,4 @@
-"""Speed of the optimised curves (issue 8, section 6), printed by `make benchmark`.
+"""Speed of the optimised curves printed by `make benchmark`.
 
 Target: ``bezier_opt`` and ``nurbs_opt`` with the gradient optimiser (SLSQP) within 1 % of
 the reference length (the ``shortest`` planner) at the same clearance in at most 100 ms
@@ -45,7 +45,7 @@ def scenario(request: Any) -> Scenario:
 def reference(scenario: Scenario) -> np.ndarray:
     try:
         return shortest_reference(scenario)
-    except Exception as e:  # the 'shortest' planner lands with issue 8's grid planners
+    except Exception as e:  # a scenario without a reference path has nothing to compare
         pytest.skip(f"no reference path: {e}")
 
 

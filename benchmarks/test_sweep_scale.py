@@ -1,4 +1,4 @@
-"""Scale of the sweep engine (issue 9), printed side by side in one run:
+"""Scale of the sweep engine, printed side by side in one run:
 
 - throughput of a CPU-bound run with 2 workers against 1 (target >= 1.8x on 2 cores);
 - engine overhead per run with a planner that returns at once (target <= 5 ms);

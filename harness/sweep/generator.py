@@ -174,7 +174,7 @@ def _grid_connected(scenario: Scenario) -> bool:
 def reference_path(scenario: Scenario) -> Reference:
     """The reference planner's verdict: does a path exist, and how long is the shortest one.
 
-    The one place the generator calls the reference planner ``shortest`` (issue 8); where
+    The one place the generator calls the reference planner ``shortest``; where
     that planner is not installed, existence comes from the acceptable grid's connectivity
     and the length is NaN.
     """
