@@ -1,4 +1,4 @@
-"""Speed of the optimised curves printed by `make benchmark`.
+"""Speed of the optimised curves, printed by `make benchmark`.
 
 Target: ``bezier_opt`` and ``nurbs_opt`` with the gradient optimiser (SLSQP) within 1 % of
 the reference length (the ``shortest`` planner) at the same clearance in at most 100 ms
