@@ -37,6 +37,12 @@ def test_plan_and_validate(benchmark, scenario, planner: str) -> None:
     assert result.check.min_clearance_cm > 0.0
 
 
+@pytest.mark.parametrize("planner", ["bezier", "nurbs", "nurbs_uniform"])
+def test_curve_arc_length(benchmark, scenario, planner: str) -> None:
+    curve = build_planner(scenario, planner).curve
+    assert benchmark(curve.arc_length) > 60.0
+
+
 def test_build_mujoco_model(benchmark, scenario) -> None:
     from harness.sim.model import build_model
 
