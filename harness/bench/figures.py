@@ -231,7 +231,7 @@ def path_figure(run: RunResult, wsmap: WorkspaceMap | None = None, poses: int = 
         f"min clearance {run.min_clearance_cm:.3f} cm"
     )
     ax.legend(fontsize=8, loc="lower left")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.1, top=0.93)
     return fig
 
 
@@ -249,7 +249,7 @@ def joints_figure(run: RunResult) -> Figure:
         f"{run.scenario.name} / {run.plan.planner}: joint angles, motion time "
         f"{traj.duration_s:.3f} s"
     )
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.11, right=0.97, bottom=0.1, top=0.93, hspace=0.12)
     return fig
 
 
