@@ -31,6 +31,7 @@ __all__ = [
     "AxisPlan",
     "StepPlan",
     "check_limits",
+    "compress_moves",
     "expand_moves",
     "plan_steps",
     "rest_to_rest",
@@ -210,7 +211,7 @@ def _fit(gaps: IntArray, planned: IntArray, t0: int, n: int) -> tuple[int, int] 
     return best
 
 
-def _compress(ticks: IntArray, dirs: IntArray) -> IntArray:
+def compress_moves(ticks: IntArray, dirs: IntArray) -> IntArray:
     """Moves for steps at absolute `ticks` with directions `dirs`."""
     moves: list[tuple[int, int, int, int]] = []
     now = 0  # actual time of the last event the moves produce
@@ -305,7 +306,7 @@ def plan_steps(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> 
                 end_steps=round(s[-1]),
                 step_ticks=ticks,
                 step_dirs=dirs,
-                moves=_compress(ticks, dirs),
+                moves=compress_moves(ticks, dirs),
             )
         )
     return StepPlan((axes[0], axes[1]), float(time_s[-1]))

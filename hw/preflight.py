@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from harness.core.certificate import certify_joint_path, link_displacement_bound
+from harness.core.collision import keeps_margin
 from harness.core.kinematics import Arm, forward_kinematics
 from harness.core.scenario_file import load_scenario
 from harness.core.trajectory import Trajectory, trajectory_scenario
@@ -120,7 +121,7 @@ def check_collision_free(
         return f"collision-checked against {source.name} (no obstacles)"
     if config is not None:
         margin = execution_margin_cm(scenario.arm, config)
-        if cert.min_clearance_cm < margin:
+        if not keeps_margin(cert.min_clearance_cm, margin):
             raise HardwareError(
                 f"the trajectory keeps only {cert.min_clearance_cm:.3f} cm from the obstacles "
                 f"of {source.name}, but on the steppers the arm may stray up to {margin:.3f} cm "

@@ -22,7 +22,7 @@ from hw.command import run_command
 from hw.config import load_config
 from hw.native import fuzz_frames
 from hw.pinlog import FloatArray, PinLog, timing_errors_us
-from hw.plan import TICK_HZ, AxisPlan, StepPlan, _compress
+from hw.plan import TICK_HZ, AxisPlan, StepPlan, compress_moves
 from hw.protocol import cmd_set_position
 from hw.runner import RunReport, run_plan
 from hw.session import open_session
@@ -60,7 +60,7 @@ def ramp_plan(rate_hz: float = 10_000.0, ramp_s: float = 0.2, hold_s: float = 0.
     for j, sign in ((0, 1), (1, -1)):
         dirs = np.full(ticks.size, sign, dtype=np.int64)
         axes.append(
-            AxisPlan(config.axes[j], 0, sign * ticks.size, ticks, dirs, _compress(ticks, dirs))
+            AxisPlan(config.axes[j], 0, sign * ticks.size, ticks, dirs, compress_moves(ticks, dirs))
         )
     return StepPlan((axes[0], axes[1]), float(ticks[-1] / TICK_HZ))
 

@@ -93,8 +93,13 @@ def imports() -> tuple[Import, ...]:
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 base = _resolve(name, node)
+                # A submodule is imported as itself; a private name as base._name, so that
+                # the private rule sees it; any other name as its module.
                 targets = [
-                    f"{base}.{a.name}" if f"{base}.{a.name}" in known else base for a in node.names
+                    f"{base}.{a.name}"
+                    if f"{base}.{a.name}" in known or a.name.startswith("_")
+                    else base
+                    for a in node.names
                 ]
             else:
                 continue

@@ -18,7 +18,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from harness.bench.run import FAILURES
 from harness.core.atomic import output_path
+from harness.sweep.runs import SWEEP_FAILURES
 from harness.sweep.storage import read_runs, write_text
 
 __all__ = ["EXPERIMENT_PROPERTIES", "FAILURE_REASONS", "RUN_PROPERTIES", "export_ompl_logs"]
@@ -56,23 +58,12 @@ RUN_PROPERTIES: tuple[tuple[str, str, str], ...] = (
     ("run time", "REAL", "run_time_s"),
     ("failure reason", "ENUM", ""),
 )
-#: The values of the ``failure reason`` enum, by index ("none" for a successful run).
+#: The values of the ``failure reason`` enum, by index ("none" for a successful run): every
+#: word a run can end with, the one run's (``FAILURES``) and the sweep's own, "error" last.
 FAILURE_REASONS: tuple[str, ...] = (
     "none",
-    "no_path_budget",
-    "no_path_start_enclosed",
-    "no_path_goal_enclosed",
-    "no_path_disconnected",
-    "no_path_clearance",
-    "path_rejected",
-    "trajectory_collides",
-    "planning_error",
-    "bad_planner_table",
-    "bad_scenario",
-    "timeout",
-    "memory",
-    "crashed",
-    "worker_lost",
+    *(w for w in FAILURES if w != "error"),
+    *SWEEP_FAILURES,
     "error",
 )
 #: A path came out of the planner, whatever the checks after it said.

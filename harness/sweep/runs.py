@@ -35,6 +35,7 @@ from harness.core.scenario_file import parse_scenario
 
 __all__ = [
     "DEFAULT_MEMORY_MB",
+    "SWEEP_FAILURES",
     "Limits",
     "RunFailed",
     "RunFn",
@@ -47,6 +48,16 @@ __all__ = [
     "utc_now",
 ]
 
+#: The failure words only a sweep gives, beside ``harness.bench.run.FAILURES``: a planner
+#: table or a scenario file that could not be read, and the isolated child's ends.
+SWEEP_FAILURES: tuple[str, ...] = (
+    "bad_planner_table",
+    "bad_scenario",
+    "timeout",
+    "memory",
+    "crashed",
+    "worker_lost",
+)
 #: A run's hard timeout when none is given: this many times its budget, plus the slack.
 TIMEOUT_FACTOR = 3.0
 TIMEOUT_SLACK_S = 10.0

@@ -21,15 +21,10 @@ from harness.core.collision import keeps_margin
 from harness.core.scenario import Scenario
 from harness.core.workspace import PointClass, classify_points
 
-__all__ = ["FreeSpace", "Grid", "polyline_length"]
+__all__ = ["FreeSpace", "Grid"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-
-
-def polyline_length(xy: FloatArray) -> float:
-    """Length of a polyline of shape (N, 2) [cm]."""
-    return float(np.hypot(*np.diff(np.asarray(xy, dtype=float), axis=0).T).sum())
 
 
 @dataclass

@@ -19,7 +19,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.grid._freespace import FreeSpace, polyline_length
+from harness.core.polyline import polyline_length
+from planners.grid._freespace import FreeSpace
 
 __all__ = ["Taut", "TautSettings", "string_pull", "tighten"]
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.collision import clearance
+from harness.core.collision import clearance, keeps_margin
 from harness.core.fields import Fields
 from harness.core.kinematics import forward_kinematics, inverse_kinematics
 from harness.core.scenario import Scenario
@@ -64,7 +64,7 @@ class JointSpace:
         ok &= (tip[:, 0] >= x0) & (tip[:, 0] <= x1) & (tip[:, 1] >= y0) & (tip[:, 1] <= y1)
         if sc.obstacles:
             c = clearance(sc.arm, sc.obstacles, q).min(axis=1)
-            ok &= (c >= self.margin_cm) if self.margin_cm > 0.0 else (c > 0.0)
+            ok &= keeps_margin(c, self.margin_cm)
         return np.asarray(ok)
 
     def segments_free(self, a: FloatArray, b: FloatArray, step_rad: float) -> NDArray[np.bool_]:

@@ -19,10 +19,11 @@ from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
 from harness.core.fields import Fields
+from harness.core.polyline import polyline_length
 from harness.core.scenario import Scenario
 from harness.core.workspace import MAX_GRID_POINTS
 from planners import BudgetTracker, Found, NoPath, Planner, PlanningError, SampledPath
-from planners.grid._freespace import FreeSpace, Grid, polyline_length
+from planners.grid._freespace import FreeSpace, Grid
 from planners.grid._graph import astar, grid_graph
 from planners.grid._proof import prove_disconnected
 from planners.grid._taut import TautSettings, string_pull, tighten

@@ -17,7 +17,7 @@ from hw.plan import (
     MAX_INTERVAL,
     MIN_INTERVAL,
     TOLERANCE_TICKS,
-    _compress,
+    compress_moves,
     expand_moves,
     plan_steps,
 )
@@ -56,7 +56,7 @@ def test_step_times_follow_a_brute_force_search_of_the_half_step_crossings(plann
 
 def test_a_long_pause_becomes_exact_dwells() -> None:
     ticks = np.array([1000, 2000, 2000 + 400_000, 2000 + 400_500])
-    moves = _compress(ticks, np.ones(4, dtype=np.int64))
+    moves = compress_moves(ticks, np.ones(4, dtype=np.int64))
     assert np.any(moves[:, 3] & FLAG_DWELL)
     got, _ = expand_moves(moves)
     np.testing.assert_array_equal(got, ticks)

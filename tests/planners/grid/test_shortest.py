@@ -239,7 +239,7 @@ def test_generated_scenes_whose_taut_path_once_cut_a_corner_are_solved_free(name
     """Default-suite scenes (seed 20261214) on which the refinement's hull chords cut a sharp
     forbidden corner between profile samples and shortest raised PlanningError: the path is
     found, its tip is acceptable every 0.005 cm, and its joint motion through IK poses every
-    0.02 cm is certified clear by harness.continuous."""
+    0.02 cm is certified clear by harness.core.certificate."""
     from pathlib import Path
 
     from harness.core.certificate import certify_joint_path

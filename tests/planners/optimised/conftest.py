@@ -1,7 +1,7 @@
 """A collision-free seed polyline for the optimised curves, made without the planners' code.
 
 Dijkstra (scipy.sparse.csgraph) on the 16-connected acceptable grid of the workspace map,
-then greedy shortcuts whose segments are re-checked every 0.02 cm with harness.workspace.
+then greedy shortcuts whose segments are re-checked every 0.02 cm with harness.core.workspace.
 """
 
 from __future__ import annotations
