@@ -24,7 +24,6 @@ from harness.sweep.runs import RunSpec, base_row, run_outcome
 from harness.sweep.storage import columns, read_runs, write_manifest, write_part
 from harness.sweep.suite import Suite
 from planners import NoPath, build_planner
-from tests.conftest import ROOT
 
 #: Made-up metrics, a float and a count, registered by the tests below only.
 TIP_DENSITY = Metric(
@@ -62,9 +61,15 @@ def test_the_registered_metrics_are_the_records_own_fields() -> None:
     record_fields = list(RunRecord.__dataclass_fields__)
     assert record_fields[record_fields.index("length_cm") :] == [*names, "metrics"]
     assert extra_metrics() == ()
-    # planner_runs.csv keeps the columns of the committed results.
-    committed = pd.read_csv(ROOT / "results" / "planner_runs.csv", nrows=0)
-    assert run_columns() == tuple(committed.columns)
+    # planner_runs.csv keeps the columns it had before the registry (written out in
+    # test_a_registered_metric_is_a_column_of_the_planner_tables_runs).
+    assert run_columns() == (
+        *("case", "planner", "kind", "seed", "success", "reason"),
+        *("plan_time_ms", "plan_time_p25_ms", "plan_time_p75_ms", "tip_length_cm"),
+        *("joint_length_rad", "min_clearance_cm", "max_curvature_per_cm"),
+        *("curvature_sq_integral_per_cm", "motion_time_s", "iterations", "states"),
+        "collision_checks",
+    )
 
 
 def test_a_metric_needs_a_lower_case_name_and_a_numeric_type() -> None:
