@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 from benchmarks import sweep_runs
-from harness.sweep.engine import Progress, _execute, run_planner
+from harness.bench.progress import Progress
+from harness.sweep.engine import _execute, run_planner
 from harness.sweep.generator import generate_scenario
 from harness.sweep.runs import Limits, RunSpec
 from harness.sweep.suite import load_suite

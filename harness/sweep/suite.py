@@ -33,7 +33,6 @@ __all__ = [
     "SuiteError",
     "check_suite_planners",
     # Re-exported for the callers outside this package that draw a suite's scenarios.
-    "generate_scenario",
     "load_suite",
 ]
 

@@ -142,7 +142,8 @@ def test_the_first_plan_without_a_compiled_cache_succeeds(tmp_path: Path) -> Non
 _SWEEP_BATCH = """
 import json, sys
 from pathlib import Path
-from harness.sweep.engine import Limits, RunSpec, run_batch
+from harness.sweep.isolation import run_batch
+from harness.sweep.runs import Limits, RunSpec
 
 def probe(scenario, planner, seed):
     from harness.core.checker import _segments_free
