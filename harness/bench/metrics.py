@@ -22,7 +22,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
-from harness.core.polyline import Curvature, discrete_curvature, polyline_length
+from harness.core.polyline import polyline_length
 
 if TYPE_CHECKING:
     from harness.bench.result import RunResult
@@ -64,10 +64,6 @@ class Metric:
         return self.dtype(self.of(run))
 
 
-def _curvature(run: RunResult) -> Curvature:
-    return discrete_curvature(run.plan.path.xy)
-
-
 #: Every per-run quality metric, in the order the tables list them.
 METRICS: tuple[Metric, ...] = (
     Metric(
@@ -93,12 +89,12 @@ METRICS: tuple[Metric, ...] = (
     Metric(
         "max_curvature_per_cm",
         "largest discrete curvature of the tip path [1/cm]",
-        lambda run: _curvature(run).max_per_cm,
+        lambda run: run.tip_curvature.max_per_cm,
     ),
     Metric(
         "curvature_sq_integral_per_cm",
         "integral of curvature squared along the tip path [1/cm]",
-        lambda run: _curvature(run).squared_integral_per_cm,
+        lambda run: run.tip_curvature.squared_integral_per_cm,
     ),
     Metric(
         "motion_time_s",

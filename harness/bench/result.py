@@ -8,8 +8,10 @@ It sits below :mod:`harness.bench.run`, which makes it (and re-exports both name
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 from harness.core.certificate import MotionCertificate
+from harness.core.polyline import Curvature, discrete_curvature
 from harness.core.scenario import Scenario
 from harness.core.trajectory import Trajectory
 from planners import Planner, PlanResult, PlanStats
@@ -68,3 +70,8 @@ class RunResult:
     def min_clearance_cm(self) -> float:
         """Certified smallest clearance of the written trajectory, between samples too [cm]."""
         return self.motion.min_clearance_cm
+
+    @cached_property
+    def tip_curvature(self) -> Curvature:
+        """The discrete curvature of the planned tip path, computed once per run [1/cm]."""
+        return discrete_curvature(self.plan.path.xy)
