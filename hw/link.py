@@ -65,6 +65,8 @@ class Status:
         position_steps: (shoulder, elbow) [micro-steps].
         queue_depth: moves waiting on the board, both axes together.
         flags: p.STATUS_* bits (homed, set, drivers enabled, e-stop input, configured).
+        endstops: the switches' inputs: bit a, axis a's switch reads triggered; bit 4 + a,
+            axis a has a switch.
     """
 
     state: str
@@ -72,6 +74,13 @@ class Status:
     position_steps: tuple[int, int]
     queue_depth: int
     flags: int = 0
+    endstops: int = 0
+
+    def endstop_triggered(self, axis: int) -> bool | None:
+        """Whether ``axis``' switch reads triggered; None when it has none."""
+        if not self.endstops & (0x10 << axis):
+            return None
+        return bool(self.endstops & (1 << axis))
 
     @property
     def underrun(self) -> bool:
@@ -244,7 +253,8 @@ class Link:
         state, errors = payload[3], payload[4]
         pos0, pos1 = struct.unpack_from("<ii", payload, 5)
         name = p.STATE_NAMES.get(state, f"?{state}")
-        return Status(name, errors, (pos0, pos1), payload[13], payload[14])
+        endstops = payload[15] if len(payload) > 15 else 0
+        return Status(name, errors, (pos0, pos1), payload[13], payload[14], endstops)
 
     # -- receiving ------------------------------------------------------------------------
 

@@ -33,7 +33,7 @@ ESC = 0x7D
 STOP_BYTE = 0xA5
 STOP_RUN = 2  # that many STOP_BYTEs in a row stop the board
 MAX_PAYLOAD = 24
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 _SPECIAL = frozenset((SYNC, ESC, STOP_BYTE))
 
 
@@ -70,10 +70,16 @@ REFUSAL_REASONS = {
     5: "no session (the board was reset)",
     6: "the move or position would cross the axis' step limits (or none are set)",
     7: "the position is unknown: home the arm (python -m hw.home) or use --set-start",
+    8: (
+        "an emergency stop is latched: release the button, then clear it deliberately "
+        "(python -m hw.jog --clear-estop)"
+    ),
+    9: "moves are queued or running: the position and the limits can only change when idle",
 }
 STATE_NAMES = {0: "idle", 1: "running", 2: "error", 3: "homing"}
 ERR_UNDERRUN, ERR_STOPPED, ERR_WATCHDOG = 0x01, 0x02, 0x04
 ERR_ENDSTOP, ERR_HOMING, ERR_ESTOP = 0x08, 0x10, 0x20
+ERR_REFUSED, ERR_LATE = 0x40, 0x80
 ERROR_NAMES = {
     ERR_UNDERRUN: "underrun (the host did not keep up)",
     ERR_STOPPED: "stopped by the host",
@@ -81,6 +87,16 @@ ERROR_NAMES = {
     ERR_ENDSTOP: "an axis met its endstop",
     ERR_HOMING: "homing failed",
     ERR_ESTOP: "emergency stop",
+    ERR_REFUSED: "a move of the run was refused, so the run could not go on",
+    ERR_LATE: "a step was due before its timer could be set (timer too close)",
+}
+# BOOT's reset cause: the MCU's reset flags.
+RESET_POWER, RESET_EXTERNAL, RESET_BROWNOUT, RESET_WATCHDOG = 0x01, 0x02, 0x04, 0x08
+RESET_NAMES = {
+    RESET_POWER: "power-on",
+    RESET_EXTERNAL: "reset pin (the reset button or the port's DTR line)",
+    RESET_BROWNOUT: "brown-out (the supply dipped)",
+    RESET_WATCHDOG: "hardware watchdog (the firmware hung)",
 }
 STATUS_HOMED0, STATUS_HOMED1, STATUS_SET = 0x01, 0x02, 0x04
 STATUS_ENABLED, STATUS_ESTOP_IN, STATUS_CONFIGURED = 0x08, 0x10, 0x20
@@ -207,9 +223,10 @@ def cmd_stop() -> bytes:
     return bytes([Cmd.STOP])
 
 
-def cmd_clear() -> bytes:
-    """CLEAR: leave the error state."""
-    return bytes([Cmd.CLEAR])
+def cmd_clear(*, estop: bool = False) -> bytes:
+    """CLEAR: leave the error state. A latched emergency stop stays latched (the board
+    refuses the CLEAR) unless ``estop``: the deliberate reset, once the button is released."""
+    return bytes([Cmd.CLEAR, 1]) if estop else bytes([Cmd.CLEAR])
 
 
 def cmd_ping() -> bytes:

@@ -36,8 +36,17 @@ def test_every_command_and_reply_code_matches_the_header(prefix: str, codes: typ
 def test_refusal_reasons_and_move_flags_match_the_header() -> None:
     naks = _c_constants("NAK")
     # CRC and sequence refusals are the link's own business; the rest are explained to users.
-    assert {naks[k] for k in ("COMMAND", "STATE", "SESSION", "LIMIT", "UNKNOWN")} == set(
-        p.REFUSAL_REASONS
-    )
+    explained = ("COMMAND", "STATE", "SESSION", "LIMIT", "UNKNOWN", "ESTOP", "BUSY")
+    assert {naks[k] for k in explained} == set(p.REFUSAL_REASONS)
     flags = _c_constants("FLAG")
     assert (flags["DIR"], flags["DWELL"], flags["LAST"]) == (p.FLAG_DIR, p.FLAG_DWELL, p.FLAG_LAST)
+
+
+def test_error_flags_and_reset_causes_match_the_header() -> None:
+    errors = _c_constants("ERR")
+    assert {getattr(p, f"ERR_{name}"): bit for name, bit in errors.items()} == {
+        bit: bit for bit in p.ERROR_NAMES
+    }
+    resets = _c_constants("RESET")
+    assert {getattr(p, f"RESET_{name}") for name in resets} == set(p.RESET_NAMES)
+    assert sorted(resets.values()) == sorted(p.RESET_NAMES)

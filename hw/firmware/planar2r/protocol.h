@@ -9,8 +9,8 @@
 extern "C" {
 #endif
 
-#define P2R_PROTOCOL_VERSION 2
-#define P2R_FIRMWARE_VERSION 2
+#define P2R_PROTOCOL_VERSION 3
+#define P2R_FIRMWARE_VERSION 3
 
 /* Frame: SYNC, then LEN, SEQ, PAYLOAD[LEN], CRC32[4] (little-endian), byte-stuffed: inside a
  * frame each of SYNC, ESC and STOP_BYTE is sent as ESC, byte ^ 0x20, so SYNC always starts a
@@ -35,7 +35,9 @@ enum {
     P2R_CMD_START = 0x05,        /* delay u16 [ticks]: both axes start together */
     P2R_CMD_STATUS = 0x06,       /* -> P2R_RSP_STATUS */
     P2R_CMD_STOP = 0x07,         /* emergency stop: halt both axes, flush, drivers off */
-    P2R_CMD_CLEAR = 0x08,        /* clear the error state after a stop or an underrun */
+    P2R_CMD_CLEAR = 0x08,        /* clear the error state after a stop or an underrun; a
+                                    latched e-stop only with the optional byte 1 (a
+                                    deliberate reset, refused while the button is pressed) */
     P2R_CMD_CONFIGURE = 0x09,    /* axis u8, lower i32, upper i32 [steps]: its step limits;
                                     or axis 2, watchdog u16 [ms], idle u16 [ms], reply
                                     copies u8 (1 to 4: each reply sent that often) */
@@ -57,8 +59,11 @@ enum {
                                 the last 4 bytes, after any later field) */
     P2R_RSP_STATUS = 0x83,   /* session, seq of the request, state, errors, position 0 i32,
                                 position 1 i32,
-                                depth (both axes) u8, flags u8 (P2R_STATUS_*) */
-    P2R_RSP_BOOT = 0x84      /* sent once after every reset */
+                                depth (both axes) u8, flags u8 (P2R_STATUS_*), endstops u8
+                                (bit a: axis a's switch reads triggered; bit 4 + a: axis a
+                                has a switch) */
+    P2R_RSP_BOOT = 0x84      /* protocol version, reset cause u8 (P2R_RESET_*); sent once
+                                after every reset */
 };
 
 enum {
@@ -68,7 +73,9 @@ enum {
     P2R_NAK_STATE = 4,
     P2R_NAK_SESSION = 5, /* no session: IDENTIFY first */
     P2R_NAK_LIMIT = 6,   /* the move would cross the axis' step limits (or none are set) */
-    P2R_NAK_UNKNOWN = 7  /* the position is unknown: home, or set it */
+    P2R_NAK_UNKNOWN = 7, /* the position is unknown: home, or set it */
+    P2R_NAK_ESTOP = 8,   /* an e-stop is latched: release it, then CLEAR with byte 1 */
+    P2R_NAK_BUSY = 9     /* moves are queued or running: SET_POSITION and limits wait */
 };
 
 /* QUEUE_MOVE flags. */
@@ -90,6 +97,14 @@ enum {
 #define P2R_ERR_ENDSTOP 0x08  /* an axis met its switch outside homing */
 #define P2R_ERR_HOMING 0x10   /* homing did not find the switch, or could not leave it */
 #define P2R_ERR_ESTOP 0x20    /* the e-stop input or the out-of-band stop bytes */
+#define P2R_ERR_REFUSED 0x40  /* a move of the running run was refused: it cannot go on */
+#define P2R_ERR_LATE 0x80     /* a step was due before its timer could be set (too close) */
+
+/* BOOT's reset cause (the MCU's reset flags). */
+#define P2R_RESET_POWER 0x01
+#define P2R_RESET_EXTERNAL 0x02
+#define P2R_RESET_BROWNOUT 0x04
+#define P2R_RESET_WATCHDOG 0x08 /* the hardware watchdog: the firmware hung */
 
 /* STATUS flags. */
 #define P2R_STATUS_HOMED0 0x01     /* shoulder homed in this power cycle */
