@@ -20,6 +20,7 @@ __all__ = [
     "HEX",
     "NATIVE_LIB",
     "SIMULATOR",
+    "TEST_ELF",
     "build_all",
     "build_sketch",
     "firmware_build_id",
@@ -32,6 +33,9 @@ SKETCH = FIRMWARE / "planar2r"
 SIMULATOR_SOURCES = ROOT / "uno_sim"
 BUILD = ROOT / "build"
 ELF = BUILD / "planar2r.elf"
+# The same firmware with the test hooks (command 0x7F: hang the main loop, hold interrupts
+# off): for the tests of the watchdog and of late timers only, never flashed.
+TEST_ELF = BUILD / "planar2r_test.elf"
 HEX = BUILD / "planar2r.hex"
 SIMULATOR = BUILD / "uno_sim"
 NATIVE_LIB = BUILD / "libp2r_native.so"
@@ -94,21 +98,23 @@ def build_all(*, quiet: bool = False) -> dict[str, Path]:
     """Build what is stale; print the firmware's flash and RAM use when it is rebuilt."""
     BUILD.mkdir(parents=True, exist_ok=True)
     sources = firmware_sources()
-    if _stale(ELF, sources):
-        _run(
-            [
-                "avr-gcc",
-                *AVR_FLAGS,
-                f"-DP2R_BUILD_ID=0x{firmware_build_id():08x}UL",
-                f"-I{SKETCH}",
-                "-o",
-                str(ELF),
-                str(FIRMWARE / "avr_main.c"),
-                *map(str, sorted(SKETCH.glob("*.c"))),
-            ]
-        )
-        if not quiet:
-            print_size(ELF)
+    for elf, extra in ((ELF, []), (TEST_ELF, ["-DP2R_TEST_HOOKS"])):
+        if _stale(elf, sources):
+            _run(
+                [
+                    "avr-gcc",
+                    *AVR_FLAGS,
+                    *extra,
+                    f"-DP2R_BUILD_ID=0x{firmware_build_id():08x}UL",
+                    f"-I{SKETCH}",
+                    "-o",
+                    str(elf),
+                    str(FIRMWARE / "avr_main.c"),
+                    *map(str, sorted(SKETCH.glob("*.c"))),
+                ]
+            )
+            if not quiet and elf == ELF:
+                print_size(ELF)
     if _stale(HEX, [ELF]):  # what avrdude uploads
         _run(["avr-objcopy", "-O", "ihex", "-R", ".eeprom", str(ELF), str(HEX)])
     sim_src = SIMULATOR_SOURCES / "uno_sim.c"

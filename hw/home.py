@@ -37,6 +37,11 @@ def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | Non
     with open_session(config, port=port or args.port, simulate=simulate, reset=reset) as session:
         status = home_all(session.link, config, park=not args.no_park)
     print(f"homed; the arm stands at {status.position_steps} steps ({status.describe()})")
+    print(
+        f"the drivers go off after {config.idle_disable_ms} ms without motion, and the board "
+        "then forgets the position (a joint may slip): to home and run in one go, use "
+        "python -m hw.replay --home"
+    )
     return 0
 
 

@@ -77,7 +77,8 @@ def move_to(link: Link, config: StepperConfig, target_steps: tuple[int, int]) ->
 
 def home_all(link: Link, config: StepperConfig, *, park: bool = True) -> Status:
     """Home the shoulder, then the elbow, then (``park``) move both to their park angles;
-    the drivers are off afterwards. The link's session must be configured
+    the drivers stay on (the board switches them off after its idle time, and the position
+    is then unknown again: run in the same session). The link's session must be configured
     (:func:`hw.session.open_session` does it). Prints each joint's homed position.
 
     Raises:
@@ -93,5 +94,6 @@ def home_all(link: Link, config: StepperConfig, *, park: bool = True) -> Status:
             for ax, pos in zip(config.axes, status.position_steps, strict=True)
         )
         status = move_to(link, config, (target[0], target[1]))
-    link.call(p.cmd_enable(False))
+    # The drivers stay on: switched off, a joint may slip to a detent, and the board then
+    # forgets the position it just found.
     return status

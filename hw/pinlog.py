@@ -36,6 +36,7 @@ PIN_ENABLE = 8
 PIN_ESTOP = 2
 PIN_UART_RX = 254
 PIN_PARENT_GONE = 253
+PIN_STALL = 252
 PIN_RESET = 255
 RECORD = np.dtype([("cycle", "<u8"), ("pin", "u1"), ("level", "u1")])
 US_PER_TICK = 1e6 / TICK_HZ  # the firmware's timer tick [us]
@@ -51,11 +52,14 @@ class PinLog:
     Attributes:
         step_us: time of each STEP rising edge, per axis [us of simulated time].
         step_dirs: +1, or -1 where DIR was high at that edge, per axis.
-        resets: times of MCU resets [us].
+        resets: times of MCU resets [us]; reset_levels 0 for the simulator's own (a signal,
+            a port's DTR line), 1 for the MCU's hardware watchdog.
         enable_us: times of the ENABLE pin's edges [us]; enable_levels their levels (0: on).
         estop_us: times the simulator switched the e-stop input; estop_levels (1: pressed).
         rx_us: times bytes were handed to the board's UART [us]; rx_bytes those bytes.
         parent_gone_us: when the simulator found its parent gone [us], or None.
+        stall_us: when a line stall (``uno_sim --stall``) began (stall_levels 1) and ended
+            (0) [us].
     """
 
     step_us: tuple[FloatArray, FloatArray]
@@ -68,6 +72,9 @@ class PinLog:
     rx_us: FloatArray = field(default_factory=lambda: np.zeros(0))
     rx_bytes: bytes = b""
     parent_gone_us: float | None = None
+    reset_levels: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
+    stall_us: FloatArray = field(default_factory=lambda: np.zeros(0))
+    stall_levels: IntArray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     def net_steps(self, axis: int) -> int:
         """Signed step count of an axis [micro-steps]."""
@@ -103,10 +110,12 @@ def read_pin_log(path: Path) -> PinLog:
     en_us, en_levels = pick(PIN_ENABLE)
     es_us, es_levels = pick(PIN_ESTOP)
     rx_us, rx_levels = pick(PIN_UART_RX)
+    reset_us, reset_levels = pick(PIN_RESET)
+    stall_us, stall_levels = pick(PIN_STALL)
     return PinLog(
         (step_us[0], step_us[1]),
         (step_dirs[0], step_dirs[1]),
-        us[rec["pin"] == PIN_RESET].astype(float),
+        reset_us,
         en_us,
         en_levels,
         es_us,
@@ -114,6 +123,9 @@ def read_pin_log(path: Path) -> PinLog:
         rx_us,
         bytes(rx_levels.astype(np.uint8)),
         float(gone[0]) if gone.size else None,
+        reset_levels,
+        stall_us,
+        stall_levels,
     )
 
 

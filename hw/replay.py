@@ -6,8 +6,8 @@ and step-rate limits. The board must know where the arm is (homed, or ``--set-st
 placed the arm at the start pose by hand) and stand at the trajectory's start, unless
 ``--approach`` (a joint-space move from where the board says it is, collision-checked
 against the scenario before it runs) or ``--home`` (home first, then approach). With
-``--sim`` the run is also checked against the simulator's pin log; ``--faults`` puts the
-fault proxy between host and simulator, and ``--twin`` replays the pin log's STEP pulses
+``--sim`` the run is also checked against the simulator's pin log; ``--faults`` makes the
+simulated line corrupt, drop and duplicate bytes, and ``--twin`` replays the pin log's STEP pulses
 in MuJoCo against the plan (hw.twin).
 """
 
@@ -151,8 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | None = None) -> int:
-    """Everything after parsing; ``port`` overrides the search (tests pass a simulator's or a
-    proxy's pty) and ``reset`` resets that board as opening a real UNO's port does."""
+    """Everything after parsing; ``port`` overrides the search (tests pass a simulator's
+    pty) and ``reset`` resets that board as opening a real UNO's port does."""
     trajectory, config, plan = _checked_plan(args)
     if args.dry_run:
         return 0

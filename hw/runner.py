@@ -93,9 +93,15 @@ def run_plan(
         config: when given, the repeats of frames are matched to the line first.
 
     Raises:
-        HardwareError: the board reports an underrun or another error during the run.
+        HardwareError: the board does not know where the arm is, or reports an underrun or
+            another error during the run.
         BoardResetError: the board was reset during the run.
     """
+    before = link.status()
+    if not before.position_known:
+        # A stop since the position was found (the watchdog, an e-stop, the drivers off) has
+        # made it unknown: clearing the error would not make it known again.
+        raise HardwareError(f"the board does not know where the arm is: {before.describe()}")
     link.call(p.cmd_clear())
     link.call(p.cmd_enable(True))
     if config is not None:

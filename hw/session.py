@@ -19,7 +19,7 @@ from typing import Protocol
 from hw import protocol as p
 from hw.config import StepperConfig
 from hw.errors import HardwareError, PortError
-from hw.faultproxy import FaultyProxy
+from hw.faults import FaultSchedule
 from hw.link import BoardInfo, Link, Stream
 from hw.pinlog import PinLog
 from hw.runner import configure_board
@@ -42,7 +42,7 @@ BOARD_VIDS = {0x2341, 0x2A03, 0x1A86, 0x0403}
 BOOT_WAIT_S = 2.5  # an UNO's bootloader listens about a second after the reset, then boots
 SIM_BOOT_WAIT_S = 0.5  # a simulated board boots at once; its BOOT frame may be lost
 IDENTIFY_TIMEOUT_S = 3.0
-FAULT_SEED = 1  # the fault proxy's seed: a run with faults is repeatable
+FAULT_SEED = 1  # the line faults' seed: a run with faults meets the same faults
 
 #: Resets the board behind a port, as opening a real UNO's port does (a simulator's reset).
 Reset = Callable[[], None]
@@ -189,8 +189,7 @@ def open_session(
 ) -> Iterator[Session]:
     """Open a configured session with a board, or with a simulated UNO started for it.
 
-    Everything opened is closed when the block ends (the port, the fault proxy, the
-    simulator).
+    Everything opened is closed when the block ends (the port, the simulator).
 
     Args:
         config: the stepper configuration; the simulated arm gets its endstop switches.
@@ -199,11 +198,11 @@ def open_session(
         simulate: start a simulated UNO (:class:`hw.simulator.SimulatedUno`) and use it.
         reset: how to reset the board behind ``port`` (a simulator's), as opening a real
             UNO's port does.
-        faults: with ``simulate``, put a fault proxy between host and simulator that
-            corrupts, drops and duplicates this share of the bytes both ways.
+        faults: with ``simulate``, the simulated line corrupts, drops and duplicates this
+            share of the bytes both ways, on a fixed schedule.
         log_dir: with ``simulate``, where the simulator's pin log goes.
         identify_timeout_s: how long IDENTIFY may go unanswered [s].
-        say: called with a line for a person on each step (the simulator, the proxy, the
+        say: called with a line for a person on each step (the simulator, its faults, the
             board's firmware), or None.
 
     Raises:
@@ -213,16 +212,17 @@ def open_session(
     with ExitStack() as stack:
         simulator = None
         if simulate:
-            simulator = stack.enter_context(SimulatedUno(config=config, log_dir=log_dir))
+            schedule = FaultSchedule(FAULT_SEED, faults) if faults else None
+            simulator = stack.enter_context(
+                SimulatedUno(config=config, log_dir=log_dir, faults=schedule)
+            )
             port, reset = simulator.port, simulator.reset
             if say:
                 say(f"simulated UNO on {port} (pid {simulator.pid})")
-            if faults:
-                proxy = FaultyProxy(simulator.port, rate=faults, seed=FAULT_SEED)
-                stack.callback(proxy.close)
-                port = proxy.port
-                if say:
-                    say(f"fault proxy: {100 * faults:g}% of the bytes both ways on {port}")
+                if faults:
+                    say(
+                        f"line faults: {100 * faults:g}% of the bytes both ways (seed {FAULT_SEED})"
+                    )
         elif port is None:
             port = find_board()
         stream = open_board(port, config.baud, reset)

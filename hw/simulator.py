@@ -16,6 +16,7 @@ from typing import Self
 from hw.build import ELF, SIMULATOR, build_all
 from hw.config import StepperConfig, load_config, radians_to_steps
 from hw.errors import HardwareError
+from hw.faults import FaultCounts, FaultSchedule, parse_fault_report
 from hw.pinlog import PinLog, read_pin_log
 
 __all__ = ["SimavrProcess", "SimulatedUno", "arm_arguments", "switch_steps"]
@@ -128,6 +129,12 @@ class SimavrProcess:
         """The pin log so far (call after :meth:`close` for all of it)."""
         return read_pin_log(self.pin_log)
 
+    def fault_counts(self) -> dict[int, FaultCounts]:
+        """The bytes each direction carried and the faults among them, by direction
+        (hw.faults.HOST, BOARD), as the simulator reports them when it ends: call after
+        :meth:`close`. Empty without a fault schedule."""
+        return parse_fault_report(self.stderr_text())
+
     def __enter__(self) -> Self:
         return self
 
@@ -148,6 +155,13 @@ class SimulatedUno(SimavrProcess):
     The simulated arm stands at ``start_steps`` (the joint angles in steps, kept across
     resets) and has the endstop switches of ``config`` (the default configuration's).
     ``fast`` runs the simulation as fast as it goes instead of at the wall clock's pace.
+
+    The line and the arm can be made to fail, each on a fixed schedule (see ``uno_sim``):
+    ``faults`` corrupts, drops and duplicates bytes both ways; ``stall`` (host byte index,
+    ms) holds the host's bytes back for that long of simulated time from that byte on;
+    ``estop_at`` (axis, steps, n) presses the e-stop when a step brings the axis to that
+    position for the n-th time; ``glitch`` (axis, steps, n, us) makes the axis' switch read
+    triggered for that long [us] when a step brings the axis there for the n-th time.
     """
 
     def __init__(
@@ -158,6 +172,18 @@ class SimulatedUno(SimavrProcess):
         log_dir: Path | None = None,
         start_steps: tuple[int, int] = (0, 0),
         config: StepperConfig | None = None,
+        faults: FaultSchedule | None = None,
+        stall: tuple[int, int] | None = None,
+        estop_at: tuple[int, int, int] | None = None,
+        glitch: tuple[int, int, int, int] | None = None,
     ) -> None:
         options = (["--fast"] if fast else []) + arm_arguments(start_steps, config)
+        if faults is not None:
+            options += faults.option()
+        if stall is not None:
+            options += ["--stall", f"{stall[0]}:{stall[1]}"]
+        if estop_at is not None:
+            options += ["--estop-at", ":".join(map(str, estop_at))]
+        if glitch is not None:
+            options += ["--glitch", ":".join(map(str, glitch))]
         super().__init__(str(firmware), options, log_dir=log_dir, prefix="planar2r-sim-")

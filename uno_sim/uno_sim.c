@@ -4,7 +4,8 @@
  * ENABLE pins is logged with its cycle count.
  *
  *   uno_sim FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... [--endstop AXIS:PIN:TRIP:SIDE]...
- *           [--bootloader OPTIBOOT.hex]
+ *           [--bootloader OPTIBOOT.hex] [--faults SEED:RATE] [--stall INDEX:MS]
+ *           [--estop-at AXIS:STEPS:NTH] [--glitch AXIS:STEPS:NTH:US]
  *
  * Prints "PTY <path>" on a line of stdout, then runs until SIGTERM or SIGINT, or until 2 s of
  * simulated time after its parent died (a host killed with SIGKILL): the board goes on as a
@@ -23,6 +24,23 @@
  * 2 the e-stop input and 9-19 the endstop inputs as driven by the simulator; pin 254 is a byte
  * handed to the UART receiver (level: the byte), 253 the moment the parent was found gone,
  * 255 a reset.
+ *
+ * The line's faults, all on a fixed schedule, the same for every run whatever the host's
+ * timing or how its writes are chunked:
+ * --faults SEED:RATE: each byte in either direction is faulted with probability RATE
+ *   (corrupted: one bit flipped; dropped; duplicated: the three equally likely), decided by a
+ *   hash of SEED, the direction and the byte's index in that direction alone (hw/faults.py
+ *   computes the same schedule). At exit a line "FAULTS sent S corrupt C drop D dup U" per
+ *   direction (host, board) goes to stderr.
+ * --stall INDEX:MS: from the host's byte INDEX on, the line carries nothing for MS ms of
+ *   simulated time (the bytes wait, none is lost); pin 252 on the log marks the stall's start
+ *   (level 1) and end (0).
+ * --estop-at AXIS:STEPS:NTH: the e-stop button is pressed when a step brings the axis'
+ *   physical position to STEPS for the NTH time (1: the first).
+ * --glitch AXIS:STEPS:NTH:US: when a step brings the axis to STEPS for the NTH time, its
+ *   switch reads triggered for US microseconds (a noisy sample), then as before.
+ * A reset by the MCU's own watchdog is logged as pin 255 with level 1 (outside boot mode); the
+ * log's cycle count goes on across every reset.
  *
  * --bootloader: the board as shipped, Optiboot in its boot section (optiboot.c beside this file), and
  * the DTR reset: each time a program opens the pty the MCU gets an external reset, as an UNO
@@ -59,6 +77,67 @@ static int pty_master = -1;
 static int uart_xon = 1;
 static int boot_mode, port_open; /* --bootloader; a program holds the pty's other end */
 static unsigned long tx_dropped;
+static uint64_t cycle_base; /* cycles of the runs before the last reset: the log's clock goes on */
+static int own_reset;       /* a reset of ours (a signal, a DTR reset) was just made */
+
+/* The fault schedule (--faults): one decision per direction and byte index. */
+static uint64_t fault_seed;
+static double fault_rate;
+static uint64_t sent[2];                 /* bytes offered, per direction (0: host, 1: board) */
+static unsigned long fault_counts[2][3]; /* corrupt, drop, dup */
+enum { F_NONE = -1, F_CORRUPT = 0, F_DROP = 1, F_DUP = 2 };
+
+static uint64_t splitmix64(uint64_t x)
+{
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+/* The fault for byte `index` of direction `dir`, and in *bit the bit a corruption flips. */
+static int fault_for(int dir, uint64_t index, int *bit)
+{
+    if (fault_rate <= 0)
+        return F_NONE;
+    uint64_t h = splitmix64(fault_seed ^ splitmix64(((uint64_t)dir << 62) ^ index));
+    double u = (double)(h >> 11) * (1.0 / 9007199254740992.0); /* [0, 1) from 53 bits */
+    if (u >= fault_rate)
+        return F_NONE;
+    *bit = (int)(h & 7);
+    return (int)((h >> 3) % 3);
+}
+
+/* Apply the schedule to one byte of direction `dir`: the bytes to pass on into out[0..],
+ * 0 to 2 of them. */
+static int apply_faults(int dir, uint8_t b, uint8_t out[2])
+{
+    int bit = 0, f = fault_for(dir, sent[dir]++, &bit);
+    if (f != F_NONE)
+        fault_counts[dir][f]++;
+    switch (f) {
+    case F_DROP:
+        return 0;
+    case F_CORRUPT:
+        out[0] = (uint8_t)(b ^ (1u << bit));
+        return 1;
+    case F_DUP:
+        out[0] = out[1] = b;
+        return 2;
+    default:
+        out[0] = b;
+        return 1;
+    }
+}
+
+static int64_t stall_index = -1; /* --stall */
+static uint64_t stall_cycles, stall_until;
+static int stalling;
+static int estop_axis = -1, glitch_axis = -1; /* --estop-at, --glitch */
+static int64_t estop_steps, glitch_steps;
+static int estop_nth, glitch_nth; /* reaches of the position still to come, this one included */
+static uint32_t glitch_us;
+static int estop_press_due, glitching = -1;
 
 static void on_signal(int sig)
 {
@@ -75,7 +154,7 @@ static void on_signal(int sig)
 static void log_edge(uint8_t pin, uint8_t level)
 {
     uint8_t rec[10];
-    uint64_t c = avr->cycle;
+    uint64_t c = cycle_base + avr->cycle;
     for (int i = 0; i < 8; i++)
         rec[i] = (uint8_t)(c >> (8 * i));
     rec[8] = pin;
@@ -129,11 +208,23 @@ static void update_endstops(int force)
     for (int i = 0; i < n_endstops; i++) {
         int64_t p = phys[endstops[i].axis];
         int level = endstops[i].side < 0 ? p <= endstops[i].trip : p >= endstops[i].trip;
+        if (endstops[i].axis == glitching)
+            level = 1;
         if (force || level != endstops[i].level) {
             endstops[i].level = level;
             drive_input(endstops[i].irq, endstops[i].pin, level);
         }
     }
+}
+
+static avr_cycle_count_t glitch_end(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a;
+    (void)when;
+    (void)param;
+    glitching = -1;
+    update_endstops(0);
+    return 0;
 }
 
 static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -146,7 +237,16 @@ static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param)
     } else if ((pin == 4 || pin == 6) && level) {
         int a = (pin - 4) / 2;
         phys[a] += dir_level[a] ? -1 : 1;
+        if (a == glitch_axis && phys[a] == glitch_steps && --glitch_nth == 0) {
+            glitch_axis = -1; /* once */
+            glitching = a;
+            avr_cycle_timer_register_usec(avr, glitch_us, glitch_end, NULL);
+        }
         update_endstops(0);
+        if (a == estop_axis && phys[a] == estop_steps && --estop_nth == 0) {
+            estop_axis = -1;
+            estop_press_due = 1;
+        }
     }
 }
 
@@ -160,8 +260,11 @@ static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param)
     /* A real UART sends whether or not the host reads: a host that does not keep up loses
      * bytes in its driver's buffer. Waiting here instead could deadlock a host blocked on
      * writing to us. */
-    if (write(pty_master, &b, 1) < 0 && errno == EAGAIN)
-        tx_dropped++;
+    uint8_t out[2];
+    int n = apply_faults(1, b, out);
+    for (int i = 0; i < n; i++)
+        if (write(pty_master, &out[i], 1) < 0 && errno == EAGAIN)
+            tx_dropped++;
 }
 
 static void on_xon(struct avr_irq_t *irq, uint32_t value, void *param)
@@ -206,6 +309,7 @@ struct loop {
     size_t in_len, in_pos;
     double t0; /* the wall clock and the cycle count the pacing counts from */
     uint64_t cycle0, next_poll, last_cycle;
+    avr_flashaddr_t last_pc;
 };
 
 static int usage(const char *program)
@@ -233,6 +337,29 @@ static int parse_args(int argc, char **argv, struct options *o)
             o->fast = 1;
         } else if (strcmp(argv[i], "--bootloader") == 0 && i + 1 < argc) {
             o->bootloader = argv[++i];
+        } else if (strcmp(argv[i], "--faults") == 0 && i + 1 < argc &&
+                   sscanf(argv[i + 1], "%llu:%lf", (unsigned long long *)&fault_seed,
+                          &fault_rate) == 2 &&
+                   fault_rate >= 0 && fault_rate <= 1) {
+            i++;
+        } else if (strcmp(argv[i], "--stall") == 0 && i + 1 < argc &&
+                   sscanf(argv[i + 1], "%lld:%lld", (long long *)&stall_index, &v) == 2 &&
+                   stall_index >= 0 && v > 0) {
+            stall_cycles = (uint64_t)v * (F_CPU / 1000);
+            i++;
+        } else if (strcmp(argv[i], "--estop-at") == 0 && i + 1 < argc &&
+                   sscanf(argv[i + 1], "%d:%lld:%d", &axis, &v, &estop_nth) == 3 &&
+                   axis >= 0 && axis < 2 && estop_nth > 0) {
+            estop_axis = axis;
+            estop_steps = v;
+            i++;
+        } else if (strcmp(argv[i], "--glitch") == 0 && i + 1 < argc &&
+                   sscanf(argv[i + 1], "%d:%lld:%d:%d", &axis, &v, &glitch_nth, &pin) == 4 &&
+                   axis >= 0 && axis < 2 && glitch_nth > 0 && pin > 0) {
+            glitch_axis = axis;
+            glitch_steps = v;
+            glitch_us = (uint32_t)pin;
+            i++;
         } else if (strcmp(argv[i], "--start") == 0 && i + 1 < argc &&
                    sscanf(argv[i + 1], "%d:%lld", &axis, &v) == 2 && axis >= 0 && axis < 2) {
             phys[axis] = v;
@@ -377,13 +504,23 @@ static void restart_pacing(struct loop *l)
     l->next_poll = avr->cycle + POLL_CYCLES;
 }
 
+/* After a reset that restarted the cycle count: the log's clock goes on from where it was. */
+static void continue_clock(uint64_t before)
+{
+    if (avr->cycle < before)
+        cycle_base += before - avr->cycle;
+}
+
 /* The DTR reset of an opened port (boot mode): the MCU restarts in Optiboot. */
 static void dtr_reset(struct loop *l)
 {
     log_edge(255, 0);
+    uint64_t before = avr->cycle;
     optiboot_external_reset(avr);
+    own_reset = 1;
+    continue_clock(before);
     uart_xon = 1;
-    l->last_cycle = 0;
+    l->last_cycle = avr->cycle;
     restart_pacing(l);
 }
 
@@ -409,6 +546,11 @@ static void handle_requests(struct loop *l)
                 (unsigned)(avr->data[0x5D] | (avr->data[0x5E] << 8)),
                 (unsigned long long)avr->cycle);
     }
+    if (estop_press_due) {
+        estop_press_due = 0;
+        if (!l->estop_level)
+            estop_toggles++;
+    }
     while (estop_toggles > 0) {
         estop_toggles--;
         l->estop_level = !l->estop_level;
@@ -417,11 +559,15 @@ static void handle_requests(struct loop *l)
     if (reset_requested) {
         reset_requested = 0;
         log_edge(255, 0);
+        uint64_t before = avr->cycle;
         if (boot_mode)
             optiboot_external_reset(avr); /* the reset button, as the DTR line */
         else
             avr_reset(avr);
+        own_reset = 1;
+        continue_clock(before);
         uart_xon = 1;
+        l->last_cycle = avr->cycle;
     }
 }
 
@@ -463,12 +609,29 @@ static void read_host(struct loop *l)
     }
 }
 
-/* The host's bytes into the UART while it takes them (XON). */
+/* The host's bytes into the UART while it takes them (XON), through the fault schedule; a
+ * stall (--stall) holds them back for its time. */
 static void feed_uart(struct loop *l)
 {
     while (uart_xon && l->in_pos < l->in_len) {
-        log_edge(254, l->inbuf[l->in_pos]);
-        avr_raise_irq(l->uart_in, l->inbuf[l->in_pos++]);
+        if (stalling == 1) {
+            if (cycle_base + avr->cycle < stall_until)
+                return;
+            stalling = 2; /* over, once */
+            log_edge(252, 0);
+        }
+        if (stalling == 0 && stall_index >= 0 && sent[0] == (uint64_t)stall_index) {
+            stalling = 1;
+            stall_until = cycle_base + avr->cycle + stall_cycles;
+            log_edge(252, 1);
+            return;
+        }
+        uint8_t out[2];
+        int n = apply_faults(0, l->inbuf[l->in_pos++], out);
+        for (int i = 0; i < n; i++) {
+            log_edge(254, out[i]);
+            avr_raise_irq(l->uart_in, out[i]);
+        }
     }
 }
 
@@ -488,6 +651,7 @@ static int run(struct loop *l)
 {
     restart_pacing(l);
     l->last_cycle = 0;
+    l->last_pc = avr->pc;
     while (!stop_requested) {
         int state = avr_run(avr);
         if (state == cpu_Done || state == cpu_Crashed) {
@@ -496,12 +660,20 @@ static int run(struct loop *l)
         }
         if (avr->cycle < l->last_cycle) {
             /* simavr's reset (ours, or the watchdog's) restarts the cycle count: restart the
-               pacing and the polling from there, or both would wait for the old count. */
+               pacing and the polling from there, or both would wait for the old count. The
+               log's clock goes on; a reset that is not ours is the MCU's watchdog. */
+            continue_clock(l->last_cycle);
             restart_pacing(l);
             if (l->parent_gone_at > avr->cycle)
                 l->parent_gone_at = avr->cycle ? avr->cycle : 1; /* count the 2 s from here */
         }
         l->last_cycle = avr->cycle;
+        /* The MCU's watchdog resets it inside avr_run: the program counter is back at the
+           reset vector. (Not in boot mode, where Optiboot's own exit is a watchdog reset.) */
+        if (avr->pc == avr->reset_pc && l->last_pc != avr->reset_pc && !own_reset && !boot_mode)
+            log_edge(255, 1);
+        own_reset = 0;
+        l->last_pc = avr->pc;
         if (avr->cycle < l->next_poll)
             continue;
         l->next_poll = avr->cycle + POLL_CYCLES;
@@ -550,5 +722,10 @@ int main(int argc, char **argv)
     if (tx_dropped)
         fprintf(stderr, "uno_sim: %lu bytes to the host dropped (it did not read them)\n",
                 tx_dropped);
+    if (fault_rate > 0)
+        for (int d = 0; d < 2; d++)
+            fprintf(stderr, "FAULTS %s sent %llu corrupt %lu drop %lu dup %lu\n",
+                    d ? "board" : "host", (unsigned long long)sent[d], fault_counts[d][0],
+                    fault_counts[d][1], fault_counts[d][2]);
     return status;
 }

@@ -124,7 +124,7 @@ def _fake_board(reply_version: int | None):
 
 
 @pytest.mark.parametrize(
-    ("version", "fragment"), [(3, "speaks protocol version 3"), (None, "no answer")]
+    ("version", "fragment"), [(2, "speaks protocol version 2"), (None, "no answer")]
 )
 def test_a_board_of_another_protocol_or_none_is_refused(traj, version, fragment, capsys) -> None:
     port, close = _fake_board(version)

@@ -10,16 +10,17 @@ import numpy as np
 import pytest
 
 from hw.errors import BoardResetError, HardwareError
-from hw.faultproxy import FaultyProxy
+from hw.faults import BOARD, FAULT_KINDS, HOST, FaultSchedule
 from hw.link import Status
 from hw.pinlog import read_pin_log, timing_errors_us
-from hw.plan import TICK_HZ
+from hw.plan import TICK_HZ, AxisPlan, StepPlan
 from hw.replay import build_parser, run
 from hw.runner import run_plan
+from hw.session import open_port
 from hw.simulator import SimulatedUno
 from hw.stress import ramp_plan, run_stress
 from tests.conftest import PLANNED
-from tests.hw.simboard import edited_config, session, start_replay, step_plan
+from tests.hw.simboard import CONFIG, session, start_replay, step_plan
 from tests.hw.simwait import (
     DEADLINE_S,
     join_run,
@@ -69,53 +70,75 @@ def test_every_shipped_trajectory_steps_exactly_and_on_time(name, planned, capsy
 
 
 @pytest.mark.parametrize("rate", [0.02, 0.05, 0.10])
-def test_counts_stay_exact_through_a_link_that_corrupts_drops_and_duplicates(
-    rate, capsys, tmp_path, planned
+def test_counts_stay_exact_through_a_line_that_corrupts_drops_and_duplicates(
+    rate, capsys, planned
 ) -> None:
-    path = planned["case1_bezier"]  # case 1's Bezier at full speed
+    """Case 1's Bezier at full speed, the real 250 ms watchdog, and a fixed fault schedule:
+    exact, with frames resent, and the faults the simulator made are the schedule's."""
+    path = planned["case1_bezier"]
     plan = step_plan(path)
-    # The fault proxy is a thread of this process: on a loaded 2-core machine at 10% it can
-    # fall behind, which the board reports as a clear underrun (never a hang or a silent
-    # loss). Such a run gets one more try with other faults; the run that ends is exact.
-    for attempt, seed in enumerate((7, 8)):
-        with SimulatedUno() as sim:
-            proxy = FaultyProxy(sim.port, rate=rate, seed=seed)
-            try:
-                args = _args(path, config=str(edited_config(tmp_path)))
-                try:
-                    assert run(args, port=proxy.port, reset=sim.reset) == 0
-                except HardwareError as e:
-                    if attempt == 1 or "underrun" not in str(e):
-                        raise
-                    capsys.readouterr()
-                    continue
-            finally:
-                proxy.close()
-            sim.close()
-            pins = sim.pins()
-        break
-    assert min(proxy.counts.values()) > 0, proxy.counts
+    schedule = FaultSchedule(seed=7, rate=rate)
+    with SimulatedUno(faults=schedule) as sim:
+        assert run(_args(path), port=sim.port, reset=sim.reset) == 0
+        sim.close()
+        pins = sim.pins()
+        counts = sim.fault_counts()
     out = capsys.readouterr().out
     assert "step counts exact" in out
     resent = int(out.split("(")[-1].split(" frames resent")[0])
     assert resent > 0
     _check_pulses(plan, pins)
+    # Each direction's faults are the schedule's for the bytes it carried, recomputed here
+    # from the byte count alone: they do not depend on the timing or the chunking of writes.
+    for direction in (HOST, BOARD):
+        got = counts[direction]
+        assert got == schedule.counts(direction, got.sent), (direction, got)
+        assert min(got.corrupt, got.drop, got.dup) > 0, got
 
 
-def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, planned) -> None:
+def test_the_fault_schedule_is_the_simulators_byte_for_byte() -> None:
+    """Bytes sent to the board through the faults arrive as the schedule says: the pin
+    log's received bytes are the sent ones with exactly the scheduled bytes dropped,
+    duplicated or flipped."""
+    schedule = FaultSchedule(seed=11, rate=0.2)
+    message = bytes(range(256)) * 2  # never two stop bytes in a row
+    with SimulatedUno(faults=schedule) as sim:
+        stream = open_port(sim.port, CONFIG.baud)
+        stream.write(message)
+        stream.flush()
+        wait_for_log(
+            sim.pin_log,
+            lambda pins: sim_time_us(pins) > 0 and pins.rx_bytes.count(255) >= 1,
+            "the bytes at the board",
+        )
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    expected = bytearray()
+    for b, kind in zip(message, schedule.kinds(HOST, len(message)), strict=True):
+        if kind == FAULT_KINDS.index("drop"):
+            continue
+        if kind == FAULT_KINDS.index("dup"):
+            expected += bytes((b, b))
+        elif kind == FAULT_KINDS.index("corrupt"):
+            flipped = b ^ pins.rx_bytes[len(expected)]
+            assert flipped and flipped & (flipped - 1) == 0, (b, flipped)  # one bit
+            expected.append(b ^ flipped)
+        else:
+            expected.append(b)
+    assert pins.rx_bytes[: len(expected)] == bytes(expected)
+
+
+def test_beyond_what_the_line_carries_a_run_ends_in_a_clear_stop(capsys, planned) -> None:
     """At 15% of the bytes faulted: exact if it gets through, else a clear error with both
     axes stopped; never a hang."""
     path = planned["case1_bezier"]
-    with SimulatedUno() as sim:
-        proxy = FaultyProxy(sim.port, rate=0.15, seed=3)
+    with SimulatedUno(faults=FaultSchedule(seed=3, rate=0.15)) as sim:
         try:
-            try:
-                code = run(_args(path), port=proxy.port, reset=sim.reset)
-                error = None
-            except HardwareError as e:
-                code, error = 1, e
-        finally:
-            proxy.close()
+            code = run(_args(path), port=sim.port, reset=sim.reset)
+            error = None
+        except HardwareError as e:
+            code, error = 1, e
         sim.close()
         pins = sim.pins()
     plan = step_plan(path)
@@ -123,13 +146,68 @@ def test_beyond_what_the_link_carries_a_run_ends_in_a_clear_underrun(capsys, pla
         _check_pulses(plan, pins)
     else:
         # The board's watchdog stopping the axes when heartbeats are lost is clear too.
-        clear = ("underrun", "not acknowledged", "no answer", "no STATUS reply", "watchdog")
+        clear = (
+            "underrun",
+            "not acknowledged",
+            "no answer",
+            "no STATUS reply",
+            "watchdog",
+            "does not know where the arm is",  # a stop before the run made it unknown
+            "refused",  # a command refused after such a stop, its reason lost on the line
+        )
         assert any(text in str(error) for text in clear), error
         assert any(pins.step_us[a].size < plan.axes[a].step_ticks.size for a in (0, 1))
         if "stopped together at" in str(error):
             # The board's counters in the message are what the pin log counted: it stopped.
             counted = tuple(plan.axes[a].start_steps + pins.net_steps(a) for a in (0, 1))
             assert f"at {counted} steps" in str(error)
+
+
+# A plan of short moves (2 steps at 1 kHz, alternating direction): the board's queue holds
+# at most 55 of them, 110 ms, so a line that carries nothing for 200 ms (less than the
+# 250 ms watchdog) must run it dry.
+SHORT_MOVES, SHORT_MOVE_TICKS, STALL_AT_BYTE, STALL_MS = 600, 2000, 4000, 200
+
+
+def _short_move_plan() -> StepPlan:
+    from hw import protocol as p
+
+    moves = np.array(
+        [(SHORT_MOVE_TICKS, 2, 0, p.FLAG_DIR * (k % 2)) for k in range(SHORT_MOVES)], np.int64
+    )
+    moves[-1, 3] |= p.FLAG_LAST
+    dirs = np.tile([1, 1, -1, -1], SHORT_MOVES // 2)
+    ticks = SHORT_MOVE_TICKS * np.arange(1, dirs.size + 1, dtype=np.int64)
+    shoulder = AxisPlan(CONFIG.axes[0], 0, 0, ticks, dirs, moves)
+    still = np.array([(SHORT_MOVE_TICKS, 1, 0, p.FLAG_DWELL | p.FLAG_LAST)], np.int64)
+    elbow = AxisPlan(CONFIG.axes[1], 0, 0, np.zeros(0, np.int64), np.zeros(0, np.int64), still)
+    return StepPlan((shoulder, elbow), float(ticks[-1] / TICK_HZ))
+
+
+def test_a_line_that_stalls_longer_than_the_queue_lasts_ends_in_a_controlled_underrun() -> None:
+    from hw import protocol as p
+
+    plan = _short_move_plan()
+    with SimulatedUno(stall=(STALL_AT_BYTE, STALL_MS)) as sim:
+        stream, link = session(sim)
+        link.call(p.cmd_set_position(0, 0))
+        with pytest.raises(HardwareError, match="underrun"):
+            run_plan(link, plan)
+        status = link.status()
+        stream.close()
+        sim.close()
+        pins = sim.pins()
+    assert status.state == "error" and status.underrun
+    assert not status.errors & p.ERR_WATCHDOG  # the line came back within the watchdog time
+    assert not status.position_known  # an abrupt stop may have lost steps
+    assert status.position_steps[0] == pins.net_steps(0)
+    assert pins.step_us[0].size < plan.axes[0].step_ticks.size  # stopped mid-run
+    (began, ended) = pins.stall_us
+    last = pins.step_us[0][-1]
+    assert began < last < ended  # it ran dry during the stall, not before it
+    # The drivers went off with the last pulse, not at the idle time.
+    off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us >= last)]
+    assert off.size and off[0] - last < 100.0, off[:1] - last
 
 
 # The run is under way once the board reports each axis this far from its start (about

@@ -29,10 +29,23 @@ void board_uart_service(void);
 /* Start the axes in mask together: each one's first event `delay` ticks from now. */
 void board_start_axes(uint8_t mask, uint16_t delay);
 void board_stop_axes(void);
+/* One atomic write to the ENABLE pin: safe against the interrupts that switch it off. */
 void board_enable_drivers(uint8_t on);
 uint8_t board_drivers_enabled(void);
-/* Ticks since boot; the main loop must call it at least every 32 ms (16-bit timer). */
-uint32_t board_clock(void);
+/* Milliseconds since boot, counted by a 1 kHz timer interrupt. */
+uint32_t board_millis(void);
+/* The host watchdog, run from that timer interrupt, independent of the main loop: while
+ * the drivers are enabled, no frame from the host for `timeout_ms` stops both axes, switches
+ * the drivers off and records P2R_ERR_WATCHDOG. board_host_heard() says a frame arrived. */
+#define P2R_DEFAULT_HOST_TIMEOUT_MS 250 /* until CONFIGURE sets the host's */
+void board_host_heard(void);
+void board_set_host_timeout(uint16_t timeout_ms);
+/* The MCU's hardware watchdog resets the board unless this is called at least every
+ * P2R_HW_WATCHDOG_MS: a hung main loop restarts the board with its outputs off. */
+#define P2R_HW_WATCHDOG_MS 120
+void board_kick_watchdog(void);
+/* Why the board last reset: P2R_RESET_* bits, read once at boot. */
+uint8_t board_reset_cause(void);
 /* An endstop input: Arduino pin D9-D12 or A0-A5 (14-19), pull-up on. Returns 0 for any
  * other pin. */
 uint8_t board_input(uint8_t pin, volatile uint8_t **reg, uint8_t *mask);
@@ -40,6 +53,11 @@ uint8_t board_input(uint8_t pin, volatile uint8_t **reg, uint8_t *mask);
 uint8_t board_estop_input(void);
 uint8_t board_irq_save(void);
 void board_irq_restore(uint8_t saved);
+#ifdef P2R_TEST_HOOKS
+/* Test builds only: keep interrupts off for `us` microseconds (a critical section that ran
+ * too long). */
+void board_block_interrupts_us(uint16_t us);
+#endif
 
 #ifdef __cplusplus
 }

@@ -1,10 +1,16 @@
 /* ATmega328P (Arduino UNO, 16 MHz): pins, UART0 and Timer1; wiring in hw/README.md.
  * STEP/DIR on D4-D7 (PORTD 4-7), ENABLE on D8 (PB0, active low), the e-stop button on D2
  * (INT0, normally closed to GND, pull-up: pressed or a broken wire reads high), endstops on
- * D9-D12 or A0-A5. Timer1 runs free at 2 MHz; compare A times the shoulder, B the elbow. */
+ * D9-D12 or A0-A5. Timer1 runs free at 2 MHz; compare A times the shoulder, B the elbow.
+ * Timer2 interrupts at 1 kHz: the millisecond clock and the host watchdog. The MCU's own
+ * watchdog resets the board if the main loop stops running. */
 #ifdef __AVR__
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/wdt.h>
+#ifdef P2R_TEST_HOOKS
+#include <util/delay.h>
+#endif
 
 #include "board.h"
 #include "protocol.h"
@@ -21,17 +27,33 @@ static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint8_t rx_head, rx_tail;
 volatile uint8_t g_estop;
 
-static inline __attribute__((always_inline)) void emergency_stop(void)
+/* Stop both axes now, drivers off, from an interrupt: the position is unknown after it. */
+static inline __attribute__((always_inline)) void stop_now(uint8_t error)
 {
     TIMSK1 &= (uint8_t) ~((1 << OCIE1A) | (1 << OCIE1B));
     PORTB |= ENABLE_N;
-    stepgen_stop_all(&g_stepgen, P2R_ERR_ESTOP);
+    stepgen_stop_all(&g_stepgen, error);
+}
+
+static inline __attribute__((always_inline)) void emergency_stop(void)
+{
+    stop_now(P2R_ERR_ESTOP);
     g_estop = 1;
 }
+
+static uint8_t reset_cause;
+static volatile uint32_t ms_count;
+static volatile uint32_t heard_at; /* ms_count when the host was last heard */
+static volatile uint16_t host_timeout_ms = P2R_DEFAULT_HOST_TIMEOUT_MS;
 
 void board_init(void)
 {
     cli();
+    /* After a watchdog reset the watchdog stays on at its shortest time: note why the board
+     * reset, then set the watchdog's time before anything else can take long. */
+    reset_cause = (uint8_t)(MCUSR & 0x0F); /* PORF, EXTRF, BORF, WDRF: P2R_RESET_* */
+    MCUSR = 0;
+    wdt_enable(WDTO_120MS);
     /* The level before the direction: ENABLE must never be driven low (on) at boot. */
     PORTB |= ENABLE_N;
     DDRB |= ENABLE_N;
@@ -51,6 +73,13 @@ void board_init(void)
     TCCR1C = 0;
     TIMSK1 = 0;
     TIFR1 = (1 << OCF1A) | (1 << OCF1B) | (1 << TOV1);
+    /* Timer2: CTC at 16 MHz / 64 / 250 = 1 kHz. */
+    TCCR2A = (1 << WGM21);
+    TCCR2B = (1 << CS22);
+    OCR2A = 249;
+    TCNT2 = 0;
+    TIFR2 = (1 << OCF2A);
+    TIMSK2 = (1 << OCIE2A);
     /* INT0 on the rising edge: the e-stop pressed. Its vector outranks the step timer's. */
     EICRA = (uint8_t)((EICRA & ~((1 << ISC01) | (1 << ISC00))) | (1 << ISC01) | (1 << ISC00));
     EIFR = (1 << INTF0);
@@ -59,6 +88,52 @@ void board_init(void)
 }
 
 ISR(INT0_vect) { emergency_stop(); }
+
+/* The millisecond clock, and the host watchdog: it runs here, not in the main loop, so that
+ * it stops the axes even when the loop is stuck. */
+ISR(TIMER2_COMPA_vect)
+{
+    uint32_t now = ms_count + 1;
+    ms_count = now;
+    if (!(PORTB & ENABLE_N) && now - heard_at > host_timeout_ms)
+        stop_now(P2R_ERR_WATCHDOG);
+}
+
+uint32_t board_millis(void)
+{
+    uint8_t s = board_irq_save();
+    uint32_t now = ms_count;
+    board_irq_restore(s);
+    return now;
+}
+
+void board_host_heard(void)
+{
+    uint8_t s = board_irq_save();
+    heard_at = ms_count;
+    board_irq_restore(s);
+}
+
+void board_set_host_timeout(uint16_t timeout_ms)
+{
+    uint8_t s = board_irq_save();
+    host_timeout_ms = timeout_ms;
+    board_irq_restore(s);
+}
+
+void board_kick_watchdog(void) { wdt_reset(); }
+
+uint8_t board_reset_cause(void) { return reset_cause; }
+
+#ifdef P2R_TEST_HOOKS
+void board_block_interrupts_us(uint16_t us)
+{
+    uint8_t s = board_irq_save();
+    while (us--)
+        _delay_us(1);
+    board_irq_restore(s);
+}
+#endif
 
 ISR(USART_RX_vect)
 {
@@ -159,20 +234,13 @@ void board_enable_drivers(uint8_t on)
 
 uint8_t board_drivers_enabled(void) { return !(PORTB & ENABLE_N); }
 
-uint32_t board_clock(void)
-{
-    static uint16_t last;
-    static uint32_t total;
-    uint8_t s = board_irq_save(); /* a 16-bit read shares TEMP with the ISRs' OCR writes */
-    uint16_t now = TCNT1;
-    board_irq_restore(s);
-    total += (uint16_t)(now - last);
-    last = now;
-    return total;
-}
 
 uint8_t board_input(uint8_t pin, volatile uint8_t **reg, uint8_t *mask)
 {
+    /* Read-modify-writes of a variable bit: with interrupts off, or an interrupt switching
+     * ENABLE (PORTB 0) off between the read and the write would be undone. */
+    uint8_t s = board_irq_save();
+    uint8_t ok = 1;
     if (pin >= 9 && pin <= 12) {
         *mask = (uint8_t)(1u << (pin - 8));
         DDRB &= (uint8_t)~*mask;
@@ -184,9 +252,10 @@ uint8_t board_input(uint8_t pin, volatile uint8_t **reg, uint8_t *mask)
         PORTC |= *mask;
         *reg = &PINC;
     } else {
-        return 0;
+        ok = 0;
     }
-    return 1;
+    board_irq_restore(s);
+    return ok;
 }
 
 uint8_t board_estop_input(void) { return (PIND & ESTOP_IN) != 0; }
@@ -222,15 +291,24 @@ void board_stop_axes(void)
  * rise in one port write, and the second axis does not wait for the first one's
  * bookkeeping. The bookkeeping also keeps the pulses high for the drivers' minimum width
  * (about 2 us). A step towards a triggered endstop is not made. */
-static inline __attribute__((always_inline)) void axis_done(uint8_t axis, p2r_step_action act)
+
+#define LATE_MARGIN 4 /* ticks: a compare this close to now may be missed */
+
+/* Set an axis' next compare `interval` ticks after its last one. Returns 1 if that moment
+ * has passed, or is too close to be sure of: the timer would only match it a whole 16-bit
+ * wrap (32.8 ms) later, so the caller stops with P2R_ERR_LATE instead ("timer too close"). */
+static inline __attribute__((always_inline)) uint8_t rearm(uint8_t axis, uint16_t interval)
 {
-    if (act.stop) {
-        TIMSK1 &= (uint8_t) ~(axis ? (1 << OCIE1B) : (1 << OCIE1A));
-    } else if (axis) {
-        OCR1B += act.interval;
+    uint16_t at;
+    if (axis) {
+        at = (uint16_t)(OCR1B + interval);
+        OCR1B = at;
     } else {
-        OCR1A += act.interval;
+        at = (uint16_t)(OCR1A + interval);
+        OCR1A = at;
     }
+    uint16_t ahead = (uint16_t)(at - TCNT1);
+    return ahead > interval || ahead < LATE_MARGIN;
 }
 
 static inline __attribute__((always_inline)) uint8_t wants_pulse(uint8_t axis)
@@ -239,45 +317,59 @@ static inline __attribute__((always_inline)) uint8_t wants_pulse(uint8_t axis)
     return x->active && !x->starting && !(x->flags & P2R_FLAG_DWELL);
 }
 
+enum { PULSE = 1, HIT = 2, WAIT = 3 };
+
+/* What a due event of `axis` does at its switch: pulse, the switch met, or (homing, the
+ * switch not yet confirmed) wait one interval and sample it again. 0: no pulse wanted. */
+static inline __attribute__((always_inline)) uint8_t sample(uint8_t axis)
+{
+    if (!wants_pulse(axis))
+        return 0;
+    p2r_axis *x = &g_stepgen.axis[axis];
+    if (!stepgen_blocked(x)) {
+        x->es_count = 0;
+        return PULSE;
+    }
+    return stepgen_switch_confirmed(&g_stepgen, axis) ? HIT : WAIT;
+}
+
+/* The bookkeeping of one due event; returns the error that must stop both axes, or 0. */
+static inline __attribute__((always_inline)) uint8_t axis_event(uint8_t axis, uint8_t what,
+                                                                uint8_t *dir_set,
+                                                                uint8_t *dir_clear)
+{
+    uint8_t own = axis ? (1 << OCIE1B) : (1 << OCIE1A);
+    if (what == HIT) {
+        TIMSK1 &= (uint8_t)~own;
+        return stepgen_endstop(&g_stepgen, axis) ? P2R_ERR_ENDSTOP : 0;
+    }
+    if (what == WAIT)
+        return rearm(axis, g_stepgen.axis[axis].interval) ? P2R_ERR_LATE : 0;
+    p2r_step_action act = stepgen_event(&g_stepgen, axis);
+    uint8_t dir = axis ? DIR1 : DIR0;
+    if (act.dir)
+        *dir_set |= dir;
+    else
+        *dir_clear |= dir;
+    if (act.stop) {
+        TIMSK1 &= (uint8_t)~own;
+        return act.stop_all ? P2R_ERR_UNDERRUN : 0;
+    }
+    return rearm(axis, act.interval) ? P2R_ERR_LATE : 0;
+}
+
 static inline __attribute__((always_inline)) void service(uint8_t a_due, uint8_t b_due)
 {
-    uint8_t rise = 0, hit = 0;
-    if (a_due && wants_pulse(0)) {
-        if (stepgen_blocked(&g_stepgen.axis[0])) hit |= 1; else rise |= STEP0;
-    }
-    if (b_due && wants_pulse(1)) {
-        if (stepgen_blocked(&g_stepgen.axis[1])) hit |= 2; else rise |= STEP1;
-    }
+    uint8_t a = a_due ? sample(0) : 0, b = b_due ? sample(1) : 0;
+    uint8_t rise = (uint8_t)((a == PULSE ? STEP0 : 0) | (b == PULSE ? STEP1 : 0));
     PORTD |= rise;
-    uint8_t dir_set = 0, dir_clear = 0, stop_both = 0;
-    if (a_due) {
-        if (hit & 1) {
-            TIMSK1 &= (uint8_t)~(1 << OCIE1A);
-            stop_both |= stepgen_endstop(&g_stepgen, 0);
-        } else {
-            p2r_step_action act = stepgen_event(&g_stepgen, 0);
-            axis_done(0, act);
-            stop_both |= act.stop_all;
-            if (act.dir) dir_set |= DIR0; else dir_clear |= DIR0;
-        }
-    }
-    if (b_due) {
-        if (hit & 2) {
-            TIMSK1 &= (uint8_t)~(1 << OCIE1B);
-            stop_both |= stepgen_endstop(&g_stepgen, 1);
-        } else {
-            p2r_step_action act = stepgen_event(&g_stepgen, 1);
-            axis_done(1, act);
-            stop_both |= act.stop_all;
-            if (act.dir) dir_set |= DIR1; else dir_clear |= DIR1;
-        }
-    }
-    if (stop_both) {
-        /* Both pulses of this tick are counted; nothing after it. */
-        if (g_stepgen.state != P2R_STATE_ERROR)
-            stepgen_underrun(&g_stepgen);
-        TIMSK1 &= (uint8_t) ~((1 << OCIE1A) | (1 << OCIE1B));
-    }
+    uint8_t dir_set = 0, dir_clear = 0, stop = 0;
+    if (a_due)
+        stop |= axis_event(0, a, &dir_set, &dir_clear);
+    if (b_due)
+        stop |= axis_event(1, b, &dir_set, &dir_clear);
+    if (stop)
+        stop_now(stop); /* both pulses of this tick are counted; nothing after it */
     PORTD &= (uint8_t)~rise;
     PORTD = (uint8_t)((PORTD | dir_set) & ~dir_clear);
 }

@@ -5,8 +5,6 @@
 #include "protocol.h"
 #include "stepgen.h"
 
-#define TICKS_PER_MS (P2R_TICK_HZ / 1000UL)
-#define DEFAULT_WATCHDOG_MS 500 /* until CONFIGURE sets the host's */
 #define DEFAULT_IDLE_MS 2000
 #define HOME_START_DELAY 400 /* ticks between a homing segment's command and its first step */
 
@@ -17,10 +15,8 @@ static uint8_t session; /* set by IDENTIFY; 0 after a reset, so the host sees th
 static uint8_t tx_seq;
 static uint8_t refused;      /* commands refused in this session */
 static uint8_t configured;   /* bit per axis: its limits are set in this session */
-static uint8_t known;        /* P2R_STATUS_HOMED0 | HOMED1 | SET */
-static uint32_t watchdog_ticks = DEFAULT_WATCHDOG_MS * TICKS_PER_MS;
-static uint32_t idle_ticks = DEFAULT_IDLE_MS * TICKS_PER_MS;
-static uint32_t now, last_heard, idle_since;
+static uint32_t idle_ms = DEFAULT_IDLE_MS;
+static uint32_t now, idle_since; /* [ms] */
 static uint8_t estop_handled;
 static uint8_t ack_due, ack_got;
 
@@ -35,7 +31,7 @@ static uint16_t early_mask; /* bit i: early[(expected + 1 + i) % WINDOW] holds s
 
 enum { H_NONE, H_CLEAR, H_FAST, H_BACK, H_SLOW };
 static struct {
-    uint8_t phase, axis, toward, tries;
+    uint8_t phase, axis, toward;
     uint16_t fast, slow, backoff;
     uint32_t travel;
     int32_t home;
@@ -85,12 +81,51 @@ static uint16_t get16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8));
 
 static uint8_t state(void) { return homing.phase ? P2R_STATE_HOMING : g_stepgen.state; }
 
+static uint8_t switch_reads_triggered(uint8_t axis)
+{
+    const p2r_axis *x = &g_stepgen.axis[axis];
+    return ((*x->es_pin & x->es_mask) != 0) == x->es_level;
+}
+
+/* STATUS' endstop byte: bit a, axis a's switch reads triggered; bit 4 + a, it has one. */
+static uint8_t endstop_levels(void)
+{
+    uint8_t v = 0;
+    for (uint8_t a = 0; a < P2R_AXES; a++)
+        if (g_stepgen.axis[a].es_pin)
+            v |= (uint8_t)((0x10u | switch_reads_triggered(a)) << a);
+    return v;
+}
+
+/* How the position is known (P2R_STATUS_HOMED0 | HOMED1 | SET), changed with the step
+ * interrupt held off: its stops clear it. */
+static void set_known(uint8_t value)
+{
+    uint8_t s = board_irq_save();
+    g_stepgen.known = value;
+    board_irq_restore(s);
+}
+
+/* Drivers off: an axis under load may slip to a detent, so the position is unknown. */
+static void drivers_off(void)
+{
+    board_enable_drivers(0);
+    set_known(0);
+}
+
+/* Anything queued or running: the position and the limits must not change under it. */
+static uint8_t busy(void)
+{
+    return g_stepgen.state == P2R_STATE_RUNNING || homing.phase ||
+           stepgen_depth(&g_stepgen, 0) || stepgen_depth(&g_stepgen, 1);
+}
+
 static void send_status(uint8_t seq)
 {
-    uint8_t p[15];
+    uint8_t p[16];
     uint8_t s = board_irq_save();
     int32_t pos0 = g_stepgen.axis[0].position, pos1 = g_stepgen.axis[1].position;
-    uint8_t errors = g_stepgen.errors;
+    uint8_t errors = g_stepgen.errors, known = g_stepgen.known;
     board_irq_restore(s);
     p[0] = P2R_RSP_STATUS;
     p[1] = session;
@@ -103,6 +138,7 @@ static void send_status(uint8_t seq)
     p[14] = (uint8_t)(known | (board_drivers_enabled() ? P2R_STATUS_ENABLED : 0) |
                       (board_estop_input() ? P2R_STATUS_ESTOP_IN : 0) |
                       (configured == 3 ? P2R_STATUS_CONFIGURED : 0));
+    p[15] = endstop_levels();
     send(p, sizeof p);
 }
 
@@ -129,24 +165,25 @@ static void halt(uint8_t error)
     uint8_t s = board_irq_save();
     stepgen_halt(&g_stepgen, error);
     board_irq_restore(s);
-    board_enable_drivers(0);
+    drivers_off();
     homing.phase = H_NONE;
-    if (error)
-        known = 0;
 }
 
 static uint8_t axis_known(uint8_t axis)
 {
+    uint8_t known = g_stepgen.known;
     return (known & P2R_STATUS_SET) || (known & (axis ? P2R_STATUS_HOMED1 : P2R_STATUS_HOMED0));
 }
 
 static uint8_t motion_allowed(void)
 {
+    if (g_estop)
+        return P2R_NAK_ESTOP;
     if (configured != 3)
         return P2R_NAK_LIMIT;
     if (!axis_known(0) || !axis_known(1))
         return P2R_NAK_UNKNOWN;
-    if (g_stepgen.state == P2R_STATE_ERROR || homing.phase || g_estop)
+    if (g_stepgen.state == P2R_STATE_ERROR || homing.phase)
         return P2R_NAK_STATE;
     return 0;
 }
@@ -181,15 +218,12 @@ static void home_segment(uint8_t toward, uint16_t interval, uint32_t count)
     start_axes(HOME_START_DELAY);
 }
 
-static uint8_t switch_triggered(void)
-{
-    const p2r_axis *x = &g_stepgen.axis[homing.axis];
-    return ((*x->es_pin & x->es_mask) != 0) == x->es_level;
-}
+static uint8_t switch_triggered(void) { return switch_reads_triggered(homing.axis); }
 
 static void homing_failed(void) { halt(P2R_ERR_HOMING); }
 
-/* The homing state machine, advanced whenever a segment has ended. */
+/* The homing state machine, advanced whenever a segment has ended. Runs after supervise():
+ * a stop (the e-stop, the host watchdog) has ended homing before it could go on. */
 static void homing_poll(void)
 {
     if (!homing.phase || g_stepgen.state == P2R_STATE_RUNNING)
@@ -197,15 +231,12 @@ static void homing_poll(void)
     uint8_t bit = (uint8_t)(1u << homing.axis);
     uint8_t hit = g_stepgen.hit_mask & bit;
     switch (homing.phase) {
-    case H_CLEAR: /* started on the switch: back off until it releases */
-        if (!switch_triggered()) {
-            homing.phase = H_FAST;
-            home_segment(1, homing.fast, homing.travel);
-        } else if (++homing.tries > 8) {
-            homing_failed();
-        } else {
-            home_segment(0, homing.fast, homing.backoff);
-        }
+    case H_CLEAR: /* started on the switch: one back-off must release it */
+        if (switch_triggered())
+            return homing_failed(); /* stuck, or a broken normally-closed wire: no blind
+                                       back-offs */
+        homing.phase = H_FAST;
+        home_segment(1, homing.fast, homing.travel);
         break;
     case H_FAST:
         if (!hit)
@@ -225,9 +256,9 @@ static void homing_poll(void)
         uint8_t s = board_irq_save();
         stepgen_set_position(&g_stepgen, homing.axis, homing.home);
         g_stepgen.homing_mask = 0;
+        g_stepgen.known = (uint8_t)((g_stepgen.known & ~P2R_STATUS_SET) |
+                                    (homing.axis ? P2R_STATUS_HOMED1 : P2R_STATUS_HOMED0));
         board_irq_restore(s);
-        known = (uint8_t)((known & ~P2R_STATUS_SET) | (homing.axis ? P2R_STATUS_HOMED1
-                                                                    : P2R_STATUS_HOMED0));
         /* The other axis keeps its position only if it was homed itself. */
         homing.phase = H_NONE;
         idle_since = now;
@@ -240,8 +271,10 @@ static uint8_t cmd_home(const uint8_t *p)
     uint8_t a = p[1];
     if (a >= P2R_AXES || !g_stepgen.axis[a].es_pin)
         return P2R_NAK_COMMAND;
-    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase || g_estop)
-        return P2R_NAK_STATE;
+    if (g_estop)
+        return P2R_NAK_ESTOP;
+    if (busy())
+        return P2R_NAK_BUSY;
     homing.axis = a;
     homing.toward = g_stepgen.axis[a].es_toward;
     homing.fast = get16(p + 2);
@@ -249,17 +282,17 @@ static uint8_t cmd_home(const uint8_t *p)
     homing.backoff = get16(p + 6);
     homing.travel = get32(p + 8);
     homing.home = (int32_t)get32(p + 12);
-    homing.tries = 0;
     if (homing.fast < P2R_MIN_INTERVAL || homing.slow < P2R_MIN_INTERVAL || !homing.backoff ||
         !homing.travel)
         return P2R_NAK_COMMAND;
     uint8_t s = board_irq_save();
     stepgen_halt(&g_stepgen, 0);
     g_stepgen.errors = 0;
-    board_irq_restore(s);
+    uint8_t known = g_stepgen.known;
     if (known & P2R_STATUS_SET)
         known = 0; /* a host-set position is not kept for the other axis */
-    known &= (uint8_t)~(a ? P2R_STATUS_HOMED1 : P2R_STATUS_HOMED0);
+    g_stepgen.known = (uint8_t)(known & ~(a ? P2R_STATUS_HOMED1 : P2R_STATUS_HOMED0));
+    board_irq_restore(s);
     homing.phase = switch_triggered() ? H_CLEAR : H_FAST;
     if (homing.phase == H_CLEAR)
         home_segment(0, homing.fast, homing.backoff);
@@ -275,13 +308,13 @@ static uint8_t cmd_configure(const uint8_t *p, uint8_t len)
         uint16_t wd = get16(p + 2), idle = get16(p + 4);
         if (!wd || !p[6] || p[6] > 4)
             return P2R_NAK_COMMAND;
-        watchdog_ticks = wd * TICKS_PER_MS;
-        idle_ticks = idle * TICKS_PER_MS;
+        board_set_host_timeout(wd);
+        idle_ms = idle;
         copies = p[6];
         return 0;
     }
-    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
-        return P2R_NAK_STATE;
+    if (busy())
+        return P2R_NAK_BUSY;
     if (a >= P2R_AXES || len != 10)
         return P2R_NAK_COMMAND;
     int32_t lo = (int32_t)get32(p + 2), hi = (int32_t)get32(p + 6);
@@ -302,8 +335,8 @@ static uint8_t cmd_endstop(const uint8_t *p)
     uint8_t a = p[1];
     if (a >= P2R_AXES || p[3] > 1 || p[4] > 1)
         return P2R_NAK_COMMAND;
-    if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
-        return P2R_NAK_STATE;
+    if (busy())
+        return P2R_NAK_BUSY;
     volatile uint8_t *reg = 0;
     uint8_t mask = 0;
     if (p[2] && !board_input(p[2], &reg, &mask))
@@ -318,6 +351,22 @@ static uint8_t cmd_endstop(const uint8_t *p)
     return 0;
 }
 
+#ifdef P2R_TEST_HOOKS
+/* Test builds only: command 0x7F makes the faults the tests need. 1: hang the main loop
+ * (interrupts stay on); 2, us u16: interrupts off for that long. */
+static uint8_t test_hook(const uint8_t *p, uint8_t len)
+{
+    if (len == 2 && p[1] == 1)
+        for (;;) {
+        }
+    if (len == 4 && p[1] == 2) {
+        board_block_interrupts_us(get16(p + 2));
+        return 0;
+    }
+    return P2R_NAK_COMMAND;
+}
+#endif
+
 /* Execute a command; returns 0 or a refusal reason. */
 static uint8_t execute(const uint8_t *p, uint8_t len)
 {
@@ -328,19 +377,19 @@ static uint8_t execute(const uint8_t *p, uint8_t len)
         if (!p[1]) {
             if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
                 halt(P2R_ERR_STOPPED);
-            board_enable_drivers(0);
+            drivers_off();
             return 0;
         }
         if (g_estop)
-            return P2R_NAK_STATE;
+            return P2R_NAK_ESTOP;
         board_enable_drivers(1);
         idle_since = now;
         return 0;
     case P2R_CMD_SET_POSITION: {
         if (len != 9)
             return P2R_NAK_COMMAND;
-        if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
-            return P2R_NAK_STATE;
+        if (busy())
+            return P2R_NAK_BUSY; /* moves queued from the old position would end elsewhere */
         int32_t pos[P2R_AXES] = {(int32_t)get32(p + 1), (int32_t)get32(p + 5)};
         if (configured != 3)
             return P2R_NAK_LIMIT;
@@ -351,7 +400,7 @@ static uint8_t execute(const uint8_t *p, uint8_t len)
         for (uint8_t a = 0; a < P2R_AXES; a++)
             stepgen_set_position(&g_stepgen, a, pos[a]);
         board_irq_restore(s);
-        known = P2R_STATUS_SET;
+        set_known(P2R_STATUS_SET);
         return 0;
     }
     case P2R_CMD_QUEUE_MOVE: {
@@ -364,13 +413,13 @@ static uint8_t execute(const uint8_t *p, uint8_t len)
         /* Interrupts stay on: the step ISR only rewrites queued_end when it stops the run in
          * an error, and CLEAR (stepgen_halt) sets it again before any more motion. */
         int r = stepgen_push(&g_stepgen, p[1], &m, 1);
-        if (r == -2) {
-            /* Refused before a single pulse of it; a run it belongs to cannot go on. */
-            if (g_stepgen.state == P2R_STATE_RUNNING)
-                halt(P2R_ERR_STOPPED);
-            return P2R_NAK_LIMIT;
-        }
-        return r == 0 ? 0 : P2R_NAK_STATE;
+        if (r == 0)
+            return 0;
+        /* A refused move leaves a hole in the run it belongs to: the run cannot go on, and
+         * what was queued of it is flushed (refused before a single pulse of this move). */
+        if (busy())
+            halt(P2R_ERR_REFUSED);
+        return r == -2 ? P2R_NAK_LIMIT : r == -3 ? P2R_NAK_COMMAND : P2R_NAK_STATE;
     }
     case P2R_CMD_START: {
         if (len != 3)
@@ -391,8 +440,12 @@ static uint8_t execute(const uint8_t *p, uint8_t len)
         halt(P2R_ERR_STOPPED);
         return 0;
     case P2R_CMD_CLEAR: {
+        if (len > 2 || (len == 2 && p[1] > 1))
+            return P2R_NAK_COMMAND;
         if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase)
             return P2R_NAK_STATE;
+        if (g_estop && !(len == 2 && p[1]))
+            return P2R_NAK_ESTOP; /* a latched e-stop needs the deliberate reset */
         if (board_estop_input())
             return P2R_NAK_STATE; /* the button is still pressed */
         uint8_t s = board_irq_save();
@@ -409,6 +462,10 @@ static uint8_t execute(const uint8_t *p, uint8_t len)
         return len == 5 ? cmd_endstop(p) : P2R_NAK_COMMAND;
     case P2R_CMD_HOME:
         return len == 16 ? cmd_home(p) : P2R_NAK_COMMAND;
+#ifdef P2R_TEST_HOOKS
+    case 0x7F:
+        return test_hook(p, len);
+#endif
     default:
         return P2R_NAK_COMMAND;
     }
@@ -432,13 +489,22 @@ void fw_handle(uint8_t seq, const uint8_t *payload, uint8_t len)
         /* IDENTIFY opens a session at whatever seq the host starts from; a repeat of the
          * current session's IDENTIFY (a resend) is only answered again. */
         if (payload[1] != session) {
+            /* A new host: nothing of the old one's runs or queues goes on under it. */
+            if (g_stepgen.state == P2R_STATE_RUNNING || homing.phase) {
+                halt(P2R_ERR_STOPPED);
+            } else if (busy()) {
+                uint8_t s = board_irq_save();
+                for (uint8_t a = 0; a < P2R_AXES; a++)
+                    stepgen_flush_axis(&g_stepgen.axis[a]);
+                board_irq_restore(s);
+            }
             session = payload[1];
             expected_seq = (uint8_t)(seq + 1);
             early_mask = 0;
             refused = 0;
             configured = 0;
         }
-        last_heard = now;
+        board_host_heard();
         ack_due = 0;
         send_ack(seq);
         send_identify();
@@ -449,7 +515,7 @@ void fw_handle(uint8_t seq, const uint8_t *payload, uint8_t len)
         send(r, sizeof r);
         return;
     }
-    last_heard = now;
+    board_host_heard();
     uint8_t ahead = (uint8_t)(seq - expected_seq);
     if (ahead == 0) {
         run_command(seq, payload, len);
@@ -485,46 +551,50 @@ void fw_init(void)
     stepgen_init(&g_stepgen);
     p2r_parser_init(&parser);
     board_init();
-    now = last_heard = idle_since = board_clock();
-    uint8_t boot[2] = {P2R_RSP_BOOT, P2R_PROTOCOL_VERSION};
+    now = idle_since = board_millis();
+    uint8_t boot[3] = {P2R_RSP_BOOT, P2R_PROTOCOL_VERSION, board_reset_cause()};
     send(boot, sizeof boot);
 }
 
-/* Lost host: stop and disable; idle: disable. */
+/* After the interrupts' stops (e-stop, underrun, endstop, late timer, host watchdog: they
+ * stopped the axes, switched the drivers off and cleared the position): end homing and make
+ * the stop whole. Idle: drivers off after the idle time. */
 static void supervise(void)
 {
-    uint8_t moving = g_stepgen.state == P2R_STATE_RUNNING || homing.phase;
     if (board_estop_input())
         g_estop = 1; /* held since boot, or an edge the interrupt could not see */
     if (g_estop && !estop_handled) {
-        halt(P2R_ERR_ESTOP); /* the interrupt stopped the axes; this ends homing too */
+        halt(P2R_ERR_ESTOP);
         estop_handled = 1;
         return;
     }
-    if ((moving || board_drivers_enabled()) && now - last_heard > watchdog_ticks) {
-        halt(P2R_ERR_WATCHDOG);
+    if (g_stepgen.state == P2R_STATE_ERROR && (homing.phase || board_drivers_enabled())) {
+        board_stop_axes(); /* the interrupt's stop did this and recorded the error */
+        drivers_off();
+        homing.phase = H_NONE;
         return;
     }
+    uint8_t moving = g_stepgen.state == P2R_STATE_RUNNING || homing.phase;
     if (moving)
         idle_since = now;
-    else if (board_drivers_enabled() && now - idle_since > idle_ticks)
-        board_enable_drivers(0);
+    else if (board_drivers_enabled() && now - idle_since > idle_ms)
+        drivers_off();
 }
 
 void fw_poll(void)
 {
     uint8_t b;
+    board_kick_watchdog();
     board_uart_service();
-    now = board_clock();
+    now = board_millis();
     while (board_uart_read(&b)) {
         if (p2r_parser_feed(&parser, b) == P2R_PARSE_FRAME)
             fw_handle(parser.seq, parser.payload, parser.len);
-        now = board_clock();
     }
     if (ack_due) {
         ack_due = 0;
         send_ack(ack_got);
     }
-    homing_poll();
     supervise();
+    homing_poll();
 }

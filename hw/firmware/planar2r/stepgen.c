@@ -16,11 +16,12 @@ void stepgen_init(p2r_stepgen *g)
         x->limited = 0;
         x->lower = x->upper = 0;
         x->es_pin = 0;
-        x->es_mask = x->es_level = x->es_toward = 0;
+        x->es_mask = x->es_level = x->es_toward = x->es_count = 0;
     }
     g->state = P2R_STATE_IDLE;
     g->errors = 0;
     g->homing_mask = g->hit_mask = 0;
+    g->known = 0;
 }
 
 uint8_t stepgen_depth(const p2r_stepgen *g, uint8_t axis)
@@ -37,7 +38,12 @@ uint8_t stepgen_free(const p2r_stepgen *g, uint8_t axis)
 int stepgen_push(p2r_stepgen *g, uint8_t axis, const p2r_move *m, uint8_t check_limits)
 {
     if (axis >= P2R_AXES || m->count == 0 || m->interval < P2R_MIN_INTERVAL)
-        return -1;
+        return -3;
+    /* The intervals change linearly, so the last one bounds them all; the ISR adds in 16
+     * bits, which must neither wrap nor fall below the minimum. */
+    int32_t last = (int32_t)m->interval + (int32_t)m->add * (int32_t)(m->count - 1);
+    if (last < P2R_MIN_INTERVAL || last > 0xFFFF)
+        return -3;
     p2r_axis *x = &g->axis[axis];
     uint8_t next = (uint8_t)(x->tail + 1 == P2R_QUEUE_LEN ? 0 : x->tail + 1);
     if (next == x->head)
@@ -77,6 +83,7 @@ uint8_t stepgen_start(p2r_stepgen *g)
         p2r_axis *x = &g->axis[a];
         x->active = (uint8_t)load_next(x);
         x->starting = x->active;
+        x->es_count = 0;
         if (x->active)
             mask |= (uint8_t)(1u << a);
     }
@@ -95,6 +102,8 @@ void stepgen_halt(p2r_stepgen *g, uint8_t error)
     g->homing_mask = 0;
     g->errors |= error;
     g->state = error ? P2R_STATE_ERROR : P2R_STATE_IDLE;
+    if (error)
+        g->known = 0;
 }
 
 void stepgen_set_position(p2r_stepgen *g, uint8_t axis, int32_t position)

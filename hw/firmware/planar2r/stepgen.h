@@ -12,6 +12,8 @@ extern "C" {
 #define P2R_AXES 2
 #define P2R_QUEUE_LEN 56 /* moves per axis; 7 bytes each */
 #define P2R_MIN_INTERVAL 80 /* ticks (40 us at 2 MHz): the shortest interval the step ISR keeps */
+#define P2R_ENDSTOP_SAMPLES 3 /* homing: the switch must read triggered at this many step
+                                 events in a row (no step made meanwhile) to count as hit */
 
 /* Keeps the compiler from moving memory accesses across it: a move is written into its
  * queue slot before the index that hands it to the step interrupt. */
@@ -43,6 +45,7 @@ typedef struct {
      * flag value of a step towards the switch; es_pin NULL: no switch. */
     volatile uint8_t *es_pin;
     uint8_t es_mask, es_level, es_toward;
+    uint8_t es_count; /* homing: triggered samples in a row */
 } p2r_axis;
 
 typedef struct {
@@ -51,6 +54,9 @@ typedef struct {
     volatile uint8_t errors;
     volatile uint8_t homing_mask; /* axes for which the switch ends the move (no error) */
     volatile uint8_t hit_mask;    /* axes stopped by their switch while homing */
+    /* P2R_STATUS_HOMED0 | HOMED1 | SET: how the position is known. Every stop that can lose
+     * steps clears it, the ISR's own stops included. */
+    volatile uint8_t known;
 } p2r_stepgen;
 
 /* Values shared with protocol.h (the ISR side avoids including it). */
@@ -59,6 +65,9 @@ typedef struct {
 #define P2R_SG_FLAG_LAST 0x04
 #define P2R_SG_ERR_UNDERRUN 0x01
 #define P2R_SG_ERR_ENDSTOP 0x08
+#define P2R_SG_ERR_WATCHDOG 0x04
+#define P2R_SG_ERR_ESTOP 0x20
+#define P2R_SG_ERR_LATE 0x80
 #define P2R_SG_STATE_IDLE 0
 #define P2R_SG_STATE_ERROR 2
 
@@ -74,8 +83,10 @@ typedef struct {
 void stepgen_init(p2r_stepgen *g);
 uint8_t stepgen_free(const p2r_stepgen *g, uint8_t axis);
 uint8_t stepgen_depth(const p2r_stepgen *g, uint8_t axis);
-/* Main-loop side: 0 on success, -1 if the queue is full or the move is
- * invalid, -2 if it would end outside the axis' limits (checked when `check_limits`). */
+/* Main-loop side: 0 on success, -1 if the queue is full, -2 if it would end outside the
+ * axis' limits (checked when `check_limits`), -3 if the move is invalid: no events, or an
+ * interval (the first, or any later one, in 32-bit arithmetic) below P2R_MIN_INTERVAL or
+ * beyond 16 bits. */
 int stepgen_push(p2r_stepgen *g, uint8_t axis, const p2r_move *m, uint8_t check_limits);
 /* Load the first move of each axis that has one; returns a bit mask of the started axes.
  * Each started axis' first event only times its first interval (no pulse), so the board
@@ -93,13 +104,16 @@ static inline __attribute__((always_inline)) void stepgen_flush_axis(p2r_axis *x
     x->queued_end = x->position;
 }
 
-/* ISR side: stop both axes after an underrun or an endstop, flush the queues. */
+/* ISR side: stop both axes (an underrun, an endstop, the e-stop, a late timer, the host
+ * watchdog), flush the queues; an abrupt stop may lose steps, so the position is unknown. */
 static inline __attribute__((always_inline)) void stepgen_stop_all(p2r_stepgen *g, uint8_t error)
 {
     for (uint8_t a = 0; a < P2R_AXES; a++)
         stepgen_flush_axis(&g->axis[a]);
     g->errors |= error;
     g->state = P2R_SG_STATE_ERROR;
+    g->known = 0;
+    g->homing_mask = 0;
 }
 
 static inline __attribute__((always_inline)) void stepgen_underrun(p2r_stepgen *g)
@@ -107,11 +121,23 @@ static inline __attribute__((always_inline)) void stepgen_underrun(p2r_stepgen *
     stepgen_stop_all(g, P2R_SG_ERR_UNDERRUN);
 }
 
-/* ISR side: a step of this axis is due and goes towards its switch, which is triggered. */
+/* ISR side: a step of this axis is due and goes towards its switch, which reads triggered. */
 static inline __attribute__((always_inline)) uint8_t stepgen_blocked(const p2r_axis *x)
 {
     return x->es_pin && (x->flags & P2R_SG_FLAG_DIR) == x->es_toward &&
            (((*x->es_pin & x->es_mask) != 0) == x->es_level);
+}
+
+/* ISR side: a blocked step (stepgen_blocked) counts as the switch met: outside homing at
+ * once (a limit switch: stop now); while homing only after P2R_ENDSTOP_SAMPLES such samples
+ * in a row, so that one noisy sample does not set the home. Returns 0 while unconfirmed: the
+ * caller then waits one interval without a step and samples again. */
+static inline __attribute__((always_inline)) uint8_t stepgen_switch_confirmed(p2r_stepgen *g,
+                                                                               uint8_t axis)
+{
+    if (!(g->homing_mask & (uint8_t)(1u << axis)))
+        return 1;
+    return ++g->axis[axis].es_count >= P2R_ENDSTOP_SAMPLES;
 }
 
 /* ISR side: the axis met its switch. Homing: that axis stops, no error; returns 0. Outside
