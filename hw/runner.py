@@ -3,6 +3,7 @@ read back."""
 
 from __future__ import annotations
 
+import gc
 import threading
 import time
 from collections import deque
@@ -125,6 +126,10 @@ def run_plan(
             starts[a].popleft()
             link.send(p.cmd_queue_move(a, interval, count, add, flags))
 
+    # What the heap holds now is left out of the collector's passes until the run ends: one
+    # full collection of a process that has loaded the planners and MuJoCo took 230 ms here,
+    # a stop of the feeding and the heartbeats as long as the board's 250 ms watchdog.
+    gc.freeze()
     try:
         return _run(link, plan, queues, feed, progress, live, stop)
     except ProtocolError as e:
@@ -134,6 +139,8 @@ def run_plan(
         if status.state == "error":
             raise HardwareError(_error_text(status)) from e
         raise
+    finally:
+        gc.unfreeze()
 
 
 def _error_text(status: Status) -> str:

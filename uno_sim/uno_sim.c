@@ -137,7 +137,8 @@ static int estop_axis = -1, glitch_axis = -1; /* --estop-at, --glitch */
 static int64_t estop_steps, glitch_steps;
 static int estop_nth, glitch_nth; /* reaches of the position still to come, this one included */
 static uint32_t glitch_us;
-static int estop_press_due, glitching = -1;
+static int glitching = -1;
+static int estop_level; /* the e-stop input as driven: 1 pressed */
 
 static void on_signal(int sig)
 {
@@ -245,7 +246,10 @@ static void on_pin(struct avr_irq_t *irq, uint32_t value, void *param)
         update_endstops(0);
         if (a == estop_axis && phys[a] == estop_steps && --estop_nth == 0) {
             estop_axis = -1;
-            estop_press_due = 1;
+            if (!estop_level) { /* pressed at once, in the same cycle as that step */
+                estop_level = 1;
+                drive_input(input_irq(2), 2, 1);
+            }
         }
     }
 }
@@ -301,7 +305,6 @@ struct options {
 struct loop {
     int fast;
     avr_irq_t *uart_in, *estop_irq;
-    int estop_level;
     pid_t parent;
     uint64_t parent_gone_at; /* the cycle the parent was found gone, 0 while it lives */
     int opens_fd, opens;     /* boot mode: inotify's record of the pty's opens, and a count */
@@ -546,15 +549,10 @@ static void handle_requests(struct loop *l)
                 (unsigned)(avr->data[0x5D] | (avr->data[0x5E] << 8)),
                 (unsigned long long)avr->cycle);
     }
-    if (estop_press_due) {
-        estop_press_due = 0;
-        if (!l->estop_level)
-            estop_toggles++;
-    }
     while (estop_toggles > 0) {
         estop_toggles--;
-        l->estop_level = !l->estop_level;
-        drive_input(l->estop_irq, 2, l->estop_level);
+        estop_level = !estop_level;
+        drive_input(l->estop_irq, 2, estop_level);
     }
     if (reset_requested) {
         reset_requested = 0;

@@ -1,5 +1,5 @@
-"""What the hardware tests set up around the simulated board: configurations that suit a
-loaded machine, a session opened without a reset, a trajectory's step plan, and
+"""What the hardware tests set up around the simulated board: a configuration with faster
+homing, a session opened without a reset, a trajectory's step plan, and
 ``hw.replay`` in a subprocess."""
 
 from __future__ import annotations
@@ -21,19 +21,16 @@ CONFIG = load_config()
 
 
 def edited_config(folder: Path, *, fast_homing: bool = False) -> Path:
-    """The default configuration with a 1 s watchdog, written into ``folder``: a host
-    starved of the CPU for a quarter second on a loaded machine must not end a test (the
-    fault proxy, a thread of the host, starves it too; the watchdog itself is tested by
-    killing a host). ``fast_homing``: faster homing, so that homing tests are short."""
+    """The default configuration, written into ``folder``, with (``fast_homing``) faster
+    homing, so that homing tests are short. The watchdog stays the real 250 ms."""
     text = (ROOT / "hw" / "steppers.toml").read_text()
-    text = text.replace("watchdog_ms = 250", "watchdog_ms = 1000")
     if fast_homing:
         text = (
             text.replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
             .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
             .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
         )
-    path = folder / ("fast.toml" if fast_homing else "patient.toml")
+    path = folder / ("fast.toml" if fast_homing else "default.toml")
     path.write_text(text)
     return path
 

@@ -24,7 +24,6 @@ from hw.pinlog import PinLog, read_pin_log
 
 DEADLINE_S = 60.0
 POLL_S = 0.02  # how often a changing file is read again while waiting on it
-UART_BYTE_US = 40.0  # 10 bits at 250000 baud
 
 
 def wait_for(event: threading.Event, what: str, timeout_s: float = DEADLINE_S) -> None:
@@ -97,18 +96,27 @@ def sim_time_us(pins: PinLog) -> float:
     return float(pins.rx_us[-1]) if pins.rx_us.size else 0.0
 
 
-def stop_bytes_read_us(pins: PinLog) -> float | None:
-    """When the board's UART had read the second stop byte in a row [us], or None before
-    that: the log holds the time each byte entered the receiver, which takes them in
-    order, one per UART_BYTE_US."""
+# How late the board may act on the second stop byte after the simulator handed it to the
+# UART: bytes still ahead of it in simavr's receive FIFO (at most 64), one per 40 us at
+# 250000 baud, and the receive interrupt's latency behind a step interrupt (20 us).
+STOP_BYTES_LATENCY_US = 64 * 40.0 + 20.0
+
+
+def stop_bytes_taken_us(pins: PinLog) -> float | None:
+    """When the board acted on the out-of-band stop [us], or None before that: its receive
+    interrupt stops both step timers and switches the drivers off together, so the first
+    ENABLE-off edge once the second stop byte in a row was handed to the UART is that
+    moment. Fails if that edge came later than STOP_BYTES_LATENCY_US after the byte."""
     rx = np.frombuffer(pins.rx_bytes, dtype=np.uint8)
     pairs = np.flatnonzero((rx[1:] == p.STOP_BYTE) & (rx[:-1] == p.STOP_BYTE))
     if not pairs.size:
         return None
-    done = 0.0
-    for t in pins.rx_us[: pairs[0] + 2]:
-        done = max(done, float(t)) + UART_BYTE_US
-    return done
+    fed = float(pins.rx_us[pairs[0] + 1])
+    off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us >= fed)]
+    if not off.size:
+        return None
+    assert off[0] - fed < STOP_BYTES_LATENCY_US, f"acted {off[0] - fed:.1f} us after the byte"
+    return float(off[0])
 
 
 def first_line_starting(stream: IO[str], prefix: str, timeout_s: float = DEADLINE_S) -> str:

@@ -24,7 +24,7 @@ from tests.hw.simwait import (
     DEADLINE_S,
     first_line_starting,
     join_run,
-    stop_bytes_read_us,
+    stop_bytes_taken_us,
     wait_for_log,
     wait_for_steps,
     wait_until,
@@ -34,7 +34,7 @@ US_PER_TICK = 0.5
 
 
 def _fast_config(tmp_path: Path):
-    """Faster homing, and a 1 s watchdog (see :func:`tests.hw.simboard.edited_config`)."""
+    """Faster homing (see :func:`tests.hw.simboard.edited_config`)."""
     return load_config(edited_config(tmp_path, fast_homing=True))
 
 
@@ -198,17 +198,20 @@ def test_the_e_stop_halts_both_axes_within_one_step_period(how, planned) -> None
         slack_us = 20.0  # the INT0 interrupt's latency
     else:
         assert "report" in box and box["report"].final.errors & p.ERR_ESTOP, box
-        read = stop_bytes_read_us(pins)  # when the second stop byte was read
-        assert read is not None, "the board never received the stop bytes"
-        edge = read
-        slack_us = 20.0  # its receive interrupt
+        taken = stop_bytes_taken_us(pins)  # when its receive interrupt acted on them
+        assert taken is not None, "the board never acted on the stop bytes"
+        edge = taken
+        slack_us = 0.0  # that interrupt stops both timers before any other can run
     period_us = 2000.0 / 3.0  # the step ISR's period at this run's peak rate (757 steps/s: 1.3 ms)
     for a in (0, 1):
         assert pins.step_us[a].size < plan.axes[a].step_ticks.size  # stopped mid-run
         late = pins.step_us[a][pins.step_us[a] > edge]
-        assert late.size <= 1 and (late.size == 0 or late[0] - edge < slack_us), late - edge
+        if how == "pin":  # a step interrupt under way when the pin rose ends its pulse
+            assert late.size <= 1 and (late.size == 0 or late[0] - edge < slack_us), late - edge
+        else:
+            assert late.size == 0, late - edge
         assert pins.step_us[a].max() - edge < period_us
-    off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us > edge - slack_us)]
+    off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us >= edge - slack_us)]
     assert off.size and off[0] - edge < period_us  # drivers off with the axes
 
 

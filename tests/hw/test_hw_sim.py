@@ -25,7 +25,7 @@ from tests.hw.simwait import (
     DEADLINE_S,
     join_run,
     sim_time_us,
-    stop_bytes_read_us,
+    stop_bytes_taken_us,
     wait_for,
     wait_for_log,
     wait_for_steps,
@@ -252,11 +252,11 @@ def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
         assert report is not None, box
         got_stop = wait_for_log(
             sim.pin_log,
-            lambda pins: stop_bytes_read_us(pins) is not None,
+            lambda pins: stop_bytes_taken_us(pins) is not None,
             "the stop bytes",
             link=link,
         )
-        edge = stop_bytes_read_us(got_stop)
+        edge = stop_bytes_taken_us(got_stop)
         assert edge is not None
         # Half a second of the board's own time after the stop: nothing may step in it.
         later = wait_for_log(
@@ -285,10 +285,11 @@ def test_an_emergency_stop_halts_both_axes_at_once(planned) -> None:
         n = pins.step_us[a].size
         assert 0 < n < plan.axes[a].step_ticks.size  # stopped mid-run
         # Both at once, at the stop: each axis made every pulse planned before it (their
-        # times within the timing tolerance) and none after it (the receive interrupt's
-        # latency), so neither stopped early and neither ran on.
+        # times within the timing tolerance) and none once the receive interrupt took the
+        # second stop byte (it stops both timers first), so neither stopped early and
+        # neither ran on.
         assert planned_us[a][n] + offset > edge - TIMING_TOLERANCE_US, (a, n)
-        assert pins.step_us[a][-1] < edge + TIMING_TOLERANCE_US, (a, pins.step_us[a][-1] - edge)
+        assert pins.step_us[a][-1] < edge, (a, pins.step_us[a][-1] - edge)
 
 
 def test_a_stop_with_a_move_still_in_flight_ends_as_a_stop_not_a_failure(planned) -> None:

@@ -90,13 +90,17 @@ void board_init(void)
 ISR(INT0_vect) { emergency_stop(); }
 
 /* The millisecond clock, and the host watchdog: it runs here, not in the main loop, so that
- * it stops the axes even when the loop is stuck. */
-ISR(TIMER2_COMPA_vect)
+ * it stops the axes even when the loop is stuck. Interrupts are back on at once, so that a
+ * step due meanwhile is not delayed by it (nothing else writes its variables); the stop
+ * itself runs with them off. */
+ISR(TIMER2_COMPA_vect, ISR_NOBLOCK)
 {
     uint32_t now = ms_count + 1;
     ms_count = now;
-    if (!(PORTB & ENABLE_N) && now - heard_at > host_timeout_ms)
+    if (!(PORTB & ENABLE_N) && now - heard_at > host_timeout_ms) {
+        cli();
         stop_now(P2R_ERR_WATCHDOG);
+    }
 }
 
 uint32_t board_millis(void)

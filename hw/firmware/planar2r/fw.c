@@ -191,6 +191,11 @@ static uint8_t motion_allowed(void)
 static void start_axes(uint16_t delay)
 {
     uint8_t s = board_irq_save();
+    if (g_estop || g_stepgen.state == P2R_STATE_ERROR) {
+        /* An interrupt's stop came after the caller's checks: nothing starts. */
+        board_irq_restore(s);
+        return;
+    }
     uint8_t mask = stepgen_start(&g_stepgen);
     if (mask) {
         board_enable_drivers(1);
@@ -222,11 +227,12 @@ static uint8_t switch_triggered(void) { return switch_reads_triggered(homing.axi
 
 static void homing_failed(void) { halt(P2R_ERR_HOMING); }
 
-/* The homing state machine, advanced whenever a segment has ended. Runs after supervise():
- * a stop (the e-stop, the host watchdog) has ended homing before it could go on. */
+/* The homing state machine, advanced whenever a segment has ended (idle). A stop by an
+ * interrupt (the e-stop, the host watchdog) leaves the error state instead: homing waits, and
+ * supervise() ends it. */
 static void homing_poll(void)
 {
-    if (!homing.phase || g_stepgen.state == P2R_STATE_RUNNING)
+    if (!homing.phase || g_stepgen.state != P2R_STATE_IDLE)
         return;
     uint8_t bit = (uint8_t)(1u << homing.axis);
     uint8_t hit = g_stepgen.hit_mask & bit;
