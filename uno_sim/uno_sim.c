@@ -633,14 +633,24 @@ static void feed_uart(struct loop *l)
     }
 }
 
-/* Without --fast: sleep while the simulation is ahead of the wall clock. */
-static void pace(const struct loop *l)
+#define MAX_LAG_S 0.005 /* behind the wall clock by more than this: count on from now */
+
+/* Without --fast: sleep while the simulation is ahead of the wall clock. When it has fallen
+ * behind (the simulator did not get the CPU: on a loaded machine, or a container's CPU quota
+ * throttling every process of a test at once), it does not race to catch up: that would
+ * squeeze the stall into a burst of simulated time in which the host, stalled too, seemed
+ * silent, and the board's watchdog would stop a host that never missed a heartbeat. The
+ * pacing counts on from now instead: simulated time stood still while the simulator could
+ * not run, as the host's did. */
+static void pace(struct loop *l)
 {
     if (l->fast)
         return;
     double ahead = (double)(avr->cycle - l->cycle0) / F_CPU - (wall_seconds() - l->t0);
     if (ahead > 0.002)
         usleep((useconds_t)(ahead * 1e6));
+    else if (ahead < -MAX_LAG_S)
+        restart_pacing(l);
 }
 
 /* Run the MCU until a stop is asked for, the MCU stops (status 1) or 2 s of simulated time
