@@ -388,6 +388,8 @@ static uint8_t execute(const uint8_t *p, uint8_t len)
         }
         if (g_estop)
             return P2R_NAK_ESTOP;
+        if (g_stepgen.state == P2R_STATE_ERROR)
+            return P2R_NAK_STATE; /* CLEAR first: after a stop the drivers stay off */
         board_enable_drivers(1);
         idle_since = now;
         return 0;
