@@ -16,6 +16,11 @@ from hw.errors import ConfigError
 
 __all__ = [
     "DEFAULT_CONFIG",
+    "FIRMWARE_MAX_STEP_RATE_HZ",
+    "MAX_INTERVAL",
+    "MIN_INTERVAL",
+    "TICK_HZ",
+    "TOLERANCE_TICKS",
     "AxisConfig",
     "HomingConfig",
     "StepperConfig",
@@ -28,8 +33,17 @@ __all__ = [
 DEFAULT_CONFIG = Path(__file__).resolve().parent / "steppers.toml"
 AXES = ("shoulder", "elbow")
 FIRMWARE_BAUD = 250000  # the firmware's UART is built for this rate only (P2R_BAUD)
-BOARD_MAX_STEP_RATE_HZ = 25000.0  # the firmware's shortest interval: 80 ticks of 0.5 us
-TICK_HZ = 2_000_000
+TICK_HZ = 2_000_000  # the board's step timer (P2R_TICK_HZ): Timer1 at F_CPU / 8
+MIN_INTERVAL = 80  # the shortest step interval the firmware keeps [ticks] (P2R_MIN_INTERVAL)
+MAX_INTERVAL = 65535  # the longest one move's 16-bit interval holds [ticks]
+TOLERANCE_TICKS = 8  # 4 us: the plan times each step within this of its planned time
+#: The highest step rate [steps/s] the firmware can time for a plan, per axis. Planned step
+#: times are rounded to whole ticks, which can bring two steps up to one tick closer, and a
+#: move may end up to TOLERANCE_TICKS late; at this rate the next step is then still at
+#: least MIN_INTERVAL ticks away, so every step can be timed. 80 ticks alone (25 kHz) would
+#: leave the plan no room: near it, it falls apart into single-step moves, more than the
+#: serial link can carry (see ``hw.plan.link_moves_per_s``).
+FIRMWARE_MAX_STEP_RATE_HZ = TICK_HZ / (MIN_INTERVAL + TOLERANCE_TICKS + 1)
 # Inputs the firmware can read an endstop on: D9-D12 and A0-A5 (Arduino numbers 14-19).
 ENDSTOP_PINS = {f"D{n}": n for n in range(9, 13)} | {f"A{n}": 14 + n for n in range(6)}
 
@@ -166,8 +180,13 @@ def _homing(f: Fields, spr: float, limits: tuple[float, float]) -> HomingConfig 
     for key, default in (("home_fast_rad_s", 0.3), ("home_slow_rad_s", 0.03)):
         v = f.number(key, default, positive=True)
         interval = TICK_HZ / (v * abs(spr))
-        if not 80 <= interval <= 65535:
-            f.fail(key, "gives a step interval outside the firmware's 80 to 65535 ticks", v)
+        if not MIN_INTERVAL <= interval <= MAX_INTERVAL:
+            f.fail(
+                key,
+                f"gives a step interval outside the firmware's {MIN_INTERVAL} to "
+                f"{MAX_INTERVAL} ticks",
+                v,
+            )
         speeds.append(v)
     backoff = f.number("home_backoff_rad", 0.05, positive=True)
     offset = f.number("home_offset_rad")
@@ -193,10 +212,13 @@ def _axis(f: Fields, name: str) -> AxisConfig:
     vmax = f.number("max_velocity_rad_s", positive=True)
     amax = f.number("max_acceleration_rad_s2", positive=True)
     rate = f.number("max_step_rate_hz", positive=True)
-    if rate > BOARD_MAX_STEP_RATE_HZ:
+    if rate > FIRMWARE_MAX_STEP_RATE_HZ:
         f.fail(
             "max_step_rate_hz",
-            f"the firmware steps at most {BOARD_MAX_STEP_RATE_HZ:g} Hz per axis",
+            f"must be at most {FIRMWARE_MAX_STEP_RATE_HZ:.0f} steps/s, what the firmware can "
+            f"time: its shortest interval is {MIN_INTERVAL} ticks of {1e6 / TICK_HZ:g} us, "
+            f"and each planned step may be rounded by a tick and timed up to "
+            f"{TOLERANCE_TICKS} ticks late",
             rate,
         )
     spr = (-1.0 if invert else 1.0) * full * micro * gear / (2.0 * math.pi)

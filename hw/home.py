@@ -4,7 +4,8 @@ Each joint in turn (shoulder, then elbow) moves fast towards its switch until it
 backs off, comes back slowly and takes the switch's angle (its home offset) as its
 position; then both joints move to their park angles. Homing moves are not collision-
 checked: clear the arm's reach first. The board refuses motion until it is homed, or until
-the host sets the position (``python -m hw.replay --set-start``).
+the host sets the position (``python -m hw.replay --set-start``). Ctrl-C stops both axes at
+once (the stop bytes, then a STOP frame) and reads the counters back.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from hw.command import add_board_options, run_command
 from hw.config import load_config
 from hw.homing import home_all
 from hw.session import Reset, open_session
+from hw.stop import Stopped, report_stopped, stop_on_interrupt
 
 __all__ = ["build_parser", "main", "run"]
 
@@ -35,7 +37,10 @@ def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | Non
     config = load_config(args.config)
     simulate = args.sim and port is None
     with open_session(config, port=port or args.port, simulate=simulate, reset=reset) as session:
-        status = home_all(session.link, config, park=not args.no_park)
+        link = session.link
+        status = stop_on_interrupt(link, lambda: home_all(link, config, park=not args.no_park))
+    if isinstance(status, Stopped):
+        return report_stopped(status)
     print(f"homed; the arm stands at {status.position_steps} steps ({status.describe()})")
     return 0
 
@@ -44,7 +49,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = build_parser().parse_args(argv)
     return run_command(
-        lambda: run(args), interrupted="interrupted: the board's watchdog stops the arm"
+        lambda: run(args), interrupted="interrupted outside the homing: the arm was not moving"
     )
 
 

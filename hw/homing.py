@@ -16,6 +16,7 @@ from hw import protocol as p
 from hw.config import StepperConfig, homing_intervals, radians_to_steps
 from hw.errors import HardwareError
 from hw.link import Link, Status
+from hw.stop import check_no_estop
 
 __all__ = ["home_all", "home_axis", "move_to"]
 
@@ -81,9 +82,11 @@ def home_all(link: Link, config: StepperConfig, *, park: bool = True) -> Status:
     (:func:`hw.session.open_session` does it). Prints each joint's homed position.
 
     Raises:
-        HardwareError: a joint has no switch, or homing or the park move failed.
+        HardwareError: an emergency stop is latched, a joint has no switch, or homing or
+            the park move failed.
     """
     status = link.status()
+    check_no_estop(status)
     for axis in (0, 1):
         status = home_axis(link, config, axis)
         print(f"{config.axes[axis].name} homed: {status.position_steps[axis]} steps")

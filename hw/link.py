@@ -21,6 +21,7 @@ from typing import Protocol
 
 from hw import protocol as p
 from hw.errors import BoardResetError, NoAnswerError, ProtocolError
+from hw.plan import TICK_HZ
 
 __all__ = ["BoardInfo", "Link", "Status", "Stream"]
 
@@ -46,13 +47,25 @@ class Stream(Protocol):
 
 @dataclass(frozen=True)
 class BoardInfo:
-    """The IDENTIFY reply (later firmware may append fields; they are ignored here)."""
+    """The IDENTIFY reply.
+
+    Attributes:
+        protocol_version: the protocol the firmware speaks.
+        firmware_version: its version number.
+        queue_length: moves one axis' queue holds.
+        window: frames the host may have in flight.
+        tick_hz: the rate of the board's step timer [Hz].
+        build_id: the hash of the sources the firmware was built from (the reply's last 4
+            bytes, :func:`hw.build.firmware_build_id`); 0 when built without one (the
+            Arduino IDE's build).
+    """
 
     protocol_version: int
     firmware_version: int
     queue_length: int
     window: int
     tick_hz: int
+    build_id: int = 0
 
 
 @dataclass(frozen=True)
@@ -424,7 +437,8 @@ class Link:
 
         Raises:
             NoAnswerError: nothing, or nothing of our protocol, came back.
-            ProtocolError: the board speaks another protocol version.
+            ProtocolError: the board speaks another protocol version, or its step timer
+                runs at another rate than the plans are made for (hw.plan.TICK_HZ).
         """
         old = self.session
         self.session = random.choice([s for s in range(1, 256) if s != old])
@@ -446,18 +460,35 @@ class Link:
                     f"(garbled bytes seen: {self._parser.corrupt})"
                 )
         self.next_seq = (seq + 1) & 0xFF
-        version, firmware, queue_len = frame.payload[2:5]
+        payload = frame.payload
+        version, firmware, queue_len = payload[2:5]
         if version != p.PROTOCOL_VERSION:
             raise ProtocolError(
                 f"the board speaks protocol version {version}, this host speaks "
-                f"{p.PROTOCOL_VERSION}: flash hw/firmware/planar2r again"
+                f"{p.PROTOCOL_VERSION}: flash the firmware of this checkout with `make flash`"
             )
-        window = frame.payload[5]
-        (tick_hz,) = struct.unpack_from("<I", frame.payload, 6)
+        if len(payload) < 10:
+            raise ProtocolError(
+                f"the board's IDENTIFY reply has {len(payload)} bytes, protocol "
+                f"{p.PROTOCOL_VERSION}'s has at least 10: flash the firmware of this checkout "
+                "with `make flash`"
+            )
+        window = payload[5]
+        (tick_hz,) = struct.unpack_from("<I", payload, 6)
+        if tick_hz != TICK_HZ:
+            raise ProtocolError(
+                f"the board's step timer runs at {tick_hz} Hz, this host plans for {TICK_HZ} "
+                "Hz: every step interval would be wrong; flash the firmware of this checkout "
+                "with `make flash`"
+            )
+        # The build id is always the reply's last field (protocol 2's reply had none).
+        (build_id,) = (
+            struct.unpack_from("<I", payload, len(payload) - 4) if len(payload) >= 14 else (0,)
+        )
         self.window = min(window, 16)
         self.free = [queue_len, queue_len]
         self._identified = True
-        return BoardInfo(version, firmware, queue_len, window, tick_hz)
+        return BoardInfo(version, firmware, queue_len, window, tick_hz, build_id)
 
     def recover(self) -> BoardInfo:
         """Drop what is in flight and open a new session (after a refused command)."""

@@ -10,6 +10,11 @@ Step times [ticks of the board's 2 MHz timer] become the firmware's moves: count
 the first `interval` ticks after the previous one, each next one `add` ticks longer
 (Klipper's compression), each event within TOLERANCE_TICKS of its planned time. A gap too
 long for one 16-bit interval becomes a dwell.
+
+Every move is one frame on the serial link, so a plan must not need moves faster than the
+link carries them (:func:`link_moves_per_s`) beyond what the board's queue holds: that is
+checked while the moves are made, so a plan that cannot be fed is refused after a few
+hundred moves, not planned to its end first.
 """
 
 from __future__ import annotations
@@ -20,28 +25,81 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hw.config import AxisConfig, StepperConfig, radians_to_steps
+from hw import protocol as p
+from hw.config import (
+    FIRMWARE_BAUD,
+    MAX_INTERVAL,
+    MIN_INTERVAL,
+    TICK_HZ,
+    TOLERANCE_TICKS,
+    AxisConfig,
+    StepperConfig,
+    radians_to_steps,
+)
 from hw.errors import LimitError
 
 __all__ = [
+    "BOARD_QUEUE_MOVES",
     "FLAG_DIR",
     "FLAG_DWELL",
     "FLAG_LAST",
+    "LINK_MOVES_PER_S",
+    "MAX_DURATION_S",
+    "MAX_INTERVAL",
+    "MIN_INTERVAL",
     "TICK_HZ",
+    "TOLERANCE_TICKS",
     "AxisPlan",
     "StepPlan",
+    "check_feed",
     "check_limits",
     "compress_moves",
     "expand_moves",
+    "link_moves_per_s",
+    "move_due_ticks",
     "plan_steps",
     "rest_to_rest",
+    "worst_frame_bytes",
 ]
 
-TICK_HZ = 2_000_000
-MIN_INTERVAL = 80  # the firmware's P2R_MIN_INTERVAL
-MAX_INTERVAL = 65535
-TOLERANCE_TICKS = 8  # 4 us: each step within this of its planned time
-FLAG_DIR, FLAG_DWELL, FLAG_LAST = 0x01, 0x02, 0x04
+FLAG_DIR, FLAG_DWELL, FLAG_LAST = p.FLAG_DIR, p.FLAG_DWELL, p.FLAG_LAST
+#: The longest trajectory a run may take [s]: 10 hours.
+MAX_DURATION_S = 36_000.0
+#: Moves one axis' queue on the board holds (P2R_QUEUE_LEN - 1, as IDENTIFY reports it).
+BOARD_QUEUE_MOVES = 55
+ACK_PAYLOAD_BYTES = (
+    9  # an acknowledgement: code, session, expected, got, early (2), free (2), refused
+)
+STATUS_PAYLOAD_BYTES = 16  # a STATUS reply
+STATUS_PER_S = 10.0  # hw.runner asks for a STATUS every 0.1 s while a run goes on
+BITS_PER_BYTE = 10  # 8N1: a start bit, 8 data bits, a stop bit
+
+
+def worst_frame_bytes(payload_bytes: int) -> int:
+    """The most bytes a frame of ``payload_bytes`` takes on the wire [bytes]: SYNC, then LEN,
+    SEQ, the payload and the CRC-32 with every one of them stuffed into two bytes."""
+    return 1 + 2 * (2 + payload_bytes + 4)
+
+
+def link_moves_per_s(baud: int = FIRMWARE_BAUD) -> float:
+    """How many QUEUE_MOVE frames the serial link carries per second at worst [moves/s].
+
+    Each move is one frame to the board and, at worst, one acknowledgement back (the board
+    acknowledges once per burst of bytes it received); the line is full duplex, so the
+    busier direction sets the pace. Both directions also carry the run's STATUS requests and
+    replies. Every frame is taken at its worst-case stuffing, on a clean line (one copy of
+    each frame: a line that damages frames gets two or three, and carries less).
+    """
+    line_bytes_s = baud / BITS_PER_BYTE
+    move = worst_frame_bytes(len(p.cmd_queue_move(0, MIN_INTERVAL, 1, 0, 0)))
+    ack = worst_frame_bytes(ACK_PAYLOAD_BYTES)
+    to_board = (line_bytes_s - STATUS_PER_S * worst_frame_bytes(len(p.cmd_status()))) / move
+    to_host = (line_bytes_s - STATUS_PER_S * worst_frame_bytes(STATUS_PAYLOAD_BYTES)) / ack
+    return min(to_board, to_host)
+
+
+#: What the link carries at the firmware's baud rate [moves/s] (about 790).
+LINK_MOVES_PER_S = link_moves_per_s()
 IntArray = NDArray[np.int64]
 FloatArray = NDArray[np.float64]
 
@@ -103,8 +161,20 @@ def check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -
     """Check every sample against the configured angle, speed, acceleration, step-rate limits.
 
     Raises:
-        LimitError: naming the first sample, the joint and the limit broken.
+        LimitError: naming the first sample, the joint and the limit broken, or a trajectory
+            longer than MAX_DURATION_S.
     """
+    if time_s[-1] > MAX_DURATION_S:
+        raise LimitError(
+            f"time_s: the trajectory lasts {time_s[-1]:.6g} s, more than the "
+            f"{MAX_DURATION_S:g} s (10 hours) a run may take: are the times in seconds?"
+        )
+    # Huge values or tiny steps overflow to inf, which breaks the limit as it should.
+    with np.errstate(over="ignore", invalid="ignore"):
+        _check_limits(config, time_s, q_rad)
+
+
+def _check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> None:
     h = np.diff(time_s)
     qd = np.diff(q_rad, axis=0) / h[:, None]
     qdd = np.diff(qd, axis=0) / ((h[:-1] + h[1:]) / 2.0)[:, None]
@@ -136,8 +206,8 @@ def check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -
             if np.any(bad):
                 i = int(np.argmax(bad))
                 raise LimitError(
-                    f"sample {i} (t = {time_s[i]:.3f} s): {ax.name} {what} {values[i]:.4g} "
-                    f"breaks the limit {limit}"
+                    f"q_rad sample {i} (t = {time_s[i]:.3f} s): {ax.name} {what} "
+                    f"{values[i]:.4g} breaks the limit {limit}"
                 )
 
 
@@ -171,24 +241,25 @@ def _dwell_moves(ticks: int) -> list[tuple[int, int, int, int]]:
     return out
 
 
-def _fit(gaps: IntArray, planned: IntArray, t0: int, n: int) -> tuple[int, int] | None:
+def _fit(first_gap: int, planned: IntArray, t0: int, n: int) -> tuple[int, int] | None:
     """(interval, add) for the next n events after t0, each within tolerance of its plan.
 
     Candidates: the integer neighbours of the least-squares fit of
-    t_k = t0 + k interval + add k (k - 1) / 2, and of the fit that keeps the first gap and
-    lands the last event exactly. Of those within tolerance, the one whose last event is
-    closest to its plan wins, so that no offset is handed on to the next move.
+    t_k = t0 + k interval + add k (k - 1) / 2, and of the fit that keeps the first gap
+    (``planned[0] - t0``) and lands the last event exactly. Of those within tolerance, the
+    one whose last event is closest to its plan wins, so that no offset is handed on to the
+    next move.
     """
     if n == 1:
         # The previous move may have ended up to the tolerance late, leaving a gap below the
         # shortest interval although the planned steps are far enough apart: clamp it.
-        interval = min(max(int(gaps[0]), MIN_INTERVAL), MAX_INTERVAL)
+        interval = min(max(first_gap, MIN_INTERVAL), MAX_INTERVAL)
         return (interval, 0) if abs(t0 + interval - int(planned[0])) <= TOLERANCE_TICKS else None
     k = np.arange(1, n + 1)
     target = (planned[:n] - t0).astype(float)
     tri = k * (k - 1) / 2.0
     (i_ls, a_ls), *_ = np.linalg.lstsq(np.column_stack([k, tri]), target, rcond=None)
-    first = float(gaps[0])
+    first = float(first_gap)
     a_end = (target[-1] - n * first) / tri[-1]
     i_flat = target[-1] / n
     candidates = {
@@ -211,39 +282,109 @@ def _fit(gaps: IntArray, planned: IntArray, t0: int, n: int) -> tuple[int, int] 
     return best
 
 
-def compress_moves(ticks: IntArray, dirs: IntArray) -> IntArray:
-    """Moves for steps at absolute `ticks` with directions `dirs`."""
+class _Feed:
+    """Checks, one move at a time, that the serial link can feed the moves made so far.
+
+    A move must be on the board when the one before it ends (its "due" time). The moves due
+    in a window [t_i, t_k] must fit into what the queue held at t_i (at most ``queue``) plus
+    what the link carries from t_i to t_k: k - i + 1 <= queue + rate (t_k - t_i). With
+    g_i = i - rate t_i that is g_k - min(g_i, i <= k) <= queue - 1: one comparison per move,
+    so a plan that cannot be fed is refused as soon as its moves show it.
+    """
+
+    def __init__(self, moves_per_s: float, queue: int, label: str) -> None:
+        self.per_tick = moves_per_s / TICK_HZ
+        self.moves_per_s = moves_per_s
+        self.queue = queue
+        self.label = label
+        self.count = 0
+        self.lowest = math.inf
+        self.lowest_at = (0, 0)  # (move index, due tick) of the lowest g so far
+
+    def add(self, due_tick: int) -> None:
+        """Count one more move, due at ``due_tick`` [ticks from the start].
+
+        Raises:
+            LimitError: the moves due in some window outrun the queue and the link.
+        """
+        if math.isinf(self.per_tick):  # no limit to check against
+            self.count += 1
+            return
+        g = self.count - self.per_tick * due_tick
+        if g < self.lowest:
+            self.lowest, self.lowest_at = g, (self.count, due_tick)
+        if g - self.lowest > self.queue - 1:
+            i, t_i = self.lowest_at
+            n = self.count - i + 1
+            span_s = (due_tick - t_i) / TICK_HZ
+            rate = n / span_s if span_s > 0 else math.inf
+            frame = worst_frame_bytes(len(p.cmd_queue_move(0, MIN_INTERVAL, 1, 0, 0)))
+            raise LimitError(
+                f"{self.label} needs {n} moves within {1e3 * span_s:.1f} ms from "
+                f"t = {t_i / TICK_HZ:.3f} s ({rate:.0f} moves/s), more than the board's "
+                f"queue of {self.queue} moves and the serial link can feed: "
+                f"{self.moves_per_s:.0f} moves/s at {FIRMWARE_BAUD} baud ({frame} bytes a "
+                "move frame, and as many for its acknowledgement, at worst); the board would "
+                "run dry. Plan it slower there, or lower max_step_rate_hz"
+            )
+        self.count += 1
+
+
+def compress_moves(
+    ticks: IntArray,
+    dirs: IntArray,
+    *,
+    moves_per_s: float = LINK_MOVES_PER_S,
+    queue_moves: int = BOARD_QUEUE_MOVES,
+    label: str = "the plan",
+) -> IntArray:
+    """Moves for steps at absolute `ticks` with directions `dirs`.
+
+    Args:
+        ticks: planned step times from the start, increasing, shape (S,) [ticks].
+        dirs: +1 or -1 for each step, shape (S,).
+        moves_per_s: the moves the link carries [moves/s] (:func:`link_moves_per_s`).
+        queue_moves: the moves the board's queue of this axis holds.
+        label: what the steps are, for the error ("the shoulder").
+
+    Returns:
+        The moves (interval, count, add, flags), shape (K, 4).
+
+    Raises:
+        LimitError: a step cannot be timed, or the moves come faster than the link and the
+            queue can feed them (raised while they are made, at the first move that shows it).
+    """
     moves: list[tuple[int, int, int, int]] = []
+    feed = _Feed(moves_per_s, queue_moves, label)
+    # Where each run of same-direction steps with every gap in range ends: a break after
+    # index b. One search per move instead of a walk over the rest of the run.
+    breaks = np.flatnonzero((dirs[1:] != dirs[:-1]) | (np.diff(ticks) > MAX_INTERVAL))
     now = 0  # actual time of the last event the moves produce
     i = 0
     while i < ticks.size:
         gap = int(ticks[i]) - now
         if gap > MAX_INTERVAL:
             wait = gap - 30000
-            moves += _dwell_moves(wait)
-            now += wait
+            for dwell in _dwell_moves(wait):
+                feed.add(now)
+                moves.append(dwell)
+                now += dwell[0] * dwell[1]
             gap = 30000
         flags = FLAG_DIR if dirs[i] < 0 else 0
         # The longest run of same-direction steps, each gap in range, that one move fits.
-        j = i
-        while (
-            j + 1 < ticks.size
-            and dirs[j + 1] == dirs[i]
-            and ticks[j + 1] - ticks[j] <= MAX_INTERVAL
-        ):
-            j += 1
-        planned = ticks[i : j + 1]
-        gaps = np.diff(np.concatenate([[now], planned]))
-        best, n = _fit(gaps, planned, now, 1), 1
-        lo, hi = 1, min(planned.size, 65535)
+        b = int(np.searchsorted(breaks, i))
+        j = int(breaks[b]) if b < breaks.size else ticks.size - 1
+        planned = ticks[i : min(j + 1, i + 65535)]
+        best, n = _fit(gap, planned, now, 1), 1
+        lo, hi = 1, planned.size
         probe = 2
-        while probe <= hi and (fit := _fit(gaps, planned, now, probe)) is not None:
+        while probe <= hi and (fit := _fit(gap, planned, now, probe)) is not None:
             best, lo = fit, probe
             probe *= 2
         hi = min(probe - 1, hi)
         while lo < hi:  # the largest count that still fits, between lo and hi
             mid = (lo + hi + 1) // 2
-            fit = _fit(gaps, planned, now, mid)
+            fit = _fit(gap, planned, now, mid)
             if fit is not None:
                 best, lo = fit, mid
             else:
@@ -256,6 +397,7 @@ def compress_moves(ticks: IntArray, dirs: IntArray) -> IntArray:
                 "-tick intervals"
             )
         interval, add = best
+        feed.add(now)
         moves.append((interval, n, add, flags))
         now = int(now + n * interval + add * n * (n - 1) // 2)
         i += n
@@ -263,6 +405,33 @@ def compress_moves(ticks: IntArray, dirs: IntArray) -> IntArray:
     if out.size:
         out[-1, 3] |= FLAG_LAST
     return out
+
+
+def move_due_ticks(moves: IntArray) -> IntArray:
+    """When each move must be on the board: when the one before it ends [ticks from the
+    start]; shape (K,)."""
+    interval, count, add = (moves[:, c].astype(np.int64) for c in range(3))
+    duration = count * interval + add * count * (count - 1) // 2
+    return (np.cumsum(duration) - duration).astype(np.int64)
+
+
+def check_feed(
+    plan_axes: tuple[IntArray, IntArray],
+    *,
+    moves_per_s: float = LINK_MOVES_PER_S,
+    queue_moves: int = BOARD_QUEUE_MOVES,
+) -> None:
+    """Check that the link can feed both axes' moves together (they share it; each axis has
+    its own queue).
+
+    Raises:
+        LimitError: the moves of both axes, in the order they are due, outrun the two
+            queues and the link.
+    """
+    due = sorted(int(t) for moves in plan_axes for t in move_due_ticks(moves).tolist())
+    feed = _Feed(moves_per_s, 2 * queue_moves, "the plan (both axes)")
+    for tick in due:
+        feed.add(tick)
 
 
 def expand_moves(moves: IntArray) -> tuple[IntArray, IntArray]:
@@ -283,11 +452,25 @@ def expand_moves(moves: IntArray) -> tuple[IntArray, IntArray]:
     return np.asarray(times, dtype=np.int64), np.asarray(dirs, dtype=np.int64)
 
 
-def plan_steps(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> StepPlan:
+def plan_steps(
+    config: StepperConfig,
+    time_s: FloatArray,
+    q_rad: FloatArray,
+    *,
+    moves_per_s: float = LINK_MOVES_PER_S,
+) -> StepPlan:
     """Check the limits, then plan both axes' steps and moves.
 
+    Args:
+        config: the stepper configuration.
+        time_s: sample times, increasing, shape (N,) [s].
+        q_rad: joint angles, shape (N, 2) [rad].
+        moves_per_s: the moves the serial link carries [moves/s]: the plan is refused when
+            it needs more than that beyond what the board's queues hold.
+
     Raises:
-        LimitError: a sample breaks a limit of the configuration.
+        LimitError: a sample breaks a limit of the configuration, or the moves come faster
+            than the serial link can feed them (found while they are made).
     """
     check_limits(config, time_s, q_rad)
     axes = []
@@ -306,9 +489,10 @@ def plan_steps(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> 
                 end_steps=round(s[-1]),
                 step_ticks=ticks,
                 step_dirs=dirs,
-                moves=compress_moves(ticks, dirs),
+                moves=compress_moves(ticks, dirs, moves_per_s=moves_per_s, label=f"the {ax.name}"),
             )
         )
+    check_feed((axes[0].moves, axes[1].moves), moves_per_s=moves_per_s)
     return StepPlan((axes[0], axes[1]), float(time_s[-1]))
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from harness.core.certificate import certify_joint_path, link_displacement_bound
 from harness.core.collision import keeps_margin
+from harness.core.errors import TrajectoryFileError
 from harness.core.kinematics import Arm, forward_kinematics
 from harness.core.scenario_file import load_scenario
 from harness.core.trajectory import Trajectory, trajectory_scenario
@@ -24,16 +25,24 @@ from hw.config import StepperConfig
 from hw.errors import HardwareError
 from hw.link import Status
 from hw.plan import rest_to_rest
+from hw.stop import check_no_estop
 
 __all__ = [
     "STEP_TIMING_ERROR_S",
+    "UNITS",
     "StartAction",
     "approach_trajectory",
     "check_collision_free",
     "check_run_options",
+    "check_units",
     "execution_margin_cm",
     "start_action",
 ]
+
+#: The units ``hw.replay`` reads each array of a trajectory file in (its ``meta_json.units``).
+UNITS = {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"}
+DT_RTOL = 1e-6  # the samples' spacing against meta_json.dt_s, relative
+FK_TOLERANCE_CM = 1e-6  # the tip path against the forward kinematics of the joint path
 
 #: Timing error of a STEP pulse allowed on top of one micro-step [s] (the simulator measures
 #: about 12 us; the firmware's limit is 20 us).
@@ -60,6 +69,67 @@ def check_run_options(*, sim: bool, simulated_here: bool, twin: bool, faults: fl
         raise HardwareError("--faults needs --sim: faults are injected between host and simulator")
     if not 0.0 <= faults < MAX_FAULT_RATE:
         raise HardwareError(f"--faults must be a share of bytes in [0, 0.5) (got {faults})")
+
+
+def check_units(trajectory: Trajectory, path: Path) -> None:
+    """Refuse a trajectory whose arrays are in other units than seconds, radians and cm, as
+    far as the file says: ``meta_json.units`` (when given) must name exactly those, and the
+    samples must be ``meta_json.dt_s`` apart (when given; times in milliseconds would be a
+    thousand times slower). The tip path is checked against the joint path's forward
+    kinematics where the scenario gives the arm (:func:`check_collision_free`).
+
+    Raises:
+        TrajectoryFileError: naming the file, the field and the value.
+    """
+    units = trajectory.meta.get("units")
+    if units is not None:
+        if not isinstance(units, dict):
+            raise TrajectoryFileError(
+                path, "meta_json.units", f"must map each array to its unit (got {units!r})"
+            )
+        for name, unit in units.items():
+            if name in UNITS and unit != UNITS[name]:
+                raise TrajectoryFileError(
+                    path,
+                    f"meta_json.units.{name}",
+                    f"hw.replay reads {name} in {UNITS[name]!r} only (got {unit!r})",
+                )
+    dt_s = trajectory.meta.get("dt_s")
+    if dt_s is None:
+        return
+    if isinstance(dt_s, bool) or not isinstance(dt_s, int | float) or not 0 < dt_s < np.inf:
+        raise TrajectoryFileError(
+            path,
+            "meta_json.dt_s",
+            f"must be the samples' spacing, a positive number [s] (got {dt_s!r})",
+        )
+    spacing = np.diff(trajectory.time_s)
+    off = np.abs(spacing - dt_s)
+    if off.max() > DT_RTOL * dt_s:
+        i = int(np.argmax(off > DT_RTOL * dt_s))
+        raise TrajectoryFileError(
+            path,
+            "time_s",
+            f"samples {i} and {i + 1} are {spacing[i]:.6g} s apart, but meta_json.dt_s says "
+            f"{dt_s:.6g} s: are the times in other units than seconds? (got a spacing of "
+            f"{float(spacing[i])!r} s)",
+        )
+
+
+def _check_tip_path(trajectory: Trajectory, arm: Arm, path: Path) -> None:
+    """The tip path must be the forward kinematics of the joint path: angles in degrees, or a
+    tip in mm, show as a mismatch."""
+    _, tip = forward_kinematics(arm, trajectory.q_rad)
+    off = np.hypot(*(tip - trajectory.xy_cm).T)
+    if off.max() > FK_TOLERANCE_CM:
+        i = int(np.argmax(off > FK_TOLERANCE_CM))
+        raise TrajectoryFileError(
+            path,
+            "xy_cm",
+            f"sample {i} lies {off[i]:.4g} cm from the forward kinematics of q_rad "
+            f"({tip[i, 0]:.4f}, {tip[i, 1]:.4f}) cm: are the angles in other units than "
+            f"radians, or the tip in other units than cm? (got {trajectory.xy_cm[i].tolist()})",
+        )
 
 
 def execution_margin_cm(arm: Arm, config: StepperConfig) -> float:
@@ -93,13 +163,15 @@ def check_collision_free(
     Returns a line saying what was checked. Planned trajectories were certified when
     planned; this repeats it, so that a file from elsewhere (or a scenario edited since)
     cannot move the arm unchecked. With ``config``, the certified clearance must also cover
-    :func:`execution_margin_cm`.
+    :func:`execution_margin_cm`. The tip path must be the forward kinematics of the joint
+    path on the scenario's arm.
 
     Raises:
         HardwareError: the motion touches an obstacle or breaks the scenario's joint limits,
             keeps less clearance than the steppers can hold, or the scenario file is missing
             and ``allow_unchecked`` is not set.
-        TrajectoryFileError: the scenario named by the file is invalid or changed since.
+        TrajectoryFileError: the scenario named by the file is invalid or changed since, or
+            the tip path is not the joint path's (other units).
     """
     source = trajectory.scenario_file
     if source is None or not source.is_file():
@@ -109,7 +181,9 @@ def check_collision_free(
                 "collision-checked; give --unchecked to run it anyway"
             )
         return "NOT collision-checked (scenario missing, --unchecked given)"
-    scenario = trajectory_scenario(path if path is not None else Path("<trajectory>"), trajectory)
+    named = path if path is not None else Path("<trajectory>")
+    scenario = trajectory_scenario(named, trajectory)
+    _check_tip_path(trajectory, scenario.arm, named)
     cert = certify_joint_path(scenario.arm, scenario.obstacles, trajectory.q_rad)
     if not cert.ok:
         i = cert.first_bad_segment
@@ -154,11 +228,12 @@ def start_action(
         approach: a collision-checked move there is allowed (``--approach``, ``--home``).
 
     Raises:
-        HardwareError: the board is busy, does not know where the arm is, or stands
-            elsewhere and no approach is allowed; says what to do.
+        HardwareError: the board is busy, has an emergency stop latched, does not know where
+            the arm is, or stands elsewhere and no approach is allowed; says what to do.
     """
     if status.state in ("running", "homing"):
         raise HardwareError(f"the board is {status.state}; wait or power-cycle it")
+    check_no_estop(status)
     if set_start:
         return StartAction.SET
     if not status.position_known:

@@ -36,10 +36,12 @@ from hw.preflight import (
     approach_trajectory,
     check_collision_free,
     check_run_options,
+    check_units,
     start_action,
 )
 from hw.runner import RunReport, commanded_steps, run_plan
 from hw.session import Reset, Session, open_session
+from hw.stop import Stopped, report_stopped, stop_on_interrupt
 
 __all__ = ["build_parser", "main", "run"]
 
@@ -169,34 +171,70 @@ def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | Non
         faults=args.faults,
         say=print,
     ) as session:
-        approach = args.approach or args.home
-        if args.home:
-            home_all(session.link, config)
-        approach_net = _go_to_start(
-            session.link,
-            trajectory,
-            config,
-            plan,
-            show,
-            set_start=args.set_start or (args.sim and not approach),
-            approach=approach,
+        # A Ctrl-C during the homing, or between the steps, stops both axes too (one during
+        # a run is handled by the run itself, see _execute).
+        outcome = stop_on_interrupt(
+            session.link, lambda: _in_session(session, trajectory, config, plan, args, show)
         )
-        report = _run_trajectory(session, trajectory, config, plan, args, show)
-        pins = session.finish_simulation() if session.simulator is not None else None
-        twin_ok = _twin(pins, trajectory, config, args) if args.twin and pins is not None else True
+    if isinstance(outcome, Stopped):
+        return report_stopped(outcome)
+    report, pins, approach_net, twin_ok = outcome
     code = _verdict(report, plan, pins, approach_net, homed=args.home)
     return 1 if code == 0 and not twin_ok else code
 
 
-def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, StepPlan]:
-    """Read the trajectory and the configuration, certify the motion, plan every step (each
-    sample checked against the limits) and print what was checked and planned."""
-    trajectory = load_trajectory(args.trajectory)
-    config = load_config(args.config)
-    checked = check_collision_free(
-        trajectory, allow_unchecked=args.unchecked, path=Path(args.trajectory), config=config
+def _in_session(
+    session: Session,
+    trajectory: Trajectory,
+    config: StepperConfig,
+    plan: StepPlan,
+    args: argparse.Namespace,
+    show: bool,
+) -> tuple[RunReport, PinLog | None, tuple[int, int], bool] | Stopped:
+    """Home (``--home``), go to the start, run, and (``--sim``) read the pin log; returns
+    the run's report, the pin log, the approach's net steps and the twin's verdict, or how
+    a stop on request during the approach ended."""
+    approach = args.approach or args.home
+    if args.home:
+        home_all(session.link, config)
+    approach_net = _go_to_start(
+        session.link,
+        trajectory,
+        config,
+        plan,
+        show,
+        set_start=args.set_start or (args.sim and not approach),
+        approach=approach,
     )
-    plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    if isinstance(approach_net, Stopped):
+        return approach_net
+    report = _run_trajectory(session, trajectory, config, plan, args, show)
+    pins = session.finish_simulation() if session.simulator is not None else None
+    twin_ok = _twin(pins, trajectory, config, args) if args.twin and pins is not None else True
+    return report, pins, approach_net, twin_ok
+
+
+def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, StepPlan]:
+    """Read the trajectory and the configuration, check the units, certify the motion, plan
+    every step (each sample checked against the limits) and print what was checked and
+    planned. Every refusal names the trajectory file.
+
+    Raises:
+        TrajectoryFileError, ConfigError: a file, or a field in it, is invalid.
+        HardwareError: the motion is not clear, or breaks a limit (the message starts with
+            the trajectory file).
+    """
+    path = Path(args.trajectory)
+    trajectory = load_trajectory(path)
+    config = load_config(args.config)
+    check_units(trajectory, path)
+    try:
+        checked = check_collision_free(
+            trajectory, allow_unchecked=args.unchecked, path=path, config=config
+        )
+        plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    except HardwareError as e:  # a TrajectoryFileError names its file already
+        raise type(e)(f"{path}: {e}") from None
     print(
         f"{args.trajectory}: {trajectory.meta.get('scenario', '?')} / "
         f"{trajectory.meta.get('planner', '?')}, {checked}"
@@ -214,9 +252,10 @@ def _go_to_start(
     *,
     set_start: bool,
     approach: bool,
-) -> tuple[int, int]:
+) -> tuple[int, int] | Stopped:
     """Bring the board to the trajectory's start (see :func:`hw.preflight.start_action`);
-    returns the net steps of the approach move made, (0, 0) without one [micro-steps]."""
+    returns the net steps of the approach move made, (0, 0) without one [micro-steps], or
+    how a stop on request (Ctrl-C) ended it."""
     status = link.status()
     start = (plan.axes[0].start_steps, plan.axes[1].start_steps)
     action = start_action(status, start, set_start=set_start, approach=approach)
@@ -228,7 +267,9 @@ def _go_to_start(
     approach_plan = plan_steps(config, move.time_s, move.q_rad)
     print(f"approach: {approach_plan.summary().splitlines()[0]}, collision-checked")
     report = _execute(link, approach_plan, "approach", show, config)
-    if not report.exact or report.stopped:
+    if report.stopped:
+        return Stopped(report.final)
+    if not report.exact:
         raise HardwareError(f"the approach move ended at {report.final.position_steps}")
     shoulder, elbow = (ax.end_steps - ax.start_steps for ax in approach_plan.axes)
     return shoulder, elbow

@@ -16,6 +16,7 @@ from hw.config import StepperConfig, step_limits
 from hw.errors import HardwareError, ProtocolError
 from hw.link import Link, Status
 from hw.plan import TICK_HZ, AxisPlan, StepPlan
+from hw.stop import stop_both
 
 __all__ = ["RunReport", "commanded_steps", "configure_board", "run_plan"]
 
@@ -137,26 +138,6 @@ def _error_text(status: Status) -> str:
     )
 
 
-def _stop_both(link: Link) -> None:
-    """Stop both axes at once: the out-of-band stop bytes, then a STOP frame.
-
-    Moves still in flight reach a board the stop bytes already stopped, which refuses them
-    (seen on a loaded machine): those refusals are the stop's doing, not a failure of the run.
-    """
-    link.send_stop_bytes()
-    sent = False
-    for _ in range(link.window + 2):  # each frame in flight is refused at most once
-        try:
-            if not sent:
-                link.send(p.cmd_stop())
-                sent = True
-            link.flush(3.0)
-            return
-        except ProtocolError:
-            continue
-    link.flush(3.0)
-
-
 def _run(link, plan, queues, feed, progress, live, stop) -> RunReport:  # type: ignore[no-untyped-def]
     while any(queues[a] and link.free_slots(a) > 0 for a in (0, 1)):  # fill both queues
         feed()
@@ -170,7 +151,7 @@ def _run(link, plan, queues, feed, progress, live, stop) -> RunReport:  # type: 
     # The loop never waits for an answer: a lost STATUS reply must not stop the feeding.
     while True:
         if stop is not None and stop.is_set():
-            _stop_both(link)
+            stop_both(link)
             stopped = True
             break
         link.poll(0.001)

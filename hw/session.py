@@ -3,12 +3,15 @@ simulated UNO: what every tool does before it moves anything.
 
 :func:`open_session` picks the port (the one given, the simulated UNO, or the one board
 plugged in), opens it and lets the board boot (:func:`open_board`, the one place that knows
-the UNO's DTR reset), opens a session with IDENTIFY and sends the session's settings
-(:func:`hw.runner.configure_board`): the firmware refuses motion until then.
+the UNO's DTR reset), opens a session with IDENTIFY, checks that the board runs this host's
+protocol, step timer rate and firmware build (:func:`check_build`), and sends the session's
+settings (:func:`hw.runner.configure_board`): the firmware refuses motion until then.
 """
 
 from __future__ import annotations
 
+import errno
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
@@ -17,8 +20,9 @@ from pathlib import Path
 from typing import Protocol
 
 from hw import protocol as p
+from hw.build import firmware_build_id
 from hw.config import StepperConfig
-from hw.errors import HardwareError, PortError
+from hw.errors import HardwareError, PortError, ProtocolError
 from hw.faultproxy import FaultyProxy
 from hw.link import BoardInfo, Link, Stream
 from hw.pinlog import PinLog
@@ -30,6 +34,7 @@ __all__ = [
     "Port",
     "Reset",
     "Session",
+    "check_build",
     "find_board",
     "open_board",
     "open_port",
@@ -80,14 +85,22 @@ def open_port(port: str, baud: int) -> Port:
     """Open a serial port for this program alone, non-blocking (pyserial's ``Serial``).
 
     Raises:
-        PortError: the port does not exist or is busy.
+        PortError: the port does not exist, is busy, or this user may not open it (then
+            the message says how to join the ``dialout`` group).
     """
     import serial
 
     try:
         # exclusive: a port another program holds is refused instead of shared.
         return serial.Serial(port, baud, timeout=0, write_timeout=2, exclusive=True)
-    except serial.SerialException as e:
+    except (serial.SerialException, OSError) as e:
+        # pyserial wraps the OSError of open(2) in a SerialException with its errno.
+        if isinstance(e, PermissionError) or getattr(e, "errno", None) == errno.EACCES:
+            raise PortError(
+                f"{port}: permission denied; serial ports belong to the dialout group: add "
+                "yourself to it with `sudo usermod -aG dialout $USER`, then log out and in "
+                "again"
+            ) from None
         busy = "lock" in str(e).lower() or "busy" in str(e).lower()
         what = "is busy (another program holds it)" if busy else "cannot be opened"
         raise PortError(f"{port} {what}: {e}") from None
@@ -148,29 +161,87 @@ class Session:
         return self.simulator.pins()
 
 
+def check_build(info: BoardInfo, expected_build_id: int | None) -> str | None:
+    """Check the board's firmware build against the sources here.
+
+    Args:
+        info: the board's IDENTIFY reply.
+        expected_build_id: the build id of the sources here (:func:`firmware_build_id`),
+            or None when they are not here to hash.
+
+    Returns:
+        A warning when the build cannot be checked: the board reports no build id (0: built
+        without ``hw/build.py``, as the Arduino IDE does), or the sources are missing; None
+        when the ids agree.
+
+    Raises:
+        ProtocolError: the board runs another build: a firmware older or newer than the
+            sources here, whose behaviour this host cannot vouch for.
+    """
+    if expected_build_id is None:
+        return (
+            f"warning: the firmware sources (hw/firmware/) are not here, so the board's build "
+            f"0x{info.build_id:08x} cannot be checked against them"
+        )
+    if info.build_id == expected_build_id:
+        return None
+    if info.build_id == 0:
+        return (
+            "warning: the board's firmware reports no build id (it was built without "
+            "hw/build.py, by the Arduino IDE perhaps), so this host cannot check it against "
+            f"the sources here (build 0x{expected_build_id:08x}); `make flash` installs "
+            "the checked build"
+        )
+    raise ProtocolError(
+        f"the board runs firmware build 0x{info.build_id:08x}, the sources here are build "
+        f"0x{expected_build_id:08x}: flash them with `make flash` (python -m hw.flash)"
+    )
+
+
 def start_session(
     stream: Port,
     config: StepperConfig,
     *,
     identify_timeout_s: float = IDENTIFY_TIMEOUT_S,
     say: Callable[[str], None] | None = None,
+    expected_build_id: int | None = None,
 ) -> Session:
-    """Open a session on an open port: IDENTIFY, then the session's settings.
+    """Open a session on an open port: IDENTIFY and the firmware's checks, then the
+    session's settings.
+
+    The board must speak this host's protocol, time steps at ``hw.plan.TICK_HZ`` and run
+    the build of the sources here (:func:`check_build`; a board without a build id is only
+    warned about, on stderr).
 
     Args:
         stream: the open port.
         config: the stepper configuration whose limits, times and switches are sent.
         identify_timeout_s: how long IDENTIFY may go unanswered [s].
         say: called with a line naming the board's firmware and protocol, or None.
+        expected_build_id: the build the board must run; None: the build id of the
+            firmware sources in this checkout.
 
     Raises:
         NoAnswerError: no answer in the planar2r protocol.
-        ProtocolError: the board speaks another protocol version, or refused a setting.
+        ProtocolError: the board speaks another protocol version, times steps at another
+            rate, runs another build, or refused a setting.
     """
     link = Link(stream)
     info = link.identify(timeout_s=identify_timeout_s)
+    expected = expected_build_id
+    if expected is None:
+        try:
+            expected = firmware_build_id()
+        except OSError:
+            expected = None  # an installed copy without the C sources: warned about
+    warning = check_build(info, expected)
+    if warning:
+        print(warning, file=sys.stderr)
     if say:
-        say(f"board: planar2r firmware {info.firmware_version}, protocol {info.protocol_version}")
+        say(
+            f"board: planar2r firmware {info.firmware_version}, protocol "
+            f"{info.protocol_version}, build 0x{info.build_id:08x}"
+        )
     configure_board(link, config)
     return Session(link, info, stream)
 

@@ -54,7 +54,7 @@ def test_gear_ratio_and_inversion_scale_and_flip_the_steps(tmp_path: Path) -> No
             "max_step_rate_hz = 20000.0",
             "max_step_rate_hz = 90000.0",
             "shoulder.max_step_rate_hz",
-            "at most 25000",
+            "at most 22472 steps/s",
         ),
         (
             "full_steps_per_rev = 200",
@@ -76,3 +76,38 @@ def test_bad_configuration_names_file_field_and_value(tmp_path, old, new, field,
     assert err.value.field == field
     assert fragment in str(err.value)
     assert str(path) in str(err.value)
+
+
+def test_a_25_khz_step_rate_is_refused_naming_file_field_value_and_why(tmp_path) -> None:
+    """25 kHz is the firmware's 80-tick interval itself: no room left to time a plan."""
+    text = DEFAULT_CONFIG.read_text()
+    old = "max_velocity_rad_s = 2.0\nmax_acceleration_rad_s2 = 6.0\nmax_step_rate_hz = 20000.0"
+    assert old in text
+    path = tmp_path / "fast.toml"
+    path.write_text(text.replace(old, old.replace("20000.0", "25000.0")))
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert err.value.field == "elbow.max_step_rate_hz" and err.value.value == 25000.0
+    message = str(err.value)
+    assert message.startswith(f"{path}: elbow.max_step_rate_hz: must be at most 22472 steps/s")
+    assert "80 ticks of 0.5 us" in message and "(got 25000.0)" in message
+
+
+def test_the_step_rate_cap_leaves_the_tolerance_and_a_tick_above_the_shortest_interval(
+    tmp_path,
+) -> None:
+    from hw.config import FIRMWARE_MAX_STEP_RATE_HZ, MIN_INTERVAL, TICK_HZ, TOLERANCE_TICKS
+
+    assert TICK_HZ / FIRMWARE_MAX_STEP_RATE_HZ == MIN_INTERVAL + TOLERANCE_TICKS + 1  # 89
+    for rate, ok in ((22_471.0, True), (22_473.0, False)):
+        path = tmp_path / f"{rate:.0f}.toml"
+        path.write_text(
+            DEFAULT_CONFIG.read_text().replace(
+                "max_step_rate_hz = 20000.0", f"max_step_rate_hz = {rate}", 1
+            )
+        )
+        if ok:
+            assert load_config(path).axes[0].max_step_rate_hz == rate
+        else:
+            with pytest.raises(ConfigError, match=r"shoulder\.max_step_rate_hz"):
+                load_config(path)

@@ -124,14 +124,19 @@ def _fake_board(reply_version: int | None):
 
 
 @pytest.mark.parametrize(
-    ("version", "fragment"), [(3, "speaks protocol version 3"), (None, "no answer")]
+    ("version", "fragment"),
+    [
+        (p.PROTOCOL_VERSION - 1, f"speaks protocol version {p.PROTOCOL_VERSION - 1}"),
+        (None, "no answer"),
+    ],
 )
 def test_a_board_of_another_protocol_or_none_is_refused(traj, version, fragment, capsys) -> None:
     port, close = _fake_board(version)
     try:
         args = replay.build_parser().parse_args([str(traj), "--set-start"])
         with pytest.raises(Exception, match=fragment):
-            replay.run(args, port=port)
+            # A board that resets when asked (none here): the short boot wait.
+            replay.run(args, port=port, reset=lambda: None)
     finally:
         close()
 
@@ -199,7 +204,8 @@ def test_a_trajectory_through_an_obstacle_is_refused_even_in_a_dry_run(
     xy = StraightLinePlanner("line", 400).generate(scenario).xy
     q = inverse_kinematics(scenario.arm, xy, check=False)
     t = np.linspace(0.0, 20.0, len(q))  # slow enough for every speed limit
-    Trajectory(t, q, xy, dict(good.meta), good.scenario_file).save(tmp_path / "line.npz")
+    meta = {**good.meta, "dt_s": float(t[1])}
+    Trajectory(t, q, xy, meta, good.scenario_file).save(tmp_path / "line.npz")
     assert replay.main([str(tmp_path / "line.npz"), "--dry-run"]) == 1
     err = capsys.readouterr().err
     assert "is not clear of case1.toml" in err and "has a clearance of -" in err
@@ -281,3 +287,62 @@ def test_a_plan_closer_to_an_obstacle_than_the_steppers_can_hold_is_refused(
     assert replay.main([str(tmp_path / "case2_shortest.npz"), "--dry-run"]) == 1
     err = capsys.readouterr().err
     assert "keeps only 0.009 cm" in err and "min_clearance_cm >= 0.07" in err
+
+
+def _edited(traj, folder, name: str, **change):
+    """The trajectory with some of its fields replaced, saved (with its scenario) as NAME."""
+    from harness.core.trajectory import Trajectory, load_trajectory
+
+    good = load_trajectory(traj)
+    fields = {"time_s": good.time_s, "q_rad": good.q_rad, "xy_cm": good.xy_cm, "meta": good.meta}
+    fields.update(change)
+    edited = Trajectory(scenario_file=good.scenario_file, **fields)  # type: ignore[arg-type]
+    return edited.save(folder / name)
+
+
+@pytest.mark.parametrize(
+    ("change", "fragment"),
+    [
+        (
+            lambda g: {"time_s": g.time_s * 1000.0},
+            "time_s: samples 0 and 1 are 9.97948 s apart, but meta_json.dt_s says 0.00997948 s",
+        ),
+        (
+            lambda g: {"q_rad": np.degrees(g.q_rad)},
+            "xy_cm: sample 0 lies",
+        ),
+        (
+            lambda g: {"meta": {**g.meta, "units": {**g.meta["units"], "xy_cm": "mm"}}},
+            "meta_json.units.xy_cm: hw.replay reads xy_cm in 'cm' only (got 'mm')",
+        ),
+        (
+            lambda g: {"meta": {**g.meta, "dt_s": "fast"}},
+            "meta_json.dt_s: must be the samples' spacing, a positive number [s] (got 'fast')",
+        ),
+    ],
+    ids=["milliseconds", "degrees", "millimetres", "dt-not-a-number"],
+)
+def test_a_trajectory_in_other_units_is_refused_by_file_and_field(
+    traj, tmp_path, capsys, change, fragment
+) -> None:
+    from harness.core.trajectory import load_trajectory
+
+    path = _edited(traj, tmp_path, "units.npz", **change(load_trajectory(traj)))
+    assert replay.main([str(path), "--dry-run"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: ") and err.count("\n") == 1
+    assert fragment in err, err
+
+
+def test_a_limit_broken_by_a_sample_names_the_file_the_field_and_the_value(
+    traj, tmp_path, capsys
+) -> None:
+    from harness.core.trajectory import load_trajectory
+
+    good = load_trajectory(traj)
+    t = good.time_s / 3.0  # three times as fast
+    path = _edited(traj, tmp_path, "fast.npz", time_s=t, meta={**good.meta, "dt_s": float(t[1])})
+    assert replay.main([str(path), "--dry-run"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: q_rad sample ")
+    assert "speed" in err and "breaks the limit" in err and err.count("\n") == 1

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness.core.certificate import certify_joint_path
 from harness.core.collision import clearance
 from harness.sim.replay import load_replay_inputs
 from hw.config import load_config
@@ -122,14 +123,24 @@ def test_executed_motion_is_collision_free_as_the_plan_is_by_mujoco_and_geometry
     assert report.executed.mujoco_contact_samples.size == 0
     assert report.executed.geometric_contact_samples.size == 0
     assert report.executed.disagreements.size == 0
-    geometric = clearance(scenario.arm, scenario.obstacles, report.motion.q_rad).min()
+    q = report.motion.q_rad
+    geometric = clearance(scenario.arm, scenario.obstacles, q).min()
     assert report.min_clearance_cm == pytest.approx(geometric)
-    # The bound between poses, re-derived: each move shifts no point farther than this.
-    c = clearance(scenario.arm, scenario.obstacles, report.motion.q_rad).min(axis=1)
-    dq = np.abs(np.diff(report.motion.q_rad, axis=0))
-    reach = (30.0 + 20.0) * dq[:, 0] + 20.0 * dq[:, 1]
-    assert report.min_between_cm == pytest.approx(((c[:-1] + c[1:] - reach) / 2).min())
-    assert report.min_between_cm > 0
+    # Between poses, without the twin's bound: the arm moves linearly in joint space from
+    # each executed pose to the next. Ten times as many poses, each one's clearance
+    # measured, and the motion certificate, which refines each move until its bound is
+    # within 1e-3 cm of the smallest clearance found: the twin's bound must lie below both.
+    u = np.linspace(0.0, 1.0, 11)[:-1]
+    dense = q[:-1, None, :] + u[None, :, None] * np.diff(q, axis=0)[:, None, :]
+    dense = np.vstack([dense.reshape(-1, 2), q[-1:]])
+    assert dense.shape[0] == 10 * (q.shape[0] - 1) + 1
+    dense_min = float(clearance(scenario.arm, scenario.obstacles, dense).min())
+    certificate = certify_joint_path(scenario.arm, scenario.obstacles, q)
+    assert certificate.ok
+    assert certificate.min_clearance_cm <= dense_min <= geometric
+    assert 0 < report.min_between_cm <= certificate.min_clearance_cm
+    # ... and not far below: no move of one micro-step sweeps more than sweep_cm.
+    assert dense_min - report.min_between_cm <= report.sweep_cm
     assert report.executed_collision_free and report.consistent
 
 
