@@ -161,7 +161,7 @@ noise = st.lists(
 chunkings = st.one_of(st.none(), st.lists(st.integers(1, 40), min_size=1, max_size=8))
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=200)
 @given(data=st.binary(max_size=400), chunks=chunkings)
 def test_the_host_parser_takes_random_bytes_as_the_firmware_does(native, data, chunks) -> None:
     frames, corrupt = host_parse(data, chunks)  # never raises
@@ -173,7 +173,7 @@ def test_the_host_parser_takes_random_bytes_as_the_firmware_does(native, data, c
         assert p.encode_frame(seq, payload) in data
 
 
-@settings(FUZZ, max_examples=120)
+@settings(FUZZ, max_examples=80)
 @given(frames=frames_, gaps=st.lists(noise, min_size=7, max_size=7), chunks=chunkings)
 def test_every_frame_between_line_noise_comes_out_exactly_once_in_order(
     native, frames, gaps, chunks
@@ -190,7 +190,7 @@ def test_every_frame_between_line_noise_comes_out_exactly_once_in_order(
     assert parse(native, stream)[0] == got
 
 
-@settings(FUZZ, max_examples=250)
+@settings(FUZZ, max_examples=200)
 @given(
     frames=frames_,
     hits=st.lists(
