@@ -138,7 +138,7 @@ def run_plan(
         link.recover()
         status = link.status()
         if status.state == "error":
-            raise HardwareError(_error_text(status)) from e
+            raise HardwareError(f"{_error_text(status)} ({e})") from e
         raise
     finally:
         gc.unfreeze()

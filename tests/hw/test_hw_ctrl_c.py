@@ -19,11 +19,7 @@ from hw.config import radians_to_steps
 from hw.pinlog import read_pin_log
 from tests.conftest import ROOT
 from tests.hw.simboard import CONFIG
-from tests.hw.simwait import DEADLINE_S, stop_bytes_read_us, wait_for_log
-
-# A pulse after the stop bytes were read may only be one already under way: the receive
-# interrupt's latency, as tests/hw/test_hw_sim.py allows.
-AFTER_STOP_US = 20.0
+from tests.hw.simwait import DEADLINE_S, stop_bytes_taken_us, wait_for_log
 
 
 def _interrupt(argv: list[str], log_dir: Path, moving_axis: int, pulses: int) -> tuple[str, str]:
@@ -69,15 +65,15 @@ def _counted(err: str) -> tuple[int, int]:
 
 
 def _check_stopped_at_the_stop_bytes(log: Path, axis: int, interval_us: float) -> None:
-    """Every pulse of both axes came before the stop bytes were read (or while the receive
-    interrupt took them), and ``axis`` was still stepping then: its last pulse is within
-    two of its step intervals of the stop."""
+    """Every pulse of both axes came before the board acted on the stop bytes (its receive
+    interrupt stops both timers first), and ``axis`` was still stepping then: its last pulse
+    is within two of its step intervals of the stop."""
     pins = read_pin_log(log)
-    stop_us = stop_bytes_read_us(pins)
-    assert stop_us is not None, "the stop bytes never reached the board"
+    stop_us = stop_bytes_taken_us(pins)
+    assert stop_us is not None, "the board never acted on the stop bytes"
     for a in (0, 1):
         if pins.step_us[a].size:
-            assert pins.step_us[a][-1] < stop_us + AFTER_STOP_US, (a, pins.step_us[a][-1] - stop_us)
+            assert pins.step_us[a][-1] < stop_us, (a, pins.step_us[a][-1] - stop_us)
     assert stop_us - pins.step_us[axis][-1] < 2 * interval_us
 
 
