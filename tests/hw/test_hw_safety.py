@@ -183,7 +183,12 @@ def test_the_e_stop_halts_both_axes_within_one_step_period(how, planned) -> None
         stream, link = session(sim)
         link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))
         thread, stop, box = _run_in_thread(link, plan)
-        wait_for_steps(sim.pin_log, 300)
+        wait_for_log(  # 300 pulses, or the run ended before them (then box says why)
+            sim.pin_log,
+            lambda pins: bool(box) or pins.step_us[0].size + pins.step_us[1].size >= 300,
+            "300 pulses",
+        )
+        assert not box, box
         if how == "pin":
             sim.toggle_estop()
         else:
