@@ -28,7 +28,7 @@ def edited_config(folder: Path, *, fast_homing: bool = False) -> Path:
         text = (
             text.replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")
             .replace("home_fast_rad_s = 0.6", "home_fast_rad_s = 3.0")
-            .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 0.5")
+            .replace("home_slow_rad_s = 0.1", "home_slow_rad_s = 1.0")
         )
     path = folder / ("fast.toml" if fast_homing else "default.toml")
     path.write_text(text)

@@ -160,7 +160,7 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
     from hw.config import load_config
     from hw.simulator import SimulatedUno
 
-    # Faster homing, so the test is short; a 1 s watchdog for a loaded machine.
+    # Faster homing, so the test is short.
     fast = edited_config(tmp_path, fast_homing=True)
     config = load_config(fast)
     cfg = ["--config", str(fast), "--quiet"]

@@ -236,17 +236,17 @@ def test_other_cases_and_planners_run_through_the_twin(tmp_path, scenario, plann
 def test_the_command_line_twin_reports_and_draws_both_traces(tmp_path, capsys) -> None:
     from hw.replay import main
 
-    path = _plan_file(tmp_path, "case2", "nurbs")
+    path = _plan_file(tmp_path, "case1", "bezier")
     out = tmp_path / "twin"
     assert main([str(path), "--sim", "--twin", "--twin-out", str(out), "--quiet"]) == 0
     printed = capsys.readouterr().out
-    assert "twin case2 / nurbs" in printed and "consistent with the plan" in printed
+    assert "twin case1 / bezier" in printed and "consistent with the plan" in printed
     assert "step counts exact" in printed
-    assert (out / "case2_nurbs_twin.png").stat().st_size > 10_000
+    assert (out / "case1_bezier_twin.png").stat().st_size > 10_000
     if "left planned, right executed" in printed:  # a GL backend started
         from PIL import Image
 
-        with Image.open(out / "case2_nurbs_twin.gif") as video:
+        with Image.open(out / "case1_bezier_twin.gif") as video:
             assert video.size == (1280, 480)
             assert getattr(video, "n_frames", 1) > 30
     assert not list(out.glob("planar2r-twin-*"))  # its temporary folder is gone
