@@ -68,10 +68,15 @@ sweep: $(STAMP)  ## the large generated suite on Dask (resumes if cut), report i
 	$(BIN)/python -m harness sweep suites/large.toml --out results/sweeps/large --resume
 	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/large --out results/sweep_large
 
-test: firmware  ## lint, type-check and run the test suite
+# The suite runs on TEST_WORKERS pytest-xdist workers (CI has 2 cores). With --dist loadgroup
+# the simulated boards' tests (tests/hw/conftest.py) run one at a time on one worker, while the
+# others take the rest; the 15 slowest tests are listed at the end.
+TEST_WORKERS ?= 2
+
+test: firmware  ## lint, type-check and run the test suite on two workers; the slowest last
 	$(BIN)/ruff check .
 	$(BIN)/mypy
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15
 
 check: $(STAMP)  ## lint, format check and type check
 	$(BIN)/ruff check .

@@ -1,4 +1,5 @@
-"""Shared fixtures: the shipped scenarios, edited copies of them, and trajectories planned now."""
+"""Shared fixtures: the shipped scenarios, edited copies of them, and trajectories planned now;
+and the pytest-xdist group of the tests that must not share the machine with each other."""
 
 from __future__ import annotations
 
@@ -16,10 +17,26 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
 DATA = Path(__file__).resolve().parent / "data"
 
+#: The pytest-xdist group (``make test`` runs ``--dist loadgroup``) whose tests run one at a
+#: time on one worker, while the other workers take the rest: the simulated boards' tests
+#: (simavr paced to the wall clock; tests/hw/conftest.py puts them here) and the tests of
+#: :data:`LOADING_THE_MACHINE`, which keep every core busy on purpose and would starve a
+#: simulated board running beside them.
+SERIAL_GROUP = "serial"
+#: Test modules that load the machine on purpose.
+LOADING_THE_MACHINE = frozenset({ROOT / "tests" / "harness" / "sweep" / "test_sweep_load.py"})
+
 #: The trajectories :func:`planned` makes: every shipped case with every planner.
 PLANNED_CASES = ("case1", "case2")
 PLANNED_PLANNERS = ("bezier", "nurbs", "nurbs_uniform")
 PLANNED = tuple(f"{case}_{planner}" for case in PLANNED_CASES for planner in PLANNED_PLANNERS)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Put the tests of :data:`LOADING_THE_MACHINE` in :data:`SERIAL_GROUP`."""
+    for item in items:
+        if item.path in LOADING_THE_MACHINE:
+            item.add_marker(pytest.mark.xdist_group(SERIAL_GROUP))
 
 
 @pytest.fixture(scope="session")

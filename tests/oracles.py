@@ -137,32 +137,59 @@ def classify_loop(scenario: Scenario, x: float, y: float) -> tuple[int, int]:
 DETOUR_16 = 1.0 / math.cos(0.5 * math.atan(0.5))
 
 
+#: Points the numpy classifier takes at once in :func:`_free_points`: its arrays (several per
+#: obstacle edge) then stay in the CPU's cache, which makes a large batch about a third
+#: faster than one call on all of it. Each point's answer is the same either way.
+CLASSIFY_CHUNK = 32_768
+
+
 def _free_points(scenario: Scenario, xy: np.ndarray, margin_cm: float) -> np.ndarray:
     """The numpy classifier's free test: acceptable, in the rectangle, clearance >= margin."""
     from harness.core.workspace import classify_points
 
     (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
-    c = classify_points(scenario, xy)
-    inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
-    ok = inside & (c.classes == PointClass.ACCEPTABLE)
-    if scenario.obstacles:
-        ok &= c.min_clearance >= margin_cm
-    return np.asarray(ok)
+    ok = np.empty(len(xy), dtype=bool)
+    for start in range(0, len(xy), CLASSIFY_CHUNK):
+        part = xy[start : start + CLASSIFY_CHUNK]
+        c = classify_points(scenario, part)
+        inside = (part[:, 0] >= x0) & (part[:, 0] <= x1) & (part[:, 1] >= y0) & (part[:, 1] <= y1)
+        free = inside & (c.classes == PointClass.ACCEPTABLE)
+        if scenario.obstacles:
+            free &= c.min_clearance >= margin_cm
+        ok[start : start + len(part)] = free
+    return ok
 
 
 def _segments_free_loop(
-    scenario: Scenario, a: np.ndarray, b: np.ndarray, margin_cm: float, step_cm: float
+    scenario: Scenario,
+    a: np.ndarray,
+    b: np.ndarray,
+    margin_cm: float,
+    step_cm: float,
+    *,
+    ends_free: bool = False,
 ) -> np.ndarray:
-    """Whether each segment a[k]-b[k] is free at samples ``step_cm`` apart (one batch)."""
+    """Whether each segment a[k]-b[k] is free at samples ``step_cm`` apart (one batch).
+
+    With ``ends_free`` the caller has already found both ends of every segment free, and
+    only the samples between them are tested (a segment with none between is free).
+    """
     if not len(a):
         return np.zeros(0, dtype=bool)
     n = np.maximum(np.ceil(np.hypot(*(b - a).T) / step_cm).astype(int), 1)
-    owner = np.repeat(np.arange(len(a)), n + 1)
-    first = np.cumsum(n + 1) - (n + 1)
-    t = (np.arange(owner.size) - first[owner]) / n[owner]
+    # Sample k of a segment is at t = k / n, k = 0 .. n, or k = 1 .. n - 1 between the ends.
+    skip = 1 if ends_free else 0
+    count = n + 1 - 2 * skip
+    tested = count > 0
+    owner = np.repeat(np.arange(len(a)), count)
+    first = np.cumsum(count) - count
+    t = (np.arange(owner.size) - first[owner] + skip) / n[owner]
     pts = a[owner] + t[:, None] * (b[owner] - a[owner])
-    ok = _free_points(scenario, pts, margin_cm)
-    return np.asarray(np.minimum.reduceat(ok.astype(np.int8), first) == 1)
+    ok = np.ones(len(a), dtype=bool)
+    if owner.size:
+        free = _free_points(scenario, pts, margin_cm).astype(np.int8)
+        ok[tested] = np.minimum.reduceat(free, first[tested]) == 1
+    return ok
 
 
 def grid_shortest_bounds(
@@ -205,7 +232,10 @@ def grid_shortest_bounds(
             rows.append(iy * nx + ix[ok])
             cols.append(jy * nx + ix[ok] + dx)
     a, b = np.concatenate(rows), np.concatenate(cols)
-    ok = _segments_free_loop(scenario, nodes[a], nodes[b], margin_cm, 0.6 * resolution_cm)
+    # Both ends of every edge are free nodes: only the samples between them are tested.
+    ok = _segments_free_loop(
+        scenario, nodes[a], nodes[b], margin_cm, 0.6 * resolution_cm, ends_free=True
+    )
     a, b = a[ok], b[ok]
     weights = np.hypot(*(nodes[a] - nodes[b]).T)
     n = len(nodes)

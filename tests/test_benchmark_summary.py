@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 from benchmarks.conftest import TARGETS_MS
@@ -42,6 +43,13 @@ def {name}(benchmark, case):
 """
 
 
+def _outside_xdist(env: Mapping[str, str]) -> dict[str, str]:
+    """``env`` without pytest-xdist's worker variables: a child session that inherits
+    PYTEST_XDIST_WORKER takes itself for a worker, and pytest-benchmark then refuses
+    --benchmark-only."""
+    return {k: v for k, v in env.items() if not k.startswith("PYTEST_XDIST_")}
+
+
 def _run(tmp_path: Path, slow: str, targets=TARGETS) -> tuple[list[str], Path]:
     (tmp_path / "pytest.ini").write_text("[pytest]\n", encoding="utf-8")
     text = SESSION.format(slow=slow) + "".join(BENCHMARK.format(name=n) for n in targets)
@@ -66,7 +74,7 @@ def _run(tmp_path: Path, slow: str, targets=TARGETS) -> tuple[list[str], Path]:
             str(tmp_path / "test_fake_speed.py"),
         ],
         cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        env={**_outside_xdist(os.environ), "PYTHONPATH": str(ROOT)},
         capture_output=True,
         text=True,
         timeout=120,

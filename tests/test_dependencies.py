@@ -40,6 +40,8 @@ RUNTIME_ONLY: dict[str, str] = {
     "cluster that `harness sweep --scheduler` joins; the sweep records its version",
     "pytest-benchmark": "a pytest plugin: the `benchmark` fixture of benchmarks/ and the "
     "--benchmark-disable option in pytest's addopts",
+    "pytest-xdist": "a pytest plugin: `make test` runs the suite on two workers (-n), and the "
+    "simulated boards' tests share one worker through its xdist_group mark (tests/hw)",
     "ruff": "the linter and formatter that `make check` runs",
     "mypy": "the type checker that `make check` runs",
 }

@@ -94,7 +94,14 @@ def test_planners_that_find_no_path_are_rows_with_their_reasons(edited_case, tmp
         '[[obstacles]]\nshape = "rectangle"\ncenter = [17.5, 30.31]\nsize = [40.0, 1.0]\n'
         "angle = 1.0471975511965976\n\n[planners.bezier]"
     )
-    sc = load_scenario(edited_case(("[planners.bezier]", wall)))
+    # Wall-clock budgets far beyond these searches: the reasons must not depend on the load.
+    sc = load_scenario(
+        edited_case(
+            ("[planners.bezier]", wall),
+            ("[planners.shortest]\n", "[planners.shortest]\nbudget_s = 30\n"),
+            ("[planners.theta_star]\n", "[planners.theta_star]\nbudget_s = 30\n"),
+        )
+    )
 
     def planners_for(s):  # type: ignore[no-untyped-def]
         return {name: build_planner(s, name) for name in ("bezier", "shortest", "theta_star")}

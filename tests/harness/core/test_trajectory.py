@@ -15,13 +15,16 @@ from harness.core.timelaw import time_parameterise
 from harness.core.trajectory import load_trajectory
 from tests.oracles import fk_loop
 
+#: The planners whose runs the tests below read: the paper's curves.
+CURVES = ("bezier", "nurbs", "nurbs_uniform")
+
 
 @pytest.fixture(scope="module")
 def runs(case2):
-    return {name: plan_scenario(case2, name) for name in case2.planners}
+    return {name: plan_scenario(case2, name) for name in CURVES}
 
 
-@pytest.mark.parametrize("name", ["bezier", "nurbs", "nurbs_uniform"])
+@pytest.mark.parametrize("name", CURVES)
 @pytest.mark.parametrize("dt", [0.01, 0.002])
 def test_speeds_and_accelerations_stay_within_the_joint_limits(case2, runs, name, dt) -> None:
     plan = runs[name].plan

@@ -31,6 +31,11 @@ def _generated(name: str) -> Scenario:
     return parse_scenario(tomllib.loads(made.toml), file=f"<{name}>")
 
 
+#: Poses :func:`_free_poses` measures at once: numpy's arrays then stay in the CPU's cache
+#: (a large batch is about a third faster so); each pose's answer is the same either way.
+CLEARANCE_CHUNK = 32_768
+
+
 def _free_poses(scenario: Scenario, q: np.ndarray, margin_cm: float) -> np.ndarray:
     """The plain numpy rules: tip in the rectangle, in the joint limits, clearance kept."""
     _, tip = forward_kinematics(scenario.arm, q)
@@ -38,7 +43,12 @@ def _free_poses(scenario: Scenario, q: np.ndarray, margin_cm: float) -> np.ndarr
     ok = (tip[:, 0] >= x0) & (tip[:, 0] <= x1) & (tip[:, 1] >= y0) & (tip[:, 1] <= y1)
     ok &= scenario.arm.within_limits(q)
     if scenario.obstacles:
-        c = clearance(scenario.arm, scenario.obstacles, q).min(axis=1)
+        c = np.concatenate(
+            [
+                clearance(scenario.arm, scenario.obstacles, q[k : k + CLEARANCE_CHUNK]).min(axis=1)
+                for k in range(0, len(q), CLEARANCE_CHUNK)
+            ]
+        )
         ok &= (c >= margin_cm) if margin_cm > 0.0 else (c > 0.0)
     return ok
 
@@ -56,6 +66,9 @@ def test_a_blocked_cell_holds_no_free_pose_and_a_free_cell_no_other(name: str, c
     )
     assert (state == BLOCKED).sum() > 50 and (state == FREE).sum() > 50
     offsets = rng.uniform(-0.5, 0.5, (len(centres), 30, 2)) * width
+    # Only the cells found blocked or free are checked: the oracle measures their poses.
+    decided = (state == BLOCKED) | (state == FREE)
+    state, centres, offsets = state[decided], centres[decided], offsets[decided]
     poses = (centres[:, None, :] + offsets).reshape(-1, 2)
     free = _free_poses(scenario, poses, 0.0).reshape(len(centres), 30)
     assert not free[state == BLOCKED].any(), "a blocked cell holds a free pose"
