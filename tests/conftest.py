@@ -1,8 +1,9 @@
 """Shared fixtures: the shipped scenarios, edited copies of them, and trajectories planned now;
-and the pytest-xdist group of the tests that must not share the machine with each other."""
+and how the tests share the machine under pytest-xdist."""
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -19,12 +20,16 @@ DATA = Path(__file__).resolve().parent / "data"
 
 #: The pytest-xdist group (``make test`` runs ``--dist loadgroup``) whose tests run one at a
 #: time on one worker, while the other workers take the rest: the simulated boards' tests
-#: (simavr paced to the wall clock; tests/hw/conftest.py puts them here) and the tests of
-#: :data:`LOADING_THE_MACHINE`, which keep every core busy on purpose and would starve a
-#: simulated board running beside them.
+#: (tests/hw/conftest.py puts them here). simavr runs paced to the wall clock, and a board
+#: starved of CPU misses its deadlines.
 SERIAL_GROUP = "serial"
-#: Test modules that load the machine on purpose.
-LOADING_THE_MACHINE = frozenset({ROOT / "tests" / "harness" / "sweep" / "test_sweep_load.py"})
+#: How far a pytest-xdist worker lowers its priority (``os.nice``) when its first test is
+#: outside :data:`SERIAL_GROUP`. The serial group, the largest unit of work, goes first to
+#: one worker; the others yield to it, so that its simulator, and the host talking to it,
+#: get the CPU they need before the CPU-bound tests (and the busy processes some of them
+#: start on purpose) take the rest. Processes a test starts inherit its worker's priority.
+YIELDING_NICE = 10
+_started = pytest.StashKey[bool]()
 
 #: The trajectories :func:`planned` makes: every shipped case with every planner.
 PLANNED_CASES = ("case1", "case2")
@@ -32,11 +37,17 @@ PLANNED_PLANNERS = ("bezier", "nurbs", "nurbs_uniform")
 PLANNED = tuple(f"{case}_{planner}" for case in PLANNED_CASES for planner in PLANNED_PLANNERS)
 
 
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Put the tests of :data:`LOADING_THE_MACHINE` in :data:`SERIAL_GROUP`."""
-    for item in items:
-        if item.path in LOADING_THE_MACHINE:
-            item.add_marker(pytest.mark.xdist_group(SERIAL_GROUP))
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """At a pytest-xdist worker's first test: yield the CPU (:data:`YIELDING_NICE`) unless
+    that test is in :data:`SERIAL_GROUP`."""
+    if item.config.stash.get(_started, False) or "PYTEST_XDIST_WORKER" not in os.environ:
+        return
+    item.config.stash[_started] = True
+    groups = {
+        m.args[0] if m.args else m.kwargs.get("name") for m in item.iter_markers("xdist_group")
+    }
+    if SERIAL_GROUP not in groups:
+        os.nice(YIELDING_NICE)
 
 
 @pytest.fixture(scope="session")
