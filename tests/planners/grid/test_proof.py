@@ -42,14 +42,18 @@ def _free_poses(scenario: Scenario, q: np.ndarray, margin_cm: float) -> np.ndarr
     (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
     ok = (tip[:, 0] >= x0) & (tip[:, 0] <= x1) & (tip[:, 1] >= y0) & (tip[:, 1] <= y1)
     ok &= scenario.arm.within_limits(q)
-    if scenario.obstacles:
+    if scenario.obstacles and ok.any():
+        # The clearance of the poses that pass the rules above: the others are not free.
+        kept = q[ok]
         c = np.concatenate(
             [
-                clearance(scenario.arm, scenario.obstacles, q[k : k + CLEARANCE_CHUNK]).min(axis=1)
-                for k in range(0, len(q), CLEARANCE_CHUNK)
+                clearance(scenario.arm, scenario.obstacles, kept[k : k + CLEARANCE_CHUNK]).min(
+                    axis=1
+                )
+                for k in range(0, len(kept), CLEARANCE_CHUNK)
             ]
         )
-        ok &= (c >= margin_cm) if margin_cm > 0.0 else (c > 0.0)
+        ok[ok] = (c >= margin_cm) if margin_cm > 0.0 else (c > 0.0)
     return ok
 
 
