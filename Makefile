@@ -69,8 +69,9 @@ sweep: $(STAMP)  ## the large generated suite on Dask (resumes if cut), report i
 	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/large --out results/sweep_large
 
 # The suite runs on TEST_WORKERS pytest-xdist workers (CI has 2 cores). With --dist loadgroup
-# the simulated boards' tests (tests/hw/conftest.py) run one at a time on one worker, while the
-# others take the rest; the 15 slowest tests are listed at the end.
+# the simulated boards' tests (tests/hw/conftest.py) run one at a time on one worker, and the
+# other workers, which take the rest, yield the CPU to it (tests/conftest.py). The 15 slowest
+# tests are listed at the end.
 TEST_WORKERS ?= 2
 
 test: firmware  ## lint, type-check and run the test suite on two workers; the slowest last

@@ -25,9 +25,10 @@ DATA = Path(__file__).resolve().parent / "data"
 SERIAL_GROUP = "serial"
 #: How far a pytest-xdist worker lowers its priority (``os.nice``) when its first test is
 #: outside :data:`SERIAL_GROUP`. The serial group, the largest unit of work, goes first to
-#: one worker; the others yield to it, so that its simulator, and the host talking to it,
-#: get the CPU they need before the CPU-bound tests (and the busy processes some of them
-#: start on purpose) take the rest. Processes a test starts inherit its worker's priority.
+#: one worker (pytest-xdist hands out the units with the most tests first); the others yield
+#: to it, so that its simulator, and the host talking to it, get the CPU they need before
+#: the CPU-bound tests (and the busy processes some of them start on purpose) take the rest.
+#: Processes a test starts inherit its worker's priority.
 YIELDING_NICE = 10
 _started = pytest.StashKey[bool]()
 
