@@ -71,10 +71,12 @@ sweep: $(STAMP)  ## the large generated suite on Dask (resumes if cut), report i
 # The suite runs on TEST_WORKERS pytest-xdist workers (CI has 2 cores). With --dist loadgroup
 # the simulated boards' tests (tests/hw/conftest.py) run one at a time on one worker, and the
 # other workers, which take the rest, yield the CPU to it (tests/conftest.py). The 15 slowest
-# tests are listed at the end.
-TEST_WORKERS ?= 2
+# tests are listed at the end. Three workers on two cores: the simulated boards' worker mostly
+# waits on the simulator's clock, so two CPU-bound workers share what it leaves (measured on
+# one commit, idle 2-core machine: 228 s with 3 workers, 251 s with 2).
+TEST_WORKERS ?= 3
 
-test: firmware  ## lint, type-check and run the test suite on two workers; the slowest last
+test: firmware  ## lint, type-check and run the test suite on parallel workers; the slowest last
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15
