@@ -102,20 +102,27 @@ def test_the_fault_schedule_is_the_simulators_byte_for_byte() -> None:
     duplicated or flipped."""
     schedule = FaultSchedule(seed=11, rate=0.2)
     message = bytes(range(256)) * 2  # never two stop bytes in a row
+    kinds = schedule.kinds(HOST, len(message))
+    arriving = (
+        len(message)
+        + int(np.sum(kinds == FAULT_KINDS.index("dup")))
+        - int(np.sum(kinds == FAULT_KINDS.index("drop")))
+    )
     with SimulatedUno(faults=schedule) as sim:
         stream = open_port(sim.port, CONFIG.baud)
         stream.write(message)
         stream.flush()
         wait_for_log(
             sim.pin_log,
-            lambda pins: sim_time_us(pins) > 0 and pins.rx_bytes.count(255) >= 1,
-            "the bytes at the board",
+            lambda pins: len(pins.rx_bytes) >= arriving,
+            f"{arriving} bytes at the board",
         )
         stream.close()
         sim.close()
         pins = sim.pins()
+    assert len(pins.rx_bytes) == arriving  # nothing else reached it
     expected = bytearray()
-    for b, kind in zip(message, schedule.kinds(HOST, len(message)), strict=True):
+    for b, kind in zip(message, kinds, strict=True):
         if kind == FAULT_KINDS.index("drop"):
             continue
         if kind == FAULT_KINDS.index("dup"):
