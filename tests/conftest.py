@@ -28,8 +28,10 @@ SERIAL_GROUP = "serial"
 #: one worker (pytest-xdist hands out the units with the most tests first); the others yield
 #: to it, so that its simulator, and the host talking to it, get the CPU they need before
 #: the CPU-bound tests (and the busy processes some of them start on purpose) take the rest.
-#: Processes a test starts inherit its worker's priority.
-YIELDING_NICE = 10
+#: Processes a test starts inherit its worker's priority. The lowest priority (19: a CPU
+#: weight of 15 against 1024): with two CPU-bound workers at 10 (weight 110) beside it, one
+#: run in eight of the 10% line-fault test still ended in an underrun, the host starved.
+YIELDING_NICE = 19
 _started = pytest.StashKey[bool]()
 
 #: The trajectories :func:`planned` makes: every shipped case with every planner.
