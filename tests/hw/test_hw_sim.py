@@ -170,20 +170,23 @@ def test_beyond_what_the_line_carries_a_run_ends_in_a_clear_stop(capsys, planned
             assert f"at {counted} steps" in str(error)
 
 
-# A plan of short moves (2 steps at 1 kHz, alternating direction): the board's queue holds
-# at most 55 of them, 110 ms, so a line that carries nothing for 200 ms (less than the
-# 250 ms watchdog) must run it dry.
-SHORT_MOVES, SHORT_MOVE_TICKS, STALL_AT_BYTE, STALL_MS = 600, 2000, 4000, 200
+# A plan of short moves (5 steps at 1 kHz, alternating direction): the board's queue holds at
+# most 55 of them, 275 ms, so a line that carries nothing for 1 s must run it dry. The
+# watchdog is set to 2 s for this test, so that the stop can only be the underrun; and the
+# host feeds 200 moves a second, which a loaded machine keeps up with.
+SHORT_MOVES, SHORT_MOVE_STEPS, SHORT_MOVE_TICKS = 600, 5, 2000
+STALL_AT_BYTE, STALL_MS, PATIENT_WATCHDOG_MS = 6000, 1000, 2000
 
 
 def _short_move_plan() -> StepPlan:
     from hw import protocol as p
 
     moves = np.array(
-        [(SHORT_MOVE_TICKS, 2, 0, p.FLAG_DIR * (k % 2)) for k in range(SHORT_MOVES)], np.int64
+        [(SHORT_MOVE_TICKS, SHORT_MOVE_STEPS, 0, p.FLAG_DIR * (k % 2)) for k in range(SHORT_MOVES)],
+        np.int64,
     )
     moves[-1, 3] |= p.FLAG_LAST
-    dirs = np.tile([1, 1, -1, -1], SHORT_MOVES // 2)
+    dirs = np.tile([1] * SHORT_MOVE_STEPS + [-1] * SHORT_MOVE_STEPS, SHORT_MOVES // 2)
     ticks = SHORT_MOVE_TICKS * np.arange(1, dirs.size + 1, dtype=np.int64)
     shoulder = AxisPlan(CONFIG.axes[0], 0, 0, ticks, dirs, moves)
     still = np.array([(SHORT_MOVE_TICKS, 1, 0, p.FLAG_DWELL | p.FLAG_LAST)], np.int64)
@@ -197,21 +200,23 @@ def test_a_line_that_stalls_longer_than_the_queue_lasts_ends_in_a_controlled_und
     plan = _short_move_plan()
     with SimulatedUno(stall=(STALL_AT_BYTE, STALL_MS)) as sim:
         stream, link = session(sim)
+        link.call(p.cmd_times(PATIENT_WATCHDOG_MS, CONFIG.idle_disable_ms, 1))
         link.call(p.cmd_set_position(0, 0))
-        with pytest.raises(HardwareError, match="underrun"):
+        with pytest.raises(HardwareError, match="underrun") as stopped:
             run_plan(link, plan)
-        status = link.status()
         stream.close()
         sim.close()
         pins = sim.pins()
-    assert status.state == "error" and status.underrun
-    assert not status.errors & p.ERR_WATCHDOG  # the line came back within the watchdog time
-    assert not status.position_known  # an abrupt stop may have lost steps
-    assert status.position_steps[0] == pins.net_steps(0)
+    # The board's STATUS as the run read it when it stopped (moves still on the line when it
+    # did are refused after it, so a second STATUS can meet their refusals).
+    text = str(stopped.value)
+    assert "the board stopped: error, position unknown" in text, text  # steps may be lost
+    assert "watchdog" not in text  # the line came back within the watchdog time
+    assert f"at ({pins.net_steps(0)}, 0) steps" in text  # its counters: the pulses logged
     assert pins.step_us[0].size < plan.axes[0].step_ticks.size  # stopped mid-run
     (began, ended) = pins.stall_us
     last = pins.step_us[0][-1]
-    assert began < last < ended  # it ran dry during the stall, not before it
+    assert pins.step_us[0][0] < began < last < ended  # it ran dry during the stall, mid-run
     # The drivers went off with the last pulse, not at the idle time.
     off = pins.enable_us[(pins.enable_levels == 1) & (pins.enable_us >= last)]
     assert off.size and off[0] - last < 100.0, off[:1] - last
