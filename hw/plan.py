@@ -81,6 +81,10 @@ def worst_frame_bytes(payload_bytes: int) -> int:
     return 1 + 2 * (2 + payload_bytes + 4)
 
 
+#: A QUEUE_MOVE frame on the wire at its worst-case stuffing [bytes].
+MOVE_FRAME_BYTES = worst_frame_bytes(len(p.cmd_queue_move(0, MIN_INTERVAL, 1, 0, 0)))
+
+
 def link_moves_per_s(baud: int = FIRMWARE_BAUD) -> float:
     """How many QUEUE_MOVE frames the serial link carries per second at worst [moves/s].
 
@@ -91,9 +95,10 @@ def link_moves_per_s(baud: int = FIRMWARE_BAUD) -> float:
     each frame: a line that damages frames gets two or three, and carries less).
     """
     line_bytes_s = baud / BITS_PER_BYTE
-    move = worst_frame_bytes(len(p.cmd_queue_move(0, MIN_INTERVAL, 1, 0, 0)))
     ack = worst_frame_bytes(ACK_PAYLOAD_BYTES)
-    to_board = (line_bytes_s - STATUS_PER_S * worst_frame_bytes(len(p.cmd_status()))) / move
+    to_board = (
+        line_bytes_s - STATUS_PER_S * worst_frame_bytes(len(p.cmd_status()))
+    ) / MOVE_FRAME_BYTES
     to_host = (line_bytes_s - STATUS_PER_S * worst_frame_bytes(STATUS_PAYLOAD_BYTES)) / ack
     return min(to_board, to_host)
 
@@ -318,14 +323,13 @@ class _Feed:
             n = self.count - i + 1
             span_s = (due_tick - t_i) / TICK_HZ
             rate = n / span_s if span_s > 0 else math.inf
-            frame = worst_frame_bytes(len(p.cmd_queue_move(0, MIN_INTERVAL, 1, 0, 0)))
             raise LimitError(
                 f"{self.label} needs {n} moves within {1e3 * span_s:.1f} ms from "
                 f"t = {t_i / TICK_HZ:.3f} s ({rate:.0f} moves/s), more than the board's "
                 f"queue of {self.queue} moves and the serial link can feed: "
-                f"{self.moves_per_s:.0f} moves/s at {FIRMWARE_BAUD} baud ({frame} bytes a "
-                "move frame, and as many for its acknowledgement, at worst); the board would "
-                "run dry. Plan it slower there, or lower max_step_rate_hz"
+                f"{self.moves_per_s:.0f} moves/s at {FIRMWARE_BAUD} baud ({MOVE_FRAME_BYTES} "
+                "bytes a move frame, and as many for its acknowledgement, at worst); the board "
+                "would run dry. Plan it slower there, or lower max_step_rate_hz"
             )
         self.count += 1
 
