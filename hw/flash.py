@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import re
 import shutil
-import struct
 import subprocess
 import sys
 import time
@@ -169,9 +168,7 @@ def read_identity(stream: Stream, timeout_s: float = IDENTIFY_TIMEOUT_S) -> Firm
         for frame in parser.feed(data):
             reply = frame.payload
             if reply[0] == p.Rsp.IDENTIFY and len(reply) >= 10 and reply[1] == session:
-                # protocol 2's reply is 10 bytes; a build id is appended as the last 4
-                (build_id,) = struct.unpack("<I", reply[-4:]) if len(reply) >= 14 else (0,)
-                return FirmwareIdentity(reply[2], reply[3], build_id)
+                return FirmwareIdentity(reply[2], reply[3], p.identify_build_id(reply))
         if not data:
             time.sleep(0.005)
     if not seen:

@@ -481,14 +481,12 @@ class Link:
                 "Hz: every step interval would be wrong; flash the firmware of this checkout "
                 "with `make flash`"
             )
-        # The build id is always the reply's last field (protocol 2's reply had none).
-        (build_id,) = (
-            struct.unpack_from("<I", payload, len(payload) - 4) if len(payload) >= 14 else (0,)
-        )
         self.window = min(window, 16)
         self.free = [queue_len, queue_len]
         self._identified = True
-        return BoardInfo(version, firmware, queue_len, window, tick_hz, build_id)
+        return BoardInfo(
+            version, firmware, queue_len, window, tick_hz, p.identify_build_id(payload)
+        )
 
     def recover(self) -> BoardInfo:
         """Drop what is in flight and open a new session (after a refused command)."""

@@ -188,6 +188,13 @@ class FrameParser:
         return frames
 
 
+def identify_build_id(reply: bytes) -> int:
+    """The build id of an IDENTIFY reply's payload: always its last 4 bytes (little-endian),
+    after any field a later protocol adds; 0 when the reply has none (protocol 2's 10 bytes,
+    or a firmware built without one)."""
+    return struct.unpack_from("<I", reply, len(reply) - 4)[0] if len(reply) >= 14 else 0
+
+
 def cmd_identify(session: int) -> bytes:
     """IDENTIFY: opens a session (1 to 255)."""
     return bytes([Cmd.IDENTIFY, session])
