@@ -20,7 +20,7 @@ from harness.core.collision import keeps_margin
 from harness.core.errors import TrajectoryFileError
 from harness.core.kinematics import Arm, forward_kinematics
 from harness.core.scenario_file import load_scenario
-from harness.core.trajectory import Trajectory, trajectory_scenario
+from harness.core.trajectory import UNITS, Trajectory, trajectory_scenario
 from hw.config import StepperConfig
 from hw.errors import HardwareError
 from hw.link import Status
@@ -29,7 +29,6 @@ from hw.stop import check_no_estop
 
 __all__ = [
     "STEP_TIMING_ERROR_S",
-    "UNITS",
     "StartAction",
     "approach_trajectory",
     "check_collision_free",
@@ -39,8 +38,6 @@ __all__ = [
     "start_action",
 ]
 
-#: The units ``hw.replay`` reads each array of a trajectory file in (its ``meta_json.units``).
-UNITS = {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"}
 DT_RTOL = 1e-6  # the samples' spacing against meta_json.dt_s, relative
 FK_TOLERANCE_CM = 1e-6  # the tip path against the forward kinematics of the joint path
 

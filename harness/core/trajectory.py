@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 __all__ = [
     "TRAJECTORY_FORMAT",
     "TRAJECTORY_VERSION",
+    "UNITS",
     "Trajectory",
     "load_trajectory",
     "trajectory_scenario",
@@ -32,6 +33,8 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 TRAJECTORY_FORMAT = "planar2r-trajectory"
 TRAJECTORY_VERSION = 1
+#: The unit of each array of a trajectory file, as its ``meta_json.units`` records them.
+UNITS = {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"}
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,7 @@ class Trajectory:
         """Write the trajectory to ``path`` (.npz) through a temporary file and a rename."""
         path = Path(path)
         meta = dict(self.meta)
-        meta.setdefault("units", {"time_s": "s", "q_rad": "rad", "xy_cm": "cm"})
+        meta.setdefault("units", dict(UNITS))
         if self.scenario_file is not None:
             meta["scenario_file"] = os.path.relpath(
                 self.scenario_file.resolve(), path.parent.resolve()
