@@ -5,6 +5,7 @@ homing, a session opened without a reset, a trajectory's step plan, and
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -47,6 +48,13 @@ def step_plan(trajectory: Path, config: StepperConfig = CONFIG) -> StepPlan:
     return plan_steps(config, planned.time_s, planned.q_rad)
 
 
+def default_sigint() -> None:
+    """For a child process that a test interrupts: Ctrl-C (SIGINT) as a terminal delivers it.
+    A suite started in the background (``make test &``) ignores SIGINT, and its children
+    would inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start_replay(trajectory: Path, log_dir: Path, *, stderr: int) -> subprocess.Popen[str]:
     """``python -m hw.replay TRAJECTORY --sim --quiet`` in a subprocess, unbuffered, its
     simulator's pin log in ``log_dir``; its stdout is a pipe, its stderr ``stderr``."""
@@ -57,4 +65,5 @@ def start_replay(trajectory: Path, log_dir: Path, *, stderr: int) -> subprocess.
         stdout=subprocess.PIPE,
         stderr=stderr,
         text=True,
+        preexec_fn=default_sigint,
     )

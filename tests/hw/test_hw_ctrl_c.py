@@ -18,7 +18,7 @@ import numpy as np
 from hw.config import radians_to_steps
 from hw.pinlog import read_pin_log
 from tests.conftest import ROOT
-from tests.hw.simboard import CONFIG
+from tests.hw.simboard import CONFIG, default_sigint
 from tests.hw.simwait import DEADLINE_S, stop_bytes_taken_us, wait_for_log
 
 
@@ -33,6 +33,7 @@ def _interrupt(argv: list[str], log_dir: Path, moving_axis: int, pulses: int) ->
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
     try:
         wait_for_log(

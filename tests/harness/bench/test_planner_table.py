@@ -126,6 +126,9 @@ def test_the_command_writes_the_table_and_refuses_bad_counts(tmp_path, capsys) -
     # seeds and budgets that belong in make benchmark, not in a test.
     text = (SCENARIOS / "case2.toml").read_text(encoding="utf-8")
     cut = text[: text.index("[planners.ompl_")] + text[text.index("\n[paper]\n") :]
+    # Wall-clock budgets far beyond these searches: a loaded machine must not exhaust them.
+    for grid in ("shortest", "astar", "astar_joint", "theta_star"):
+        cut = cut.replace(f"[planners.{grid}]\n", f"[planners.{grid}]\nbudget_s = 30\n")
     small = tmp_path / "case2.toml"
     small.write_text(cut, encoding="utf-8")
     assert main(["planners", str(small), "--jobs", "0"]) == 2
