@@ -79,6 +79,8 @@ TEST_WORKERS ?= 3
 test: firmware  ## lint, type-check and run the test suite on parallel workers; the slowest last
 	$(BIN)/ruff check .
 	$(BIN)/mypy
+	@# numba's disk cache, filled once here (cold, about 15 s): else each worker compiles the same
+	$(BIN)/python -c "from planners.warmup import warm_kernels; warm_kernels()"
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15
 
 check: $(STAMP)  ## lint, format check and type check

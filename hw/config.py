@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -133,6 +133,18 @@ class StepperConfig:
     source: Path | None = None
     watchdog_ms: int = 250
     idle_disable_ms: int = 2000
+
+    def at_clock_speed(self, speed: float) -> StepperConfig:
+        """This configuration for a simulated board whose clock runs ``speed`` times as fast
+        as real time: the board's watchdog and idle times scaled by ``speed``, so that they
+        give the host the wall-clock margins a real board gives."""
+        if speed == 1.0:
+            return self
+        return replace(
+            self,
+            watchdog_ms=min(round(self.watchdog_ms * speed), 0xFFFF),
+            idle_disable_ms=min(round(self.idle_disable_ms * speed), 0xFFFF),
+        )
 
 
 def radians_to_steps(

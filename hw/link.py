@@ -15,7 +15,10 @@ from __future__ import annotations
 import random
 import select
 import struct
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -236,6 +239,36 @@ class Link:
                 raise NoAnswerError("the board did not acknowledge in time")
             self.poll(0.002)
 
+    @contextmanager
+    def kept_alive(self) -> Iterator[None]:
+        """Feed the board's host watchdog from a thread while this one computes.
+
+        With the drivers on, the board stops both axes (and forgets the position) when no
+        frame comes for its watchdog time, 250 ms. Planning between two motions (the
+        approach after the homing) can take that long on a loaded machine; inside this block
+        a thread polls the link, which sends the heartbeats. The block must not use the link
+        itself. An error the thread met (the board gone) is raised when the block ends.
+        """
+        done = threading.Event()
+        failed: list[BaseException] = []
+
+        def beat() -> None:
+            try:
+                while not done.wait(self.heartbeat_s / 2):
+                    self.poll()
+            except Exception as e:  # raised in the caller's thread below
+                failed.append(e)
+
+        thread = threading.Thread(target=beat, name="planar2r-heartbeat", daemon=True)
+        thread.start()
+        try:
+            yield
+        finally:
+            done.set()
+            thread.join()
+        if failed:
+            raise failed[0]
+
     @property
     def busy(self) -> bool:
         """Some sent command is not acknowledged yet."""
@@ -313,7 +346,8 @@ class Link:
         and is answered with a fresh acknowledgement (the current queue space)."""
         oldest = next(iter(self._pending), self.next_seq)
         self._probe_seq, self._probe_sent = (oldest - 1) & 0xFF, now
-        self._put(p.encode_frame(self._probe_seq, p.cmd_ping()), now)
+        # Repeated as every frame is: on a damaged line the board's watchdog lives on these.
+        self._put(p.encode_frame(self._probe_seq, p.cmd_ping()) * self.copies, now)
 
     def _resend_timed_out(self, now: float) -> None:
         for item in self._pending.values():

@@ -25,6 +25,7 @@ from hw.config import StepperConfig
 from hw.errors import HardwareError
 from hw.link import Status
 from hw.plan import rest_to_rest
+from hw.simulator import MAX_SPEED
 from hw.stop import check_no_estop
 
 __all__ = [
@@ -47,7 +48,9 @@ STEP_TIMING_ERROR_S = 20e-6
 MAX_FAULT_RATE = 0.5  # --faults: a share of bytes below this
 
 
-def check_run_options(*, sim: bool, simulated_here: bool, twin: bool, faults: float) -> None:
+def check_run_options(
+    *, sim: bool, simulated_here: bool, twin: bool, faults: float, sim_speed: float = 1.0
+) -> None:
     """Refuse options that do not go together, before a port is opened.
 
     Args:
@@ -56,6 +59,7 @@ def check_run_options(*, sim: bool, simulated_here: bool, twin: bool, faults: fl
             by the caller), whose pin log the twin reads.
         twin: ``--twin`` was given.
         faults: ``--faults``, the share of bytes to damage.
+        sim_speed: ``--sim-speed``, simulated time per wall-clock time.
 
     Raises:
         HardwareError: naming the option and what it needs.
@@ -66,6 +70,10 @@ def check_run_options(*, sim: bool, simulated_here: bool, twin: bool, faults: fl
         raise HardwareError("--faults needs --sim: faults are injected between host and simulator")
     if not 0.0 <= faults < MAX_FAULT_RATE:
         raise HardwareError(f"--faults must be a share of bytes in [0, 0.5) (got {faults})")
+    if sim_speed != 1.0 and not simulated_here:
+        raise HardwareError("--sim-speed needs --sim: only a simulated board's clock can run fast")
+    if not 0.0 < sim_speed <= MAX_SPEED:
+        raise HardwareError(f"--sim-speed must be in (0, {MAX_SPEED:g}] (got {sim_speed})")
 
 
 def check_units(trajectory: Trajectory, path: Path) -> None:

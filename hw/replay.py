@@ -140,6 +140,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RATE",
         help="with --sim: corrupt, drop and duplicate this share of the bytes both ways",
     )
+    parser.add_argument(
+        "--sim-speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help="with --sim: run the simulated board's clock X times as fast as real time "
+        "(at most 4; the board's watchdog and the host's time-outs then have 1/X of their "
+        "real margin)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no live position display")
     parser.add_argument(
         "--twin",
@@ -159,8 +168,14 @@ def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | Non
     if args.dry_run:
         return 0
     simulated_here = args.sim and port is None
+    if simulated_here:
+        config = config.at_clock_speed(args.sim_speed)
     check_run_options(
-        sim=args.sim, simulated_here=simulated_here, twin=args.twin, faults=args.faults
+        sim=args.sim,
+        simulated_here=simulated_here,
+        twin=args.twin,
+        faults=args.faults,
+        sim_speed=args.sim_speed,
     )
     show = not args.quiet and sys.stderr.isatty()
     with open_session(
@@ -169,6 +184,7 @@ def run(args: argparse.Namespace, *, port: str | None = None, reset: Reset | Non
         simulate=simulated_here,
         reset=reset,
         faults=args.faults,
+        sim_speed=args.sim_speed,
         say=print,
     ) as session:
         # A Ctrl-C during the homing, or between the steps, stops both axes too (one during
@@ -263,8 +279,11 @@ def _go_to_start(
         link.call(p.cmd_set_position(*start))
     if action is not StartAction.APPROACH:
         return (0, 0)
-    move = approach_trajectory(trajectory, config, status.position_steps)
-    approach_plan = plan_steps(config, move.time_s, move.q_rad)
+    # The drivers can be on (after a homing): the board's watchdog must not stop them while
+    # the approach is planned.
+    with link.kept_alive():
+        move = approach_trajectory(trajectory, config, status.position_steps)
+        approach_plan = plan_steps(config, move.time_s, move.q_rad)
     print(f"approach: {approach_plan.summary().splitlines()[0]}, collision-checked")
     report = _execute(link, approach_plan, "approach", show, config)
     if report.stopped:

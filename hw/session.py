@@ -255,6 +255,7 @@ def open_session(
     reset: Reset | None = None,
     faults: float = 0.0,
     log_dir: Path | None = None,
+    sim_speed: float = 1.0,
     identify_timeout_s: float = IDENTIFY_TIMEOUT_S,
     say: Callable[[str], None] | None = None,
 ) -> Iterator[Session]:
@@ -272,6 +273,8 @@ def open_session(
         faults: with ``simulate``, the simulated line corrupts, drops and duplicates this
             share of the bytes both ways, on a fixed schedule.
         log_dir: with ``simulate``, where the simulator's pin log goes.
+        sim_speed: with ``simulate``, how many times as fast as real time the simulated
+            board's clock runs.
         identify_timeout_s: how long IDENTIFY may go unanswered [s].
         say: called with a line for a person on each step (the simulator, its faults, the
             board's firmware), or None.
@@ -285,11 +288,12 @@ def open_session(
         if simulate:
             schedule = FaultSchedule(FAULT_SEED, faults) if faults else None
             simulator = stack.enter_context(
-                SimulatedUno(config=config, log_dir=log_dir, faults=schedule)
+                SimulatedUno(config=config, log_dir=log_dir, faults=schedule, speed=sim_speed)
             )
             port, reset = simulator.port, simulator.reset
             if say:
-                say(f"simulated UNO on {port} (pid {simulator.pid})")
+                pace = "" if sim_speed == 1.0 else f", {sim_speed:g}x real time"
+                say(f"simulated UNO on {port} (pid {simulator.pid}{pace})")
                 if faults:
                     say(
                         f"line faults: {100 * faults:g}% of the bytes both ways (seed {FAULT_SEED})"

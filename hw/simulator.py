@@ -21,6 +21,7 @@ from hw.pinlog import PinLog, read_pin_log
 
 __all__ = ["SimavrProcess", "SimulatedUno", "arm_arguments", "switch_steps"]
 
+MAX_SPEED = 4.0  # the host feeds frames at this multiple of the line's rate: keep it small
 STOP_TIMEOUT_S = 5.0  # how long a SIGTERMed simulator may take to flush its log and end
 
 
@@ -154,7 +155,9 @@ class SimulatedUno(SimavrProcess):
 
     The simulated arm stands at ``start_steps`` (the joint angles in steps, kept across
     resets) and has the endstop switches of ``config`` (the default configuration's).
-    ``fast`` runs the simulation as fast as it goes instead of at the wall clock's pace.
+    ``speed`` runs simulated time that many times as fast as the wall clock (1: real time,
+    what the host's time-outs and the board's watchdog are set for; more only where the
+    host's timing is not what is tested).
 
     The line and the arm can be made to fail, each on a fixed schedule (see ``uno_sim``):
     ``faults`` corrupts, drops and duplicates bytes both ways; ``stall`` (host byte index,
@@ -168,7 +171,7 @@ class SimulatedUno(SimavrProcess):
         self,
         *,
         firmware: Path = ELF,
-        fast: bool = False,
+        speed: float = 1.0,
         log_dir: Path | None = None,
         start_steps: tuple[int, int] = (0, 0),
         config: StepperConfig | None = None,
@@ -177,7 +180,11 @@ class SimulatedUno(SimavrProcess):
         estop_at: tuple[int, int, int] | None = None,
         glitch: tuple[int, int, int, int] | None = None,
     ) -> None:
-        options = (["--fast"] if fast else []) + arm_arguments(start_steps, config)
+        if not 0 < speed <= MAX_SPEED:
+            raise ValueError(f"simulator speed must be in (0, {MAX_SPEED:g}], got {speed!r}")
+        options = ([] if speed == 1.0 else ["--speed", repr(float(speed))]) + arm_arguments(
+            start_steps, config
+        )
         if faults is not None:
             options += faults.option()
         if stall is not None:

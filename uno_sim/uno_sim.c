@@ -3,7 +3,7 @@
  * part stalls after a few hundred unanswered bytes), and every edge of the STEP, DIR and
  * ENABLE pins is logged with its cycle count.
  *
- *   uno_sim FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... [--endstop AXIS:PIN:TRIP:SIDE]...
+ *   uno_sim FIRMWARE.elf PIN_LOG [--speed X] [--start AXIS:STEPS]... [--endstop AXIS:PIN:TRIP:SIDE]...
  *           [--bootloader OPTIBOOT.hex] [--faults SEED:RATE] [--stall INDEX:MS]
  *           [--estop-at AXIS:STEPS:NTH] [--glitch AXIS:STEPS:NTH:US]
  *
@@ -11,8 +11,9 @@
  * simulated time after its parent died (a host killed with SIGKILL): the board goes on as a
  * real one would, the log shows what it did, and nothing is left orphaned.
  * SIGUSR1 resets the MCU (a firmware reset mid-run); SIGUSR2 toggles the e-stop button on D2
- * (pressed: high, as a normally-closed button to GND with the pull-up reads). Without --fast
- * the simulation is paced to the wall clock, so that host time-outs mean what they mean.
+ * (pressed: high, as a normally-closed button to GND with the pull-up reads). The simulation
+ * is paced to the wall clock, so that host time-outs mean what they mean; --speed X runs
+ * simulated time X times as fast (for tests where the host's timing is not what is tested).
  *
  * The simulated arm: each axis' physical position [steps] starts at --start (0) and follows
  * the STEP pulses and the DIR level; it does not change on a reset. An endstop switch on
@@ -59,9 +60,11 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <avr_extint.h>
 #include <avr_ioport.h>
 #include <avr_uart.h>
 #include <sim_avr.h>
+#include <sim_cycle_timers.h>
 #include <sim_elf.h>
 #include <sim_irq.h>
 
@@ -298,12 +301,12 @@ struct options {
     const char *firmware; /* an ELF, or "-" in boot mode: a board with no sketch yet */
     const char *pin_log;
     const char *bootloader; /* --bootloader: Optiboot's hex, or NULL */
-    int fast;               /* --fast: not paced to the wall clock */
+    double speed;           /* --speed: simulated seconds per wall-clock second */
 };
 
 /* What the main loop keeps from one poll of the host to the next. */
 struct loop {
-    int fast;
+    double speed;
     avr_irq_t *uart_in, *estop_irq;
     pid_t parent;
     uint64_t parent_gone_at; /* the cycle the parent was found gone, 0 while it lives */
@@ -312,13 +315,14 @@ struct loop {
     size_t in_len, in_pos;
     double t0; /* the wall clock and the cycle count the pacing counts from */
     uint64_t cycle0, next_poll, last_cycle;
+    uint64_t flushed_slot; /* the 20 ms slot of simulated time the pin log was last flushed in */
     avr_flashaddr_t last_pc;
 };
 
 static int usage(const char *program)
 {
     fprintf(stderr,
-            "usage: %s FIRMWARE.elf PIN_LOG [--fast] [--start AXIS:STEPS]... "
+            "usage: %s FIRMWARE.elf PIN_LOG [--speed X] [--start AXIS:STEPS]... "
             "[--endstop AXIS:PIN:TRIP:SIDE]... [--bootloader HEX]\n",
             program);
     return 2;
@@ -331,13 +335,15 @@ static int parse_args(int argc, char **argv, struct options *o)
     if (argc < 3)
         return usage(argv[0]);
     memset(o, 0, sizeof *o);
+    o->speed = 1.0;
     o->firmware = argv[1];
     o->pin_log = argv[2];
     for (int i = 3; i < argc; i++) {
         int axis, pin, side;
         long long v;
-        if (strcmp(argv[i], "--fast") == 0) {
-            o->fast = 1;
+        if (strcmp(argv[i], "--speed") == 0 && i + 1 < argc &&
+            sscanf(argv[i + 1], "%lf", &o->speed) == 1 && o->speed > 0 && o->speed <= 100) {
+            i++;
         } else if (strcmp(argv[i], "--bootloader") == 0 && i + 1 < argc) {
             o->bootloader = argv[++i];
         } else if (strcmp(argv[i], "--faults") == 0 && i + 1 < argc &&
@@ -389,6 +395,42 @@ static int parse_args(int argc, char **argv, struct options *o)
 
 /* The ATmega328P at 16 MHz with the firmware in its flash and, in boot mode, Optiboot in
  * its boot section; 0, or 1 with a message on stderr. */
+/* simavr's own handling of a sleeping MCU waits out the skipped cycles in wall time; the
+ * pacing below does that already. */
+static void no_wall_sleep(avr_t *a, avr_cycle_count_t how_long)
+{
+    (void)a;
+    (void)how_long;
+}
+
+/* While the MCU sleeps, simavr skips to its next timer event. This one comes every
+ * POLL_CYCLES, so that the host is polled as often as when the MCU runs. */
+static avr_cycle_count_t poll_tick(avr_t *a, avr_cycle_count_t when, void *param)
+{
+    (void)a;
+    (void)param;
+    return when + POLL_CYCLES;
+}
+
+/* Set up what every reset undoes: the poll tick, and simavr's default of polling a
+ * level-triggered external interrupt's pin on every cycle while it reads low. The firmware
+ * triggers INT0 on the rising edge and leaves INT1 off, so that polling never raises
+ * anything, yet in simavr 1.6 it runs for both pins from reset on (the e-stop input reads low
+ * while released) and took a quarter of the simulator's time. */
+static void after_reset(void)
+{
+    avr_extint_set_strict_lvl_trig(avr, 0, 0);
+    avr_extint_set_strict_lvl_trig(avr, 1, 0);
+    avr_cycle_timer_register(avr, POLL_CYCLES, poll_tick, NULL);
+}
+
+/* A reset clears simavr's timers: a poll tick gone means a reset since the last poll. */
+static void keep_poll_tick(void)
+{
+    if (avr_cycle_timer_status(avr, poll_tick, NULL) == 0)
+        after_reset();
+}
+
 static int load_mcu(const struct options *o)
 {
     elf_firmware_t fw;
@@ -405,12 +447,14 @@ static int load_mcu(const struct options *o)
     }
     avr_init(avr);
     avr->frequency = F_CPU;
+    avr->sleep = no_wall_sleep;
     fw.frequency = F_CPU;
     if (!bare)
         avr_load_firmware(avr, &fw);
     avr->log = 1;
     if (boot_mode && optiboot_install(avr, o->bootloader) != 0)
         return 1;
+    after_reset();
     return 0;
 }
 
@@ -531,8 +575,10 @@ static void dtr_reset(struct loop *l)
  * on) and look whether the parent is gone. */
 static void watch_parent(struct loop *l)
 {
-    if (avr->cycle / (F_CPU / 50) == (avr->cycle - POLL_CYCLES) / (F_CPU / 50))
+    uint64_t slot = (cycle_base + avr->cycle) / (F_CPU / 50);
+    if (slot == l->flushed_slot)
         return;
+    l->flushed_slot = slot;
     fflush(pin_log);
     if (!l->parent_gone_at && getppid() != l->parent) {
         l->parent_gone_at = avr->cycle;
@@ -635,7 +681,7 @@ static void feed_uart(struct loop *l)
 
 #define MAX_LAG_S 0.005 /* behind the wall clock by more than this: count on from now */
 
-/* Without --fast: sleep while the simulation is ahead of the wall clock. When it has fallen
+/* Sleep while the simulation is ahead of the wall clock (times --speed). When it has fallen
  * behind (the simulator did not get the CPU: on a loaded machine, or a container's CPU quota
  * throttling every process of a test at once), it does not race to catch up: that would
  * squeeze the stall into a burst of simulated time in which the host, stalled too, seemed
@@ -644,9 +690,8 @@ static void feed_uart(struct loop *l)
  * not run, as the host's did. */
 static void pace(struct loop *l)
 {
-    if (l->fast)
-        return;
-    double ahead = (double)(avr->cycle - l->cycle0) / F_CPU - (wall_seconds() - l->t0);
+    /* how far ahead [wall-clock s] */
+    double ahead = (double)(avr->cycle - l->cycle0) / F_CPU / l->speed - (wall_seconds() - l->t0);
     if (ahead > 0.002)
         usleep((useconds_t)(ahead * 1e6));
     else if (ahead < -MAX_LAG_S)
@@ -685,6 +730,7 @@ static int run(struct loop *l)
         if (avr->cycle < l->next_poll)
             continue;
         l->next_poll = avr->cycle + POLL_CYCLES;
+        keep_poll_tick();
         watch_parent(l);
         if (l->parent_gone_at && avr->cycle - l->parent_gone_at > 2 * F_CPU)
             return 0;
@@ -715,7 +761,7 @@ int main(int argc, char **argv)
     char name[256];
     if (open_pty(name, &l.opens_fd) != 0)
         return 1;
-    l.fast = o.fast;
+    l.speed = o.speed;
     l.uart_in = attach_uart();
     l.estop_irq = attach_pins();
     l.parent = getppid();

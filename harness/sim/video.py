@@ -15,11 +15,14 @@ import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["VideoOutcome", "render_frames", "render_videos"]
+from harness.core.atomic import write_atomic
+
+__all__ = ["VideoOutcome", "render_frames", "render_videos", "save_gif"]
 
 WIDTH, HEIGHT, FPS = 640, 480, 30
 GL_FAILED = 3  # exit status of the child when its GL backend cannot start
@@ -92,6 +95,25 @@ def render_frames(
             yield np.asarray(image)
     finally:
         renderer.close()
+
+
+def save_gif(path: Path, frames: Sequence[Any], *, fps: int = FPS) -> Path:
+    """Write ``frames`` (PIL images) to ``path`` as a looping GIF at ``fps``, whole or not at all.
+
+    Every frame is mapped, undithered, onto one palette taken from the last frame, which holds
+    the whole tip trace: the scenes are a few flat colours, and one palette costs a small
+    fraction of a palette per frame (Pillow's default).
+    """
+    from PIL import Image
+
+    palette = frames[-1].convert("RGB").quantize(colors=256)
+    indexed = [f.convert("RGB").quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    return write_atomic(
+        path,
+        lambda p: indexed[0].save(
+            p, format="GIF", save_all=True, append_images=indexed[1:], duration=1000 // fps, loop=0
+        ),
+    )
 
 
 def render_videos(

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from harness.core.atomic import output_path, write_atomic
-from harness.sim.video import FPS, GL_FAILED, render_frames
+from harness.sim.video import FPS, GL_FAILED, render_frames, save_gif
 
 
 def _render_one(npz: Path, out_dir: Path) -> list[Path]:
@@ -29,12 +29,7 @@ def _render_one(npz: Path, out_dir: Path) -> list[Path]:
     ]
     gif = output_path(out_dir, f"{npz.stem}.gif")
     still = output_path(out_dir, f"{npz.stem}_frame.png")
-    write_atomic(
-        gif,
-        lambda p: frames[0].save(
-            p, format="GIF", save_all=True, append_images=frames[1:], duration=1000 // FPS, loop=0
-        ),
-    )
+    save_gif(gif, frames, fps=FPS)
     write_atomic(still, lambda p: frames[-1].save(p, format="PNG"))
     return [gif, still]
 

@@ -94,7 +94,7 @@ def write_video(
     each rendered by ``harness.sim.video`` offscreen (EGL, then OSMesa). Returns lines to print."""
     from PIL import Image, ImageDraw
 
-    from harness.sim.video import FPS, render_videos
+    from harness.sim.video import FPS, render_videos, save_gif
 
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="planar2r-twin-", dir=out_dir) as tmp:
@@ -118,15 +118,5 @@ def write_video(
                 draw.text((left.width + 10, 26), "executed (firmware pulses)", fill=(0, 0, 0))
                 frames.append(pair)
         target = out_dir / f"{planned_path.stem}_twin.gif"
-        write_atomic(
-            target,
-            lambda p: frames[0].save(
-                p,
-                format="GIF",
-                save_all=True,
-                append_images=frames[1:],
-                duration=1000 // FPS,
-                loop=0,
-            ),
-        )
+        save_gif(target, frames, fps=FPS)
     return [*outcome.messages, f"wrote {target} (left planned, right executed; {outcome.backend})"]

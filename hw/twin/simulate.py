@@ -54,6 +54,7 @@ def simulate(
     *,
     stop_at_fraction: float | None = None,
     log_dir: Path | None = None,
+    sim_speed: float = 1.0,
 ) -> TwinRun:
     """Run ``trajectory`` on the simulated UNO, then replay its pin log in MuJoCo.
 
@@ -65,8 +66,10 @@ def simulate(
         stop_at_fraction: send an emergency stop once this fraction of the run has passed
             (the progress the runner reports, not a wall-clock sleep); None runs it all.
         log_dir: keep the simulator's pin log there (``pins.bin``); default a temporary one.
+        sim_speed: the simulated board's clock against real time (see ``SimulatedUno``).
     """
     plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    config = config.at_clock_speed(sim_speed)
     stop = threading.Event()
 
     def progress(fraction: float) -> None:
@@ -75,7 +78,11 @@ def simulate(
 
     t0 = time.perf_counter()
     with open_session(
-        config, simulate=True, log_dir=log_dir, identify_timeout_s=IDENTIFY_TIMEOUT_S
+        config,
+        simulate=True,
+        log_dir=log_dir,
+        sim_speed=sim_speed,
+        identify_timeout_s=IDENTIFY_TIMEOUT_S,
     ) as session:
         link = session.link
         link.send(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))

@@ -102,12 +102,15 @@ def test_benchmark_writes_table_3_and_every_trajectory(tmp_path: Path) -> None:
             "--repeats",
             "1",
             "--quiet",
+            "--no-video",
             "--out",
             str(tmp_path),
         ]
     )
     assert code == 0
     names = {p.name for p in tmp_path.iterdir()}
+    # The videos are tests/harness/sim/test_video.py's; here they are only left out.
+    assert not [n for n in names if n.endswith(".gif")]
     assert {
         "table3.csv",
         "table3.md",

@@ -23,6 +23,7 @@ WITHOUT_SIMULATOR = frozenset(
     {
         "test_hw_config.py",
         "test_hw_find_board.py",
+        "test_hw_link_heartbeats.py",
         "test_hw_parser_fuzz.py",
         "test_hw_plan.py",
         "test_protocol_codes.py",

@@ -20,11 +20,28 @@ from tests.conftest import ROOT
 
 CONFIG = load_config()
 
+# The simulated board's clock against real time in tests where the host's timing is not
+# what is tested (a run's pulses, the twin, the sequence of a user's commands): the pulses
+# are checked in simulated time, so they are as exact at 3x, and the host must still keep
+# the board fed. The board's watchdog and idle times are scaled with it (FAST_CONFIG,
+# edited_config's clock_speed), so that the host has a real board's wall-clock margins.
+# Tests of watchdogs, stalls, faults and stops run at 1x.
+FAST_SIM = 3.0
+FAST_CONFIG = CONFIG.at_clock_speed(FAST_SIM)
 
-def edited_config(folder: Path, *, fast_homing: bool = False) -> Path:
+
+def edited_config(folder: Path, *, fast_homing: bool = False, clock_speed: float = 1.0) -> Path:
     """The default configuration, written into ``folder``, with (``fast_homing``) faster
-    homing, so that homing tests are short. The watchdog stays the real 250 ms."""
+    homing, so that homing tests are short, and the board's times scaled for a simulated
+    clock of ``clock_speed`` (see :data:`FAST_SIM`). At 1x the watchdog stays the real 250 ms."""
     text = (ROOT / "hw" / "steppers.toml").read_text()
+    scaled = CONFIG.at_clock_speed(clock_speed)
+    for key, old, new in (
+        ("watchdog_ms", CONFIG.watchdog_ms, scaled.watchdog_ms),
+        ("idle_disable_ms", CONFIG.idle_disable_ms, scaled.idle_disable_ms),
+    ):
+        assert f"{key} = {old}" in text, key
+        text = text.replace(f"{key} = {old}", f"{key} = {new}")
     if fast_homing:
         text = (
             text.replace("home_fast_rad_s = 0.5", "home_fast_rad_s = 2.0")

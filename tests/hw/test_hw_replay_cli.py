@@ -13,13 +13,29 @@ import pytest
 from hw import preflight, replay, session
 from hw import protocol as p
 from tests.conftest import ROOT
-from tests.hw.simboard import edited_config, step_plan
+from tests.hw.simboard import FAST_SIM, edited_config, step_plan
 
 
 @pytest.fixture
 def traj(planned):
     """A trajectory planned by this checkout, with its scenario beside it."""
     return planned["case1_bezier"]
+
+
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        (["--sim-speed", "2", "--port", "/dev/null"], "--sim-speed needs --sim"),
+        (["--sim", "--sim-speed", "0"], "--sim-speed must be in (0, 4] (got 0.0)"),
+        (["--sim", "--sim-speed", "4.5"], "--sim-speed must be in (0, 4] (got 4.5)"),
+    ],
+)
+def test_a_fast_simulated_clock_is_refused_off_the_simulator_or_out_of_range(
+    traj, options, fragment, capsys
+) -> None:
+    assert replay.main([str(traj), "--set-start", "--quiet", *options]) == 1
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
 
 
 def test_dry_run_prints_the_plan_without_a_port(traj, capsys) -> None:
@@ -161,10 +177,10 @@ def test_a_new_user_run_reconnect_approach_home_run_sequence(traj, tmp_path, cap
     from hw.simulator import SimulatedUno
 
     # Faster homing, so the test is short.
-    fast = edited_config(tmp_path, fast_homing=True)
+    fast = edited_config(tmp_path, fast_homing=True, clock_speed=FAST_SIM)
     config = load_config(fast)
     cfg = ["--config", str(fast), "--quiet"]
-    with SimulatedUno(config=config, start_steps=(102, -204)) as sim:
+    with SimulatedUno(config=config, start_steps=(102, -204), speed=FAST_SIM) as sim:
         first = replay.build_parser().parse_args([str(traj), "--set-start", *cfg])
         assert replay.run(first, port=sim.port, reset=sim.reset) == 0
         again = replay.build_parser().parse_args([str(traj), "--approach", *cfg])

@@ -20,7 +20,14 @@ from hw.session import open_port
 from hw.simulator import SimulatedUno
 from hw.stress import ramp_plan, run_stress
 from tests.conftest import PLANNED
-from tests.hw.simboard import CONFIG, session, start_replay, step_plan
+from tests.hw.simboard import (
+    CONFIG,
+    FAST_SIM,
+    edited_config,
+    session,
+    start_replay,
+    step_plan,
+)
 from tests.hw.simwait import (
     DEADLINE_S,
     join_run,
@@ -58,11 +65,14 @@ def _check_pulses(plan, pins) -> None:
 
 
 @pytest.mark.parametrize("name", PLANNED)
-def test_every_shipped_trajectory_steps_exactly_and_on_time(name, planned, capsys) -> None:
+def test_every_shipped_trajectory_steps_exactly_and_on_time(
+    name, planned, capsys, tmp_path
+) -> None:
     path = planned[name]
     plan = step_plan(path)
-    with SimulatedUno() as sim:
-        assert run(_args(path), port=sim.port, reset=sim.reset) == 0
+    config = edited_config(tmp_path, clock_speed=FAST_SIM)
+    with SimulatedUno(speed=FAST_SIM) as sim:
+        assert run(_args(path, config=str(config)), port=sim.port, reset=sim.reset) == 0
         sim.close()
         pins = sim.pins()
     assert "step counts exact" in capsys.readouterr().out

@@ -10,7 +10,7 @@ from hw.build import build_sketch
 from hw.runner import run_plan
 from hw.session import open_port, start_session
 from hw.simulator import SimulatedUno
-from tests.hw.simboard import CONFIG, step_plan
+from tests.hw.simboard import CONFIG, FAST_CONFIG, FAST_SIM, step_plan
 
 
 def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Path) -> None:
@@ -30,8 +30,8 @@ def test_the_sketch_compiles_with_the_arduino_core_and_fits_the_uno(tmp_path: Pa
 def test_the_arduino_build_runs_a_trajectory_exactly(tmp_path: Path, planned) -> None:
     elf = build_sketch(tmp_path)
     plan = step_plan(planned["case2_nurbs_uniform"])
-    with SimulatedUno(firmware=elf) as sim:
-        session = start_session(open_port(sim.port, CONFIG.baud), CONFIG)
+    with SimulatedUno(firmware=elf, speed=FAST_SIM) as sim:
+        session = start_session(open_port(sim.port, CONFIG.baud), FAST_CONFIG)
         assert session.info.protocol_version == p.PROTOCOL_VERSION
         link = session.link
         link.call(p.cmd_set_position(plan.axes[0].start_steps, plan.axes[1].start_steps))

@@ -20,6 +20,7 @@ from hw.twin.compare import compare
 from hw.twin.decode import executed_motion
 from hw.twin.simulate import simulate
 from tests.conftest import ROOT
+from tests.hw.simboard import FAST_SIM
 from tests.hw.simwait import wait_until
 
 CONFIG = load_config()
@@ -69,11 +70,11 @@ def _count_steps_by_hand(pin_log: Path, at_us: np.ndarray) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def case1(tmp_path_factory):
+def case1(tmp_path_factory, planned):
     folder = tmp_path_factory.mktemp("twin")
-    path = _plan_file(folder, "case1", "bezier")
+    path = planned["case1_bezier"]
     trajectory, scenario, model = load_replay_inputs(path)
-    whole = simulate(trajectory, CONFIG, scenario, model, log_dir=folder)
+    whole = simulate(trajectory, CONFIG, scenario, model, log_dir=folder, sim_speed=FAST_SIM)
     return path, trajectory, scenario, model, whole, folder / "pins.bin"
 
 
@@ -228,17 +229,18 @@ def test_decoding_orders_both_axes_edges_in_time() -> None:
 @pytest.mark.parametrize(("scenario", "planner"), [("shapes", "nurbs_uniform")])
 def test_other_cases_and_planners_run_through_the_twin(tmp_path, scenario, planner) -> None:
     trajectory, scen, model = load_replay_inputs(_plan_file(tmp_path, scenario, planner))
-    report = simulate(trajectory, CONFIG, scen, model).report
+    report = simulate(trajectory, CONFIG, scen, model, sim_speed=FAST_SIM).report
     assert report.complete and report.within_bound
     assert report.executed_collision_free == report.plan_collision_free
 
 
-def test_the_command_line_twin_reports_and_draws_both_traces(tmp_path, capsys) -> None:
+def test_the_command_line_twin_reports_and_draws_both_traces(tmp_path, capsys, planned) -> None:
     from hw.replay import main
 
-    path = _plan_file(tmp_path, "case1", "bezier")
+    path = planned["case1_bezier"]
     out = tmp_path / "twin"
-    assert main([str(path), "--sim", "--twin", "--twin-out", str(out), "--quiet"]) == 0
+    args = [str(path), "--sim", "--sim-speed", str(FAST_SIM), "--twin", "--twin-out", str(out)]
+    assert main([*args, "--quiet"]) == 0
     printed = capsys.readouterr().out
     assert "twin case1 / bezier" in printed and "consistent with the plan" in printed
     assert "step counts exact" in printed
@@ -252,18 +254,20 @@ def test_the_command_line_twin_reports_and_draws_both_traces(tmp_path, capsys) -
     assert not list(out.glob("planar2r-twin-*"))  # its temporary folder is gone
 
 
-def test_twin_without_the_simulator_is_refused_before_any_port(tmp_path, capsys) -> None:
+def test_twin_without_the_simulator_is_refused_before_any_port(capsys, planned) -> None:
     from hw.replay import main
 
-    path = _plan_file(tmp_path, "case1", "bezier")
+    path = planned["case1_bezier"]
     assert main([str(path), "--twin", "--port", "/dev/null"]) == 1
     assert "--twin needs --sim" in capsys.readouterr().err
 
 
-def test_the_table_command_refuses_a_bad_file_before_running_anything(tmp_path, capsys) -> None:
+def test_the_table_command_refuses_a_bad_file_before_running_anything(
+    tmp_path, capsys, planned
+) -> None:
     from hw.twin.cli import main
 
-    good = _plan_file(tmp_path, "case1", "bezier")
+    good = planned["case1_bezier"]
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     out = tmp_path / "twin.md"

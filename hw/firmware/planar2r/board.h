@@ -44,6 +44,11 @@ void board_set_host_timeout(uint16_t timeout_ms);
  * P2R_HW_WATCHDOG_MS: a hung main loop restarts the board with its outputs off. */
 #define P2R_HW_WATCHDOG_MS 120
 void board_kick_watchdog(void);
+/* Sleep (the MCU's idle mode) until the next interrupt, unless a received byte waits or a
+ * reply is still going out. Every input the main loop acts on arrives by an interrupt (a
+ * byte, a step, the e-stop) or is timed by the 1 kHz clock, which wakes the loop at least
+ * once a millisecond. */
+void board_idle(void);
 /* Why the board last reset: P2R_RESET_* bits, read once at boot. */
 uint8_t board_reset_cause(void);
 /* An endstop input: Arduino pin D9-D12 or A0-A5 (14-19), pull-up on. Returns 0 for any

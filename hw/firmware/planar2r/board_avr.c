@@ -7,6 +7,7 @@
 #ifdef __AVR__
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
 #include <avr/wdt.h>
 #ifdef P2R_TEST_HOOKS
 #include <util/delay.h>
@@ -227,6 +228,22 @@ uint8_t board_irq_save(void)
 }
 
 void board_irq_restore(uint8_t saved) { SREG = saved; }
+
+void board_idle(void)
+{
+    cli();
+    /* The transmit check also keeps board_uart_service() polled while a reply goes out. */
+    if (rx_tail == rx_head && tx_tail == tx_head) {
+        set_sleep_mode(SLEEP_MODE_IDLE);
+        sleep_enable();
+        /* The instruction after sei runs before any interrupt: an interrupt that comes
+           between the check and the sleep wakes it instead of being slept through. */
+        sei();
+        sleep_cpu();
+        sleep_disable();
+    }
+    sei();
+}
 
 void board_enable_drivers(uint8_t on)
 {

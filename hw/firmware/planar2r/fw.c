@@ -605,4 +605,5 @@ void fw_poll(void)
     }
     supervise();
     homing_poll();
+    board_idle();
 }

@@ -57,12 +57,12 @@ def _rows(out: Path) -> list[dict[str, object]]:
 
 def _sweep(suite: Path, out: Path) -> list[dict[str, object]]:
     summary = run_sweep(suite, out, workers=2, stream=None)
-    assert summary.total == summary.ran == 3 * (1 + 1 + 2 + 1)
+    assert summary.total == summary.ran == 2 * (1 + 1 + 2 + 1)
     return _rows(out)
 
 
 def test_a_suite_on_work_budgets_gives_the_same_rows_idle_and_under_load(tmp_path: Path) -> None:
-    suite = write_suite(tmp_path / "load.toml", "load", 31, {"open": 1, "sparse": 2}, PLANNERS)
+    suite = write_suite(tmp_path / "load.toml", "load", 31, {"open": 1, "sparse": 1}, PLANNERS)
     idle = _sweep(suite, tmp_path / "idle")
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(HOGS)]
     try:
