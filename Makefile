@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+EDITABLE := $(VENV)/.editable
 
 # Mesa renders MuJoCo offscreen on the CPU (EGL first, OSMesa as the fallback); the AVR
 # toolchain builds the firmware and simavr runs it; Xvfb gives the viewer test a display.
@@ -29,12 +30,18 @@ $(STAMP): requirements.lock requirements-nodeps.lock
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -r requirements-nodeps.lock
 	@touch $(STAMP)
 
-setup: $(STAMP)  ## create .venv with the pinned packages
+# planar2r itself in .venv, editable: `.venv/bin/dask scheduler` and `dask worker` then import
+# it as they are, from any folder (docs/SWEEPS.md).
+$(EDITABLE): $(STAMP) pyproject.toml
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $(EDITABLE)
+
+setup: $(EDITABLE)  ## create .venv with the pinned packages
 
 system-packages:  ## install the Debian packages the renderer needs, when missing
 	@tools/ensure-debian-packages $(DEBIAN_PACKAGES)
 
-firmware: $(STAMP) system-packages  ## build the firmware and the simulator; print flash and RAM use
+firmware: $(EDITABLE) system-packages  ## build the firmware and the simulator; print flash and RAM use
 	$(BIN)/python -m hw.build
 
 flash: firmware  ## upload the firmware to an UNO through its bootloader, check it (PORT=...)
@@ -64,7 +71,7 @@ twin: firmware  ## the firmware's pulses move the MuJoCo arm, for every planner'
 	MPLBACKEND=Agg $(BIN)/python -m hw.twin $(filter-out %_workspace.npz,$(wildcard results/case*_*.npz)) --out results/twin_all.md
 
 .PHONY: sweep
-sweep: $(STAMP)  ## the large generated suite on Dask (resumes if cut), report in results/sweep_large
+sweep: $(EDITABLE)  ## the large generated suite on Dask (resumes if cut), report in results/sweep_large
 	$(BIN)/python -m harness sweep suites/large.toml --out results/sweeps/large --resume
 	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/large --out results/sweep_large
 
@@ -83,12 +90,12 @@ test: firmware  ## lint, type-check and run the test suite on parallel workers; 
 	$(BIN)/python -c "from planners.warmup import warm_kernels; warm_kernels()"
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup --durations=15
 
-check: $(STAMP)  ## lint, format check and type check
+check: $(EDITABLE)  ## lint, format check and type check
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
-format: $(STAMP)  ## apply ruff's fixes and formatting
+format: $(EDITABLE)  ## apply ruff's fixes and formatting
 	$(BIN)/ruff check --fix .
 	$(BIN)/ruff format .
 

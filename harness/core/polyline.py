@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["Curvature", "discrete_curvature", "polyline_length"]
+__all__ = ["Curvature", "discrete_curvature", "polyline_length", "simplify_polyline"]
 
 #: Segments shorter than this are repeated points, dropped before the curvature [cm].
 REPEATED_POINT_CM = 1e-12
@@ -64,3 +64,41 @@ def discrete_curvature(xy: ArrayLike) -> Curvature:
     ds = 0.5 * (seg[:-1] + seg[1:])
     kappa = turn / ds
     return Curvature(float(kappa.max()), float(np.sum(kappa**2 * ds)))
+
+
+def simplify_polyline(points: ArrayLike, tolerance: float) -> np.ndarray:
+    """The vertices of ``points`` (N, 2) that keep every point within ``tolerance`` of the
+    polyline through them (Ramer-Douglas-Peucker), first and last always kept; shape (M, 2).
+
+    For storing a path to draw: a curve sampled at 1,001 points needs a few dozen vertices
+    to stay within 0.01 cm. Distances are to the segments, in the points' unit.
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise ValueError(f"points must have shape (N, 2), got {p.shape}")
+    if tolerance < 0:
+        raise ValueError(f"tolerance must be >= 0, got {tolerance}")
+    n = len(p)
+    if n <= 2:
+        return p.copy()
+    keep = np.zeros(n, dtype=bool)
+    keep[[0, n - 1]] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b, inner = p[i], p[j], p[i + 1 : j]
+        ab = b - a
+        denom = float(ab @ ab)
+        if denom == 0.0:
+            d = np.hypot(*(inner - a).T)
+        else:
+            t = np.clip((inner - a) @ ab / denom, 0.0, 1.0)
+            d = np.hypot(*(inner - (a + t[:, None] * ab)).T)
+        k = int(np.argmax(d))
+        if d[k] > tolerance:
+            m = i + 1 + k
+            keep[m] = True
+            stack += [(i, m), (m, j)]
+    return p[keep]

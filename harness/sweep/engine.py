@@ -50,6 +50,7 @@ from harness.sweep.storage import (
     check_folder,
     part_name,
     stored_ids,
+    stored_path,
     write_all_runs,
     write_manifest,
     write_part,
@@ -103,6 +104,7 @@ def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, A
         "iterations": r.iterations,
         "states": r.states,
         "collision_checks": r.collision_checks,
+        "path_xy_cm": stored_path(outcome.unwrap().plan.path.xy),
     }
 
 

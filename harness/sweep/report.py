@@ -5,7 +5,7 @@
 have a path, median gap to the reference, median and 90th percentile planning time, failure
 reasons), ``success_vs_clutter.png``, ``gap_boxplot.png``, ``performance_profile.png``
 (share of problems solved against planning time), ``worst_cases.png`` (each planner's
-worst runs drawn on their workspace maps, the path re-planned with the run's seed), and
+worst runs drawn on their workspace maps, from the paths the sweep stored), and
 ``reference_check.md`` / ``.csv``: every run that beats the reference planner ``shortest``
 (a success where the reference has no path, or a path shorter than the reference's by more
 than :data:`REFERENCE_TOLERANCE_CM`), which should be empty when the reference is right.
@@ -39,7 +39,7 @@ from harness.core.atomic import output_path
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, analyse_workspace
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
-from harness.sweep.storage import read_runs, write_text
+from harness.sweep.storage import path_of, read_runs, write_text
 
 __all__ = [
     "REFERENCE_TOLERANCE_CM",
@@ -311,18 +311,6 @@ def worst_runs(
     return out
 
 
-def _replan(scenario: Any, planner: str, seed: int) -> np.ndarray | None:
-    from planners import PlanningError, build_planner
-    from planners.warmup import warm_kernels
-
-    try:
-        p = build_planner(scenario, planner)
-        warm_kernels([p.kind])
-        return p.solve(scenario, budget_s=p.budget_s, seed=seed).path.xy
-    except (PlanningError, ValueError):
-        return None
-
-
 def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
     scenario = load_scenario(sweep_dir / "scenarios" / f"{row['scenario']}.toml")
     wsmap = analyse_workspace(scenario, resolution=0.5)
@@ -334,8 +322,8 @@ def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
         interpolation="nearest",
     )  # fmt: skip
     draw_obstacles(ax, scenario.obstacles)
-    xy = _replan(scenario, row["planner"], row["seed"])
-    if xy is not None:
+    xy = path_of(row)  # as the sweep stored it: the report plans nothing
+    if len(xy):
         ax.plot(xy[:, 0], xy[:, 1], "-", color="#1f77b4", lw=1.5, zorder=5)
     ax.plot(*scenario.start, "g^", ms=6, zorder=6)
     ax.plot(*scenario.goal, "rs", ms=5, zorder=6)
@@ -361,7 +349,7 @@ def worst_cases_figure(sweep_dir: Path, rows: Sequence[dict[str, Any]]) -> Figur
                 _draw_case(ax, sweep_dir, mine[j])
             else:
                 ax.axis("off")
-    fig.suptitle("Worst cases per planner, on their workspace maps (path re-planned)", fontsize=9)
+    fig.suptitle("Worst cases per planner, on their workspace maps (stored paths)", fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -16,11 +16,14 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa  # type: ignore[import-untyped]
 import pyarrow.parquet as pq  # type: ignore[import-untyped]
+from numpy.typing import NDArray
 
 from harness.bench.metrics import extra_metrics
 from harness.core.atomic import write_atomic
+from harness.core.polyline import simplify_polyline
 from harness.sweep.runs import SweepError
 from harness.sweep.suite import Suite
 
@@ -30,9 +33,11 @@ __all__ = [
     "check_folder",
     "columns",
     "part_name",
+    "path_of",
     "read_runs",
     "schema",
     "stored_ids",
+    "stored_path",
     "write_all_runs",
     "write_manifest",
     "write_part",
@@ -40,7 +45,12 @@ __all__ = [
 ]
 
 MANIFEST = "sweep.json"
-SWEEP_FORMAT = 1
+#: 2: every run stores its tip path (``path_xy_cm``), which the report draws.
+SWEEP_FORMAT = 2
+#: How closely a stored path follows the planned one [cm]: far below a figure's pixel.
+PATH_TOLERANCE_CM = 0.01
+#: Paths of at most this many samples are stored whole.
+PATH_WHOLE_UP_TO = 256
 
 #: A column: its name, Arrow type and meaning (units in the name).
 Column = tuple[str, pa.DataType, str]
@@ -83,6 +93,12 @@ _COLUMNS: tuple[Column, ...] = (
     ("iterations", pa.int64(), "planner iterations"),
     ("states", pa.int64(), "graph or tree states"),
     ("collision_checks", pa.int64(), "pose validity checks"),
+    (
+        "path_xy_cm",
+        pa.list_(pa.float32()),
+        "the tip path's vertices x0, y0, x1, y1, ...: whole, or within PATH_TOLERANCE_CM of "
+        "the planned path [cm]; empty without a path",
+    ),
     ("run_time_s", pa.float64(), "wall time of the whole run, checks and time law too [s]"),
     ("worker", pa.string(), "Dask worker address"),
     ("host", pa.string(), "host name"),
@@ -123,6 +139,21 @@ VOLATILE = (
 )
 
 
+def stored_path(xy: NDArray[np.float64]) -> list[float]:
+    """A tip path (N, 2) [cm] as its ``path_xy_cm`` cell, x and y interleaved, float32
+    (4 nm at 100 cm): whole up to :data:`PATH_WHOLE_UP_TO` samples (a grid or sampling
+    planner's vertices, nearly all of which a simplification would keep, at its cost), else
+    the vertices that keep it within :data:`PATH_TOLERANCE_CM` (a curve's dense samples)."""
+    xy = np.asarray(xy, dtype=float)
+    kept = xy if len(xy) <= PATH_WHOLE_UP_TO else simplify_polyline(xy, PATH_TOLERANCE_CM)
+    return kept.astype(np.float32).ravel().tolist()
+
+
+def path_of(row: Mapping[str, Any]) -> NDArray[np.float64]:
+    """The stored tip path of a row, shape (M, 2) [cm]; (0, 2) for a run without one."""
+    return np.asarray(row.get("path_xy_cm") or [], dtype=float).reshape(-1, 2)
+
+
 def write_text(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` (UTF-8) whole or not at all."""
     return write_atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
@@ -159,10 +190,7 @@ def check_folder(out: Path, suite: Suite, resume: bool) -> None:
         raise SweepError(
             f"{out}: already holds a sweep; pass --resume to finish it, or give another --out"
         )
-    try:
-        found = json.loads(mpath.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as e:
-        raise SweepError(f"{mpath}: unreadable sweep manifest ({e})") from None
+    found = _read_manifest(out)
     if found.get("suite") != suite.name or found.get("suite_sha256") != suite.digest:
         raise SweepError(
             f"--resume: {out} holds a sweep of suite {found.get('suite')!r} "
@@ -180,11 +208,13 @@ def write_manifest(out: Path, suite: Suite) -> None:
 
 
 def _empty(typ: pa.DataType) -> Any:
-    """What a column of type ``typ`` holds where a row has no value: NaN, 0, False or ""."""
+    """What a column of type ``typ`` holds where a row has no value: NaN, 0, [], False or ""."""
     if pa.types.is_floating(typ):
         return math.nan
     if pa.types.is_integer(typ):
         return 0
+    if pa.types.is_list(typ):
+        return []
     return False if pa.types.is_boolean(typ) else ""
 
 
@@ -220,15 +250,36 @@ def write_part(runs_dir: Path, name: str, rows: Sequence[Mapping[str, Any]]) -> 
     return write_atomic(runs_dir / name, write)
 
 
+def _read_manifest(sweep_dir: Path) -> dict[str, Any]:
+    """The manifest of a sweep folder of this format.
+
+    Raises:
+        SweepError: it is unreadable, or of another format (naming both).
+    """
+    mpath = sweep_dir / MANIFEST
+    try:
+        found: dict[str, Any] = json.loads(mpath.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as e:
+        raise SweepError(f"{mpath}: unreadable sweep manifest ({e})") from None
+    if found.get("format") != SWEEP_FORMAT:
+        raise SweepError(
+            f"{mpath}: format {found.get('format')!r}, and this planar2r reads and writes "
+            f"format {SWEEP_FORMAT} (its runs store their paths); run the sweep again into a "
+            "new --out folder"
+        )
+    return found
+
+
 def read_runs(sweep_dir: str | Path) -> pa.Table:
     """Every stored run of a sweep folder, sorted by ``run_id``; one row per run.
 
     Raises:
-        SweepError: the folder holds no sweep.
+        SweepError: the folder holds no sweep, or one of another format.
     """
     runs_dir = Path(sweep_dir) / "runs"
     if not (Path(sweep_dir) / MANIFEST).is_file():
         raise SweepError(f"{sweep_dir}: holds no sweep (no {MANIFEST})")
+    _read_manifest(Path(sweep_dir))
     parts = sorted(runs_dir.glob("part-*.parquet"))
     stored = schema()
     if not parts:

@@ -15,12 +15,15 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness.cli import main
+from harness.core.polyline import polyline_length
+from harness.core.scenario_file import load_scenario
 from harness.sweep.engine import run_sweep
 from harness.sweep.runs import Limits
-from harness.sweep.storage import VOLATILE, read_runs
+from harness.sweep.storage import VOLATILE, path_of, read_runs
 from tests.conftest import ROOT
 from tests.harness.sweep import sweep_faults
 from tests.harness.sweep.suites import LINE, write_suite
@@ -106,9 +109,15 @@ def test_an_uninterrupted_sweep_stores_one_row_per_run_with_the_reference(refere
             assert abs(r["gap_pct"]) < 1e-4
             assert r["min_clearance_cm"] > 0
             assert r["motion_time_s"] > 0
+            # The stored path is the run's: from the scene's start to its goal, as long.
+            scenario = load_scenario(reference / "scenarios" / f"{r['scenario']}.toml")
+            path = path_of(r)
+            np.testing.assert_allclose(path[[0, -1]], [scenario.start, scenario.goal], atol=1e-5)
+            assert polyline_length(path) == pytest.approx(r["length_cm"], abs=1e-4)
         else:
             assert r["failure_reason"] == "path_rejected"
             assert "leaves the acceptable area" in r["failure_detail"]
+            assert path_of(r).shape == (0, 2)
 
 
 def test_a_worker_killed_mid_sweep_loses_no_run(reference, cluster, tmp_path) -> None:
@@ -190,10 +199,15 @@ def test_runs_that_hang_exhaust_memory_crash_or_raise_are_failed_rows(
 
 
 def test_dask_cli_scheduler_and_two_workers_on_loopback(reference, tmp_path) -> None:
+    """.venv's own `dask scheduler` and `dask worker`, as separate processes started outside
+    the checkout and without PYTHONPATH, import planar2r from its editable install."""
     dask = Path(sys.executable).parent / "dask"
     sched_file = tmp_path / "scheduler.json"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    common = {"cwd": ROOT, "env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    common = {"cwd": outside, "env": env, **quiet}
     procs = [
         subprocess.Popen(
             [str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0",

@@ -6,14 +6,21 @@ import csv
 import json
 import math
 import statistics
+import sys
 
 import numpy as np
 import pytest
 
 from harness.cli import main
 from harness.sweep.generator import generate_scenario
-from harness.sweep.report import reference_check, summarise, wilson_interval, worst_runs
-from harness.sweep.storage import write_part
+from harness.sweep.report import (
+    reference_check,
+    summarise,
+    wilson_interval,
+    worst_cases_figure,
+    worst_runs,
+)
+from harness.sweep.storage import SWEEP_FORMAT, path_of, stored_path, write_part
 from harness.sweep.suite import load_suite
 from tests.harness.sweep.suites import LINE, write_suite
 
@@ -26,6 +33,12 @@ def test_the_wilson_interval_equals_scipys(k, n) -> None:
 
     ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
     assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-9)
+
+
+def _a_path(rng: np.random.Generator) -> np.ndarray:
+    """A tip path of a few bends [cm]."""
+    steps = rng.uniform(-5, 5, size=(rng.integers(2, 8), 2))
+    return np.cumsum(steps, axis=0) + np.array([20.0, 20.0])
 
 
 def _rows(n: int = 60) -> list[dict]:
@@ -47,6 +60,7 @@ def _rows(n: int = 60) -> list[dict]:
                 "failure_reason": "" if ok else str(rng.choice(["timeout", "path_rejected"])),
                 "gap_pct": float(rng.uniform(0, 5)) if ok else float("nan"),
                 "planning_time_s": float(rng.uniform(0.001, 0.1)),
+                "path_xy_cm": stored_path(_a_path(rng)) if ok else [],
             }
         )
     return rows
@@ -101,7 +115,8 @@ def test_the_report_writes_its_table_and_figures(tmp_path, capsys) -> None:
     for i in range(4):
         g = generate_scenario(suite, "open", i, reference=False)
         (sweep / "scenarios" / f"{g.name}.toml").write_text(g.toml, encoding="utf-8")
-    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
+    manifest = json.dumps({"suite": "rep", "format": SWEEP_FORMAT})
+    (sweep / "sweep.json").write_text(manifest, encoding="utf-8")
     rows = _rows()
     write_part(sweep / "runs", "part-0.parquet", rows)
     out = tmp_path / "report"
@@ -115,6 +130,50 @@ def test_the_report_writes_its_table_and_figures(tmp_path, capsys) -> None:
         assert float(table[s.planner]["success_rate"]) == pytest.approx(s.success_rate)
     md = (out / "summary.md").read_text()
     assert "| line |" in md and "| other |" in md and "60 runs" in md
+
+
+def _report_folder(tmp_path, rows) -> object:
+    suite = load_suite(write_suite(tmp_path / "rep.toml", "rep", 3, {"open": 4}, PLANNERS))
+    sweep = tmp_path / "sweep"
+    (sweep / "scenarios").mkdir(parents=True)
+    for i in range(4):
+        g = generate_scenario(suite, "open", i, reference=False)
+        (sweep / "scenarios" / f"{g.name}.toml").write_text(g.toml, encoding="utf-8")
+    (sweep / "sweep.json").write_text(
+        json.dumps({"suite": "rep", "format": SWEEP_FORMAT}), encoding="utf-8"
+    )
+    write_part(sweep / "runs", "part-0.parquet", rows)
+    return sweep
+
+
+def test_the_report_draws_the_stored_paths_and_plans_nothing(tmp_path, monkeypatch) -> None:
+    rows = _rows()
+    sweep = _report_folder(tmp_path, rows)
+    # No planner, no OMPL: the issue's report failed so, as it planned the worst cases again.
+    for name in ("planners", "ompl"):
+        monkeypatch.setitem(sys.modules, name, None)
+    assert main(["report", str(sweep), "--out", str(tmp_path / "report")]) == 0
+    fig = worst_cases_figure(sweep, rows)
+    drawn = [
+        (ax.get_title(), line.get_xydata())
+        for ax in fig.axes
+        for line in ax.get_lines()
+        if len(line.get_xydata()) > 1
+    ]
+    for row in worst_runs(rows):
+        if row["success"]:
+            path = path_of(row)
+            title = f"{row['planner']}: {row['scenario']} seed {row['seed']}"
+            assert any(t.startswith(title) and np.array_equal(xy, path) for t, xy in drawn)
+
+
+def test_a_report_of_a_sweep_of_another_format_is_refused_naming_both(tmp_path, capsys) -> None:
+    sweep = _report_folder(tmp_path, _rows())
+    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep", "format": 1}), encoding="utf-8")
+    code = main(["report", str(sweep), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code != 0 and "format 1" in err and f"format {SWEEP_FORMAT}" in err
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_report_of_a_folder_without_a_sweep_is_refused(tmp_path, capsys) -> None:
@@ -214,7 +273,8 @@ def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, caps
         if i == 2:
             text = text.replace('no_path_reason = "unknown"', 'no_path_reason = "disconnected"')
         (sweep / "scenarios" / f"{g.name}.toml").write_text(text, encoding="utf-8")
-    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep"}), encoding="utf-8")
+    manifest = json.dumps({"suite": "rep", "format": SWEEP_FORMAT})
+    (sweep / "sweep.json").write_text(manifest, encoding="utf-8")
     write_part(sweep / "runs", "part-0.parquet", rows)
     out = tmp_path / "report"
     assert main(["report", str(sweep), "--out", str(out)]) == 0
@@ -239,3 +299,21 @@ def test_the_report_command_writes_and_prints_the_reference_check(tmp_path, caps
         for i in reference_check(rows, reasons={"open_00002": "disconnected"})
     ]
     assert float(table[0]["difference_cm"]) == pytest.approx(0.02)
+
+
+def test_success_against_clutter_draws_the_counts_of_a_small_sweep() -> None:
+    """0 of 3, 10 of 10 and 0 of 12 put a Wilson end a rounding error past the rate itself:
+    matplotlib refuses a negative error bar, and the issue's 12-scene report crashed."""
+    from harness.sweep.report import success_vs_clutter_figure
+
+    counts = [(0, 3), (10, 10), (0, 12), (5, 12)]
+    rows = [
+        {"planner": f"{k} of {n}", "path_exists": True, "clutter": i / n, "success": i < k}
+        for k, n in counts
+        for i in range(n)
+    ]
+    fig = success_vs_clutter_figure(rows, bins=1)  # one bin: each planner's k of n
+    bars = fig.axes[0].containers
+    assert len(bars) == len(counts)
+    for (k, n), bar in zip(counts, bars, strict=True):
+        np.testing.assert_allclose(np.asarray(bar.lines[0].get_ydata(), float), [100 * k / n])

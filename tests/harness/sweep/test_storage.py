@@ -7,12 +7,14 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness.bench.metrics import METRICS
 from harness.sweep.runs import SweepError
 from harness.sweep.storage import (
     MANIFEST,
+    SWEEP_FORMAT,
     check_folder,
     columns,
     read_runs,
@@ -104,6 +106,7 @@ STORED = (
     *(("smoothness_per_cm", "double"), ("motion_time_s", "double")),
     *(("planning_time_s", "double"), ("simplification_time_s", "double")),
     *(("iterations", "int64"), ("states", "int64"), ("collision_checks", "int64")),
+    ("path_xy_cm", "list<item: float>"),
     *(("run_time_s", "double"), ("worker", "string"), ("host", "string")),
     *(("machine", "string"), ("versions", "string"), ("finished_utc", "string")),
 )
@@ -119,3 +122,34 @@ def test_the_columns_are_those_of_every_stored_sweep_and_the_metrics_in_their_or
     sweep_name = {"curvature_sq_integral_per_cm": "smoothness_per_cm"}
     metrics = [sweep_name.get(m.name, m.name) for m in METRICS if m.name != "joint_length_rad"]
     assert quality == [*metrics[:2], "gap_pct", *metrics[2:]]
+
+
+def test_a_stored_path_reads_back_whole_or_within_the_tolerance(tmp_path) -> None:
+    from harness.core.polyline import polyline_length
+    from harness.sweep.storage import PATH_TOLERANCE_CM, PATH_WHOLE_UP_TO, path_of, stored_path
+
+    rng = np.random.default_rng(4)
+    short = np.cumsum(rng.normal(size=(40, 2)), axis=0) + 20.0
+    t = np.linspace(0.0, 2.0, 1001)
+    dense = np.column_stack([10 + 25 * np.cos(t), 5 + 25 * np.sin(t)])
+    assert len(dense) > PATH_WHOLE_UP_TO >= len(short)
+    (tmp_path / "sweep.json").write_text(json.dumps({"format": SWEEP_FORMAT}), encoding="utf-8")
+    rows = [
+        {"run_id": "a", "path_xy_cm": stored_path(short)},
+        {"run_id": "b", "path_xy_cm": stored_path(dense)},
+        {"run_id": "c"},  # a failed run: no path
+    ]
+    write_part(tmp_path / "runs", "part-0.parquet", rows)
+    back = {r["run_id"]: path_of(r) for r in read_runs(tmp_path).to_pylist()}
+    np.testing.assert_array_equal(back["a"], short.astype(np.float32))
+    assert back["c"].shape == (0, 2)
+    kept = back["b"]
+    assert 2 < len(kept) < len(dense) / 10
+    # Each dense sample lies within the tolerance (and float32's rounding) of a stored segment.
+    a, b = kept[:-1], kept[1:]
+    ab = b - a
+    tt = np.clip(((dense[:, None, :] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+    dist = np.linalg.norm(dense[:, None, :] - (a + tt[..., None] * ab), axis=-1).min(axis=1)
+    assert dist.max() <= PATH_TOLERANCE_CM + 1e-5
+    # Chords are shorter than their arcs: by 2 um here, within 0.01 cm.
+    assert polyline_length(kept) == pytest.approx(polyline_length(dense), abs=0.01)
