@@ -20,7 +20,7 @@ import itertools
 import math
 import tomllib
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +39,13 @@ from harness.core.atomic import output_path
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, analyse_workspace
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
+from harness.sweep.stats import (
+    PairedComparison,
+    bootstrap_median_interval,
+    paired_comparisons,
+    per_problem,
+    performance_profile,
+)
 from harness.sweep.storage import path_of, read_runs, write_text
 
 __all__ = [
@@ -87,8 +94,14 @@ class PlannerSummary:
         ci_low: lower end of the 95% Wilson interval of the success rate.
         ci_high: upper end.
         median_gap_pct: median gap to the reference over successful runs [%].
+        gap_ci_low: lower end of the 95% bootstrap interval of that median [%].
+        gap_ci_high: upper end [%].
         median_time_s: median planning time over all runs [s].
         p90_time_s: 90th percentile planning time over all runs [s].
+        median_checks: median pose validity checks per run, over all runs.
+        median_smoothness_per_cm: median integral of squared curvature over length, over
+            successful runs [1/cm].
+        median_motion_time_s: median duration of the timed trajectory, over successful runs [s].
         failures: failure reason -> count, over every run (problems without a path too).
     """
 
@@ -99,8 +112,13 @@ class PlannerSummary:
     ci_low: float
     ci_high: float
     median_gap_pct: float
+    gap_ci_low: float
+    gap_ci_high: float
     median_time_s: float
     p90_time_s: float
+    median_checks: float
+    median_smoothness_per_cm: float
+    median_motion_time_s: float
     failures: dict[str, int]
 
 
@@ -119,6 +137,9 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[PlannerSummary]:
         wins = sum(1 for r in solvable if r["success"])
         low, high = wilson_interval(wins, len(solvable))
         times = [r["planning_time_s"] for r in mine]
+        done = [r for r in mine if r["success"]]
+        gaps = [r["gap_pct"] for r in done]
+        gap_low, gap_high = bootstrap_median_interval(gaps)
         out.append(
             PlannerSummary(
                 planner=name,
@@ -127,9 +148,16 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[PlannerSummary]:
                 success_rate=wins / len(solvable) if solvable else math.nan,
                 ci_low=low,
                 ci_high=high,
-                median_gap_pct=_median([r["gap_pct"] for r in mine if r["success"]]),
+                median_gap_pct=_median(gaps),
+                gap_ci_low=gap_low,
+                gap_ci_high=gap_high,
                 median_time_s=_median(times),
                 p90_time_s=_median(times, 90.0),
+                median_checks=_median([float(r.get("collision_checks", 0)) for r in mine]),
+                median_smoothness_per_cm=_median(
+                    [r.get("smoothness_per_cm", math.nan) for r in done]
+                ),
+                median_motion_time_s=_median([r.get("motion_time_s", math.nan) for r in done]),
                 failures=dict(Counter(r["failure_reason"] for r in mine if not r["success"])),
             )
         )
@@ -178,11 +206,14 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
     buf.write(
         "Success rate over the runs on problems where the reference planner found a path, "
         "with its 95% Wilson interval; gap to the reference over successful runs; planning "
-        "time over every run.\n\n"
+        "time and collision checks over every run; smoothness (integral of squared curvature "
+        "over length) and motion time under the time law over successful runs. The gap's "
+        "interval is a 95% percentile bootstrap of its median.\n\n"
     )
     header = (
-        "planner", "runs", "success", "95% CI", "median gap [%]", "median time [ms]",
-        "p90 time [ms]", "failures",
+        "planner", "runs", "success", "95% CI", "median gap [%]", "gap 95% CI [%]",
+        "median time [ms]", "p90 time [ms]", "checks", "smoothness [1/cm]", "motion [s]",
+        "failures",
     )  # fmt: skip
     table = [
         (
@@ -191,14 +222,88 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
             f"{_fmt(100 * s.success_rate, '.1f')}%",
             f"{_fmt(100 * s.ci_low, '.1f')}-{_fmt(100 * s.ci_high, '.1f')}%",
             _fmt(s.median_gap_pct, ".3f"),
+            f"{_fmt(s.gap_ci_low, '.3f')} to {_fmt(s.gap_ci_high, '.3f')}",
             _fmt(1e3 * s.median_time_s, ".2f"),
             _fmt(1e3 * s.p90_time_s, ".2f"),
+            _fmt(s.median_checks, ",.0f"),
+            _fmt(s.median_smoothness_per_cm, ".4f"),
+            _fmt(s.median_motion_time_s, ".3f"),
             ", ".join(f"{k} {v}" for k, v in sorted(s.failures.items())) or "-",
         )
         for s in summaries
     ]
-    buf.write(_markdown_table(header, "lrrlrrrl", table))
+    buf.write(_markdown_table(header, "lrrlrlrrrrrl", table))
     return buf.getvalue()
+
+
+def pairwise_markdown(comparisons: Sequence[PairedComparison], metric: str = "gap_pct") -> str:
+    """The paired comparisons as a matrix: row planner against column planner, the median
+    of (row - column) over the problems both solved, and which is better where Holm's
+    correction leaves it significant at 5%."""
+    names = list(dict.fromkeys([c.a for c in comparisons] + [c.b for c in comparisons]))
+    cell: dict[tuple[str, str], str] = {}
+    for c in comparisons:
+        for row, col, sign in ((c.a, c.b, 1.0), (c.b, c.a, -1.0)):
+            verdict = "better" if c.better == row else "worse" if c.better == col else "~"
+            cell[row, col] = (
+                f"{_fmt(sign * c.median_difference, '+.3f')} {verdict} "
+                f"(p {_fmt(c.p_holm, '.2g')}, n {c.problems})"
+            )
+    buf = io.StringIO()
+    buf.write(f"# Paired comparisons on {metric}\n\n")
+    buf.write(
+        "Each cell: the row planner against the column planner on the problems (scenes with a "
+        "path) both solved, a randomised planner's value per problem the median over its "
+        "successful seeds. The number is the median of row minus column (lower is better); "
+        "*better* or *worse* where the Wilcoxon signed-rank test, after Holm's correction over "
+        "every pair, gives p < 0.05, else ~. n: the problems compared.\n\n"
+    )
+    table = [(r, *[("-" if r == c else cell.get((r, c), "")) for c in names]) for r in names]
+    buf.write(_markdown_table(["", *names], "l" + "l" * len(names), table))
+    return buf.getvalue()
+
+
+def pairwise_csv(comparisons: Sequence[PairedComparison]) -> str:
+    """The paired comparisons as CSV, a line per pair."""
+    return _records_csv(PairedComparison, comparisons)
+
+
+#: The Dolan-More profiles' costs: (column, label, cost of a row's value).
+PROFILE_COSTS: tuple[tuple[str, str, Callable[[float], float]], ...] = (
+    ("planning_time_s", "planning time", lambda x: max(x, 1e-6)),
+    ("gap_pct", "path length (1 + gap)", lambda x: 1.0 + x / 100.0),
+    ("collision_checks", "collision checks", lambda x: max(x, 1.0)),
+)
+
+
+def dolan_more_figure(rows: Sequence[dict[str, Any]]) -> Figure:
+    """Dolan-More performance profiles on planning time, path length and collision checks:
+    the share of problems on which a planner is within a factor tau of the best planner."""
+    problems = sorted({str(r["scenario"]) for r in rows if r["path_exists"]})
+    names = list(dict.fromkeys(str(r["planner"]) for r in rows))
+    taus = np.logspace(0, 3, 200)
+    fig, axes = plt.subplots(1, len(PROFILE_COSTS), figsize=(13, 4), sharey=True)
+    for ax, (column, label, cost) in zip(axes, PROFILE_COSTS, strict=True):
+        values = per_problem(rows, column)
+        costs = {p: {s: cost(v) for s, v in values.get(p, {}).items()} for p in names}
+        profile = performance_profile(costs, problems, taus)
+        for p in names:
+            ax.step(taus, 100 * profile[p], where="post", label=p, color=planner_colour(p, names))
+        ax.set_xscale("log")
+        ax.set_xlabel(f"tau: within this factor of the best [{label}]")
+        ax.grid(alpha=0.3, which="both")
+        ax.set_ylim(-2, 102)
+    axes[0].set_ylabel("problems (with a path) [%]")
+    axes[-1].legend(fontsize=7, loc="lower right")
+    fig.suptitle("Dolan-More performance profiles (a failure is never within a factor)", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def planner_colour(name: str, names: Sequence[str]) -> Any:
+    """One colour per planner, the same in every figure of a report: its place among the
+    report's planners in a 20-colour table."""
+    return plt.get_cmap("tab20")(names.index(name) % 20)
 
 
 def summary_csv(summaries: Sequence[PlannerSummary]) -> str:
@@ -649,10 +754,16 @@ def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
         check_md,
         write_text(output_path(out_dir, "reference_check.csv"), reference_check_csv(issues)),
     ]
+    comparisons = paired_comparisons(rows, "gap_pct")
+    written += [
+        write_text(output_path(out_dir, "pairwise_gap.md"), pairwise_markdown(comparisons)),
+        write_text(output_path(out_dir, "pairwise_gap.csv"), pairwise_csv(comparisons)),
+    ]
     for fname, fig in (
         ("success_vs_clutter.png", success_vs_clutter_figure(rows)),
         ("gap_boxplot.png", gap_boxplot_figure(rows)),
         ("performance_profile.png", performance_profile_figure(rows)),
+        ("performance_profiles_dolan_more.png", dolan_more_figure(rows)),
         ("worst_cases.png", worst_cases_figure(sweep_dir, rows)),
     ):
         written.append(save_figure(fig, output_path(out_dir, fname)))

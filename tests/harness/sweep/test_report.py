@@ -317,3 +317,45 @@ def test_success_against_clutter_draws_the_counts_of_a_small_sweep() -> None:
     assert len(bars) == len(counts)
     for (k, n), bar in zip(counts, bars, strict=True):
         np.testing.assert_allclose(np.asarray(bar.lines[0].get_ydata(), float), [100 * k / n])
+
+
+def test_the_report_writes_the_paired_comparisons_and_the_dolan_more_profiles(tmp_path) -> None:
+    from harness.sweep.report import dolan_more_figure
+    from harness.sweep.stats import paired_comparisons, per_problem, performance_profile
+
+    rows = _rows()
+    for r in rows:
+        r["collision_checks"] = 100 + r["seed"]
+        r["scenario"] = f"open_{(r['seed'] // 2) % 4:05d}"  # both planners on every scene
+    sweep = _report_folder(tmp_path, rows)
+    out = tmp_path / "report"
+    assert main(["report", str(sweep), "--out", str(out)]) == 0
+    with (out / "pairwise_gap.csv").open() as fh:
+        table = list(csv.DictReader(fh))
+    expected = paired_comparisons(rows)
+    assert [(t["a"], t["b"], int(t["problems"])) for t in table] == [
+        (c.a, c.b, c.problems) for c in expected
+    ]
+    assert [float(t["p_holm"]) for t in table] == [c.p_holm for c in expected]
+    md = (out / "pairwise_gap.md").read_text(encoding="utf-8")
+    assert "| other | - |" in md and "| line |" in md
+    assert all(c.problems > 0 for c in expected)
+    assert (out / "performance_profiles_dolan_more.png").read_bytes()[:4] == b"\x89PNG"
+    with (out / "summary.csv").open() as fh:
+        summary = {r["planner"]: r for r in csv.DictReader(fh)}
+    for s in summarise(rows):
+        assert float(summary[s.planner]["gap_ci_low"]) <= s.median_gap_pct
+        assert s.median_gap_pct <= float(summary[s.planner]["gap_ci_high"])
+        assert float(summary[s.planner]["median_checks"]) == statistics.median(
+            r["collision_checks"] for r in rows if r["planner"] == s.planner
+        )
+    # The checks panel draws each planner's profile over the scenes with a path.
+    fig = dolan_more_figure(rows)
+    problems = sorted({r["scenario"] for r in rows if r["path_exists"]})
+    checks = {p: {s: max(v, 1.0) for s, v in by.items()} for p, by in per_problem(
+        rows, "collision_checks").items()}  # fmt: skip
+    lines = {line.get_label(): line for line in fig.axes[2].get_lines()}
+    for name, line in lines.items():
+        taus = np.asarray(line.get_xdata(), float)
+        want = performance_profile(checks, problems, taus)[name]
+        np.testing.assert_allclose(np.asarray(line.get_ydata(), float), 100 * want)
