@@ -287,13 +287,13 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def _ompl_log(args: argparse.Namespace) -> int:
-    from harness.sweep.ompl_log import export_ompl_logs
+    from harness.sweep.ompl_log import export_ompl_logs, planner_arena_database
 
     written = export_ompl_logs(Path(args.sweep_dir), Path(args.out))
-    print(
-        f"wrote {len(written)} OMPL benchmark logs to {args.out}/ "
-        "(ompl_benchmark_statistics.py turns them into Planner Arena's database)"
-    )
+    print(f"wrote {len(written)} OMPL benchmark logs to {args.out}/")
+    if args.db:
+        db = planner_arena_database(written, args.db)
+        print(f"wrote {db}: OMPL's readBenchmarkLog database, which Planner Arena opens")
     return 0
 
 
@@ -321,6 +321,9 @@ def _add_sweep_parsers(sub: Any) -> None:
     p = sub.add_parser("ompl-log", help="export a sweep folder as OMPL benchmark log files")
     p.add_argument("sweep_dir", help="a folder written by `python -m harness sweep`")
     p.add_argument("--out", default="results/sweep/ompl", help="output folder")
+    p.add_argument(
+        "--db", help="also write the logs' SQLite database for Planner Arena (planner_arena.db)"
+    )
     p.set_defaults(func=_ompl_log)
 
 

@@ -19,11 +19,17 @@ from pathlib import Path
 from typing import Any
 
 from harness.bench.run import FAILURES
-from harness.core.atomic import output_path
+from harness.core.atomic import output_path, write_atomic
 from harness.sweep.runs import SWEEP_FAILURES
 from harness.sweep.storage import read_runs, write_text
 
-__all__ = ["EXPERIMENT_PROPERTIES", "FAILURE_REASONS", "RUN_PROPERTIES", "export_ompl_logs"]
+__all__ = [
+    "EXPERIMENT_PROPERTIES",
+    "FAILURE_REASONS",
+    "RUN_PROPERTIES",
+    "export_ompl_logs",
+    "planner_arena_database",
+]
 
 #: Experiment properties: (OMPL name, SQLite type, sweep column).
 EXPERIMENT_PROPERTIES: tuple[tuple[str, str, str], ...] = (
@@ -174,3 +180,21 @@ def export_ompl_logs(sweep_dir: str | Path, out_dir: str | Path) -> list[Path]:
         text = experiment_log(scenario, srows)
         written.append(write_text(output_path(out, f"{scenario}.log"), text))
     return written
+
+
+def planner_arena_database(logs: Sequence[Path], db: str | Path) -> Path:
+    """The SQLite database Planner Arena opens, made from ``logs`` by OMPL's own converter
+    (``ompl.tools.readBenchmarkLog``), whole or not at all: it appends to an existing file,
+    so it writes a fresh one under a temporary name, then renames it to ``db``."""
+    import contextlib
+    import io
+
+    from ompl import tools as ompl_tools  # type: ignore[import-untyped]
+
+    def convert(tmp: str) -> None:
+        with contextlib.redirect_stdout(io.StringIO()):  # it prints a line per log
+            ompl_tools.readBenchmarkLog(tmp, [str(p) for p in logs], False)
+
+    target = Path(db)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    return write_atomic(target, convert)

@@ -3,8 +3,6 @@ every value comes back out of the SQLite database Planner Arena reads."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import sqlite3
 from pathlib import Path
@@ -17,11 +15,12 @@ from harness.sweep.ompl_log import (
     FAILURE_REASONS,
     RUN_PROPERTIES,
     export_ompl_logs,
+    planner_arena_database,
 )
 from harness.sweep.storage import read_runs
 from tests.harness.sweep.suites import LINE, write_suite
 
-ompl_tools = pytest.importorskip("ompl.tools")
+pytest.importorskip("ompl.tools")
 
 PLANNERS = LINE + 'samples = 51\nseeds = 2\n[planners.shortest]\nkind = "shortest"\n'
 
@@ -46,9 +45,8 @@ def test_ompl_reads_back_every_run_and_value_of_a_real_sweep(sweep, tmp_path) ->
     logs = export_ompl_logs(sweep, tmp_path / "logs")
     rows = read_runs(sweep).to_pylist()
     assert len(logs) == len({r["scenario"] for r in rows}) == 3
-    db = tmp_path / "benchmark.db"
-    with contextlib.redirect_stdout(io.StringIO()):
-        ompl_tools.readBenchmarkLog(str(db), [str(p) for p in logs], False)
+    db = planner_arena_database(logs, tmp_path / "arena" / "planner_arena.db")
+    assert [p.name for p in db.parent.iterdir()] == ["planner_arena.db"]  # no temporary left
     con = sqlite3.connect(db)
     try:
         assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == len(rows) == 3 * 3
@@ -90,3 +88,18 @@ def test_ompl_reads_back_every_run_and_value_of_a_real_sweep(sweep, tmp_path) ->
         assert tuple(v for (v,) in enum) == FAILURE_REASONS
     finally:
         con.close()
+
+
+def test_the_command_writes_the_logs_and_planner_arenas_database(sweep, tmp_path, capsys) -> None:
+    from harness.cli import main
+
+    db = tmp_path / "arena.db"
+    assert main(["ompl-log", str(sweep), "--out", str(tmp_path / "logs"), "--db", str(db)]) == 0
+    out = capsys.readouterr().out
+    assert f"wrote {db}" in out and "Planner Arena" in out
+    con = sqlite3.connect(db)
+    try:
+        runs = con.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    finally:
+        con.close()
+    assert runs == len(read_runs(sweep).to_pylist())
