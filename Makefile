@@ -9,7 +9,7 @@ EDITABLE := $(VENV)/.editable
 # toolchain builds the firmware and simavr runs it; Xvfb gives the viewer test a display.
 DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
 	gcc libc6-dev pkg-config gcc-avr binutils-avr avr-libc arduino-core-avr simavr libsimavr-dev \
-	libelf-dev xvfb xauth avrdude
+	libelf-dev xvfb xauth avrdude chromium-headless-shell
 
 # The paper's trajectories: make benchmark runs the firmware twin on these (each takes its
 # motion time in the simulator); make twin runs it on every planner's trajectory.
@@ -52,7 +52,8 @@ benchmark: firmware  ## plan and replay every case: Table 3, the planner table, 
 	MPLBACKEND=Agg $(BIN)/python -m harness planners --out results --quiet --jobs 2
 	rm -rf results/sweeps/default
 	$(BIN)/python -m harness sweep suites/default.toml --out results/sweeps/default --quiet
-	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/default --out results/sweep
+	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/default --out results/sweep \
+		--screenshots
 	$(BIN)/python -m harness ompl-log results/sweeps/default --out results/sweeps/default/ompl \
 		--db results/sweep/planner_arena.db
 	$(BIN)/python -m hw.stress --out results/hw_stress.md

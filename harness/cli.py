@@ -278,7 +278,7 @@ def _sweep(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from harness.sweep.report import write_report
 
-    report = write_report(Path(args.sweep_dir), Path(args.out))
+    report = write_report(Path(args.sweep_dir), Path(args.out), screenshots=args.screenshots)
     print(f"wrote {len(report.written)} files to {args.out}/")
     if report.reference_runs is not None:
         print(report.reference_runs.line())
@@ -316,6 +316,11 @@ def _add_sweep_parsers(sub: Any) -> None:
     p = sub.add_parser("report", help="summary table and figures of a sweep folder")
     p.add_argument("sweep_dir", help="a folder written by `python -m harness sweep`")
     p.add_argument("--out", default="results/sweep", help="output folder (results/sweep)")
+    p.add_argument(
+        "--screenshots",
+        action="store_true",
+        help="also picture the HTML report's front page and one scene in headless Chromium",
+    )
     p.set_defaults(func=_report)
 
     p = sub.add_parser("ompl-log", help="export a sweep folder as OMPL benchmark log files")

@@ -35,10 +35,11 @@ from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from harness.core.atomic import output_path
+from harness.core.atomic import output_path, write_atomic
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, analyse_workspace
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
+from harness.sweep.html import PALETTE, html_report
 from harness.sweep.stats import (
     PairedComparison,
     bootstrap_median_interval,
@@ -236,10 +237,11 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
     return buf.getvalue()
 
 
-def pairwise_markdown(comparisons: Sequence[PairedComparison], metric: str = "gap_pct") -> str:
-    """The paired comparisons as a matrix: row planner against column planner, the median
-    of (row - column) over the problems both solved, and which is better where Holm's
-    correction leaves it significant at 5%."""
+def pairwise_cells(
+    comparisons: Sequence[PairedComparison],
+) -> tuple[list[str], dict[tuple[str, str], str]]:
+    """The paired comparisons as a matrix: the planners, and (row, column) -> the median of
+    (row - column) over the problems both solved, and *better*, *worse* or ~ (Holm, 5%)."""
     names = list(dict.fromkeys([c.a for c in comparisons] + [c.b for c in comparisons]))
     cell: dict[tuple[str, str], str] = {}
     for c in comparisons:
@@ -249,6 +251,12 @@ def pairwise_markdown(comparisons: Sequence[PairedComparison], metric: str = "ga
                 f"{_fmt(sign * c.median_difference, '+.3f')} {verdict} "
                 f"(p {_fmt(c.p_holm, '.2g')}, n {c.problems})"
             )
+    return names, cell
+
+
+def pairwise_markdown(comparisons: Sequence[PairedComparison], metric: str = "gap_pct") -> str:
+    """The paired comparisons as a Markdown matrix (see :func:`pairwise_cells`)."""
+    names, cell = pairwise_cells(comparisons)
     buf = io.StringIO()
     buf.write(f"# Paired comparisons on {metric}\n\n")
     buf.write(
@@ -300,10 +308,11 @@ def dolan_more_figure(rows: Sequence[dict[str, Any]]) -> Figure:
     return fig
 
 
-def planner_colour(name: str, names: Sequence[str]) -> Any:
-    """One colour per planner, the same in every figure of a report: its place among the
-    report's planners in a 20-colour table."""
-    return plt.get_cmap("tab20")(names.index(name) % 20)
+def planner_colour(name: str, names: Sequence[str]) -> str:
+    """One colour per planner, the same in every figure and page of a report: its place
+    among the report's planners (in the order they first appear) in the HTML report's
+    palette."""
+    return PALETTE[names.index(name) % len(PALETTE)]
 
 
 def summary_csv(summaries: Sequence[PlannerSummary]) -> str:
@@ -319,6 +328,7 @@ def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> 
     fig, ax = plt.subplots(figsize=(7, 4))
     if clutter.size:
         edges = np.unique(np.quantile(clutter, np.linspace(0, 1, bins + 1)))
+        every = list(dict.fromkeys(str(r["planner"]) for r in rows))
         for name in dict.fromkeys(r["planner"] for r in solvable):
             xs, ys, lo, hi = [], [], [], []
             for a, b in itertools.pairwise(edges):
@@ -336,7 +346,10 @@ def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> 
                 # Rounding can put an end of the interval a hair inside the rate itself.
                 lo.append(max(ys[-1] - 100 * low, 0.0))
                 hi.append(max(100 * high - ys[-1], 0.0))
-            ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name)
+            ax.errorbar(
+                xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name,
+                color=planner_colour(name, every),
+            )  # fmt: skip
     ax.set_xlabel("clutter: obstacle area / reachable area [%]")
     ax.set_ylabel("success rate [%] (problems with a path)")
     ax.set_ylim(-5, 105)
@@ -359,7 +372,10 @@ def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
         for n in names
     ]
     fig, ax = plt.subplots(figsize=(7, 4))
-    ax.boxplot([d if d else [math.nan] for d in data], showfliers=True)
+    boxes = ax.boxplot([d if d else [math.nan] for d in data], showfliers=True, patch_artist=True)
+    for box, n in zip(boxes["boxes"], names, strict=True):
+        box.set_facecolor(planner_colour(n, names))
+        box.set_alpha(0.6)
     ax.set_xticks(
         range(1, len(names) + 1), [f"{n}\n(n={len(d)})" for n, d in zip(names, data, strict=True)]
     )
@@ -373,7 +389,8 @@ def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
 def performance_profile_figure(rows: Sequence[dict[str, Any]]) -> Figure:
     """Share of problems solved within a planning time, per planner (a performance profile)."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    for name in dict.fromkeys(r["planner"] for r in rows):
+    every = list(dict.fromkeys(str(r["planner"]) for r in rows))
+    for name in every:
         mine = [r for r in rows if r["planner"] == name and r["path_exists"]]
         t = np.sort([r["planning_time_s"] for r in mine if r["success"]])
         if not mine:
@@ -384,6 +401,7 @@ def performance_profile_figure(rows: Sequence[dict[str, Any]]) -> Figure:
             np.concatenate([[0.0], share]),
             where="post",
             label=name,
+            color=planner_colour(name, every),
         )
     ax.set_xscale("log")
     ax.set_xlabel("planning time [s]")
@@ -728,11 +746,15 @@ class SweepReport:
         return reference_check_line(self.reference_issues, self.reference_check)
 
 
-def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
-    """Write the summary table, the reference check and the figures of a sweep to ``out_dir``.
+def write_report(sweep_dir: Path, out_dir: Path, *, screenshots: bool = False) -> SweepReport:
+    """Write the summary table, the reference check, the figures and ``index.html`` of a
+    sweep to ``out_dir``; with ``screenshots``, also headless Chromium's pictures of the HTML
+    report's front page and of the scene of the first worst run (``report_front.png``,
+    ``report_scene.png``).
 
     Raises:
         SweepError: ``sweep_dir`` holds no sweep.
+        BrowserError: ``screenshots`` without a headless Chromium.
     """
     rows = read_runs(sweep_dir).to_pylist()
     summaries = summarise(rows)
@@ -759,12 +781,52 @@ def write_report(sweep_dir: Path, out_dir: Path) -> SweepReport:
         write_text(output_path(out_dir, "pairwise_gap.md"), pairwise_markdown(comparisons)),
         write_text(output_path(out_dir, "pairwise_gap.csv"), pairwise_csv(comparisons)),
     ]
-    for fname, fig in (
-        ("success_vs_clutter.png", success_vs_clutter_figure(rows)),
-        ("gap_boxplot.png", gap_boxplot_figure(rows)),
-        ("performance_profile.png", performance_profile_figure(rows)),
-        ("performance_profiles_dolan_more.png", dolan_more_figure(rows)),
-        ("worst_cases.png", worst_cases_figure(sweep_dir, rows)),
+    figures = []
+    for fname, caption, fig in (
+        (
+            "success_vs_clutter.png",
+            "Success against clutter, 95% Wilson intervals",
+            success_vs_clutter_figure(rows),
+        ),
+        ("gap_boxplot.png", "Gap to the reference, successful runs", gap_boxplot_figure(rows)),
+        (
+            "performance_profile.png",
+            "Share of problems solved within a planning time",
+            performance_profile_figure(rows),
+        ),
+        (
+            "performance_profiles_dolan_more.png",
+            "Dolan-More performance profiles: time, length, checks",
+            dolan_more_figure(rows),
+        ),
+        (
+            "worst_cases.png",
+            "Each planner's worst runs, stored paths",
+            worst_cases_figure(sweep_dir, rows),
+        ),
     ):
         written.append(save_figure(fig, output_path(out_dir, fname)))
+        figures.append((caption, written[-1].read_bytes()))
+    names, cells = pairwise_cells(comparisons)
+    page = html_report(
+        sweep_dir,
+        rows,
+        title=f"Sweep {name}",
+        summarise=summarise,
+        pairwise=(names, cells),
+        figures=figures,
+    )
+    index = write_text(output_path(out_dir, "index.html"), page)
+    written.append(index)
+    if screenshots and rows:
+        from harness.sweep.browser import load_page
+
+        worst = worst_runs(rows)
+        scene = str((worst or rows)[0]["scenario"])
+        for fname, fragment in (("report_front.png", ""), ("report_scene.png", f"scene-{scene}")):
+
+            def shoot(tmp: str, at: str = fragment) -> None:
+                load_page(index, fragment=at, screenshot=Path(tmp))
+
+            written.append(write_atomic(output_path(out_dir, fname), shoot))
     return SweepReport(written, issues, check_md, ref_runs)
