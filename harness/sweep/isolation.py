@@ -11,6 +11,7 @@ on with the rest of the batch in a fresh child.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import pickle
@@ -238,6 +239,15 @@ def _ending_columns(end: Ending, job: Job, memory_mb: int) -> dict[str, Any]:
     }
 
 
+def _optimiser(row: Mapping[str, Any]) -> str:
+    """The ``optimizer`` of a row's planner table, or ""."""
+    try:
+        options = json.loads(str(row.get("planner_options") or "{}"))
+    except json.JSONDecodeError:
+        return ""
+    return str(options.get("optimizer", "")) if isinstance(options, dict) else ""
+
+
 def run_batch(
     specs: Sequence[RunSpec],
     texts: Mapping[str, str],
@@ -265,6 +275,7 @@ def run_batch(
         One row per run, in the order of ``specs``.
     """
     from planners import known_kinds
+    from planners.optimised import load_optimiser
     from planners.warmup import warm_kernels
 
     # Import every planner module here, once per worker: the children inherit them, and
@@ -274,6 +285,9 @@ def run_batch(
     # Compile (or load) the batch's numba kernels here, before any run's budget starts: the
     # children inherit them, and a warm worker pays nothing for the next batch.
     warm_kernels({rows[job.position]["planner_kind"] for job in jobs})
+    # Likewise the metaheuristics' libraries (mealpy: 3 s to import, once per worker).
+    for optimiser in {_optimiser(rows[job.position]) for job in jobs}:
+        load_optimiser(optimiser)
     by_position = {job.position: job for job in jobs}
     for end in supervise(run_fn, jobs, limits.memory_mb):
         rows[end.position].update(_ending_columns(end, by_position[end.position], limits.memory_mb))

@@ -15,7 +15,12 @@ from typing import TYPE_CHECKING
 from planners.registry import lazy_exports
 
 if TYPE_CHECKING:
-    from planners.optimised._optimise import METAHEURISTICS, OPTIMIZER_SOURCES, OPTIMIZERS
+    from planners.optimised._optimise import (
+        METAHEURISTICS,
+        OPTIMIZER_SOURCES,
+        OPTIMIZERS,
+        load_optimiser,
+    )
     from planners.optimised._planner import OptimisedCurvePlanner, shortest_reference
     from planners.optimised.bezier_opt import bezier_planner
     from planners.optimised.nurbs_opt import nurbs_planner
@@ -26,6 +31,7 @@ __all__ = [
     "OPTIMIZER_SOURCES",
     "OptimisedCurvePlanner",
     "bezier_planner",
+    "load_optimiser",
     "nurbs_planner",
     "shortest_reference",
 ]
@@ -39,6 +45,7 @@ __getattr__ = lazy_exports(
         "OPTIMIZERS": _OPTIMISE,
         "OPTIMIZER_SOURCES": _OPTIMISE,
         "OptimisedCurvePlanner": _PLANNER,
+        "load_optimiser": _OPTIMISE,
         "shortest_reference": _PLANNER,
         "bezier_planner": "planners.optimised.bezier_opt",
         "nurbs_planner": "planners.optimised.nurbs_opt",

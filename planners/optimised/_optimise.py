@@ -337,6 +337,13 @@ class _PenaltyObjective:
         return self.evaluations >= evaluations or time.perf_counter() - self.t0 >= budget_s
 
 
+def load_optimiser(name: str) -> None:
+    """Import the library of optimiser ``name`` now: mealpy takes about 3 s to import, which
+    must not fall inside a run's budget, nor be paid again by every process forked after it."""
+    if name in METAHEURISTICS:
+        importlib.import_module(METAHEURISTICS[name][0])
+
+
 @dataclass(frozen=True)
 class _Budget:
     """The limits every metaheuristic stops on, checked after each epoch."""

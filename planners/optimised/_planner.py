@@ -34,6 +34,7 @@ from planners.optimised._optimise import (
     WEIGHT_BOUNDS,
     CurveProblem,
     OptimiserRun,
+    load_optimiser,
     run_metaheuristic,
     run_slsqp,
 )
@@ -139,6 +140,7 @@ class OptimisedCurvePlanner(Planner):
                 "build it with the planner module's factory"
             )
         self.optimizer = optimizer
+        load_optimiser(optimizer)  # here, before any budget starts
         self.epochs = epochs
         self.evaluations = evaluations
         self.population = population

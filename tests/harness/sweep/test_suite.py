@@ -95,11 +95,27 @@ def test_the_shipped_suites_pass_the_whole_check() -> None:
         assert suite.planners["astar"]["budget_checks"] == 1_000_000
 
 
-def test_the_shipped_suites_hold_a_few_hundred_and_over_a_thousand_scenarios() -> None:
+def test_the_default_suite_holds_every_family_of_scenes_and_of_planners() -> None:
     default = load_suite(ROOT / "suites" / "default.toml")
     large = load_suite(ROOT / "suites" / "large.toml")
-    assert 200 <= default.total < 1000 <= large.total
-    assert {f for f, _ in large.counts} == set(FAMILIES)
+    assert {f for f, _ in default.counts} == {f for f, _ in large.counts} == set(FAMILIES)
+    assert large.total >= 1000 and default.total >= 5 * len(FAMILIES)
+    tables = list(default.planners.values())
+    kinds = {t["kind"] for t in tables}
+    assert {"line", "shortest", "astar", "theta_star", "astar_joint", "ompl"} <= kinds
+    assert {"bezier_opt", "nurbs_opt"} <= kinds
+    ompl = [t for t in tables if t["kind"] == "ompl"]
+    assert {("rrt_connect", "tip"), ("rrt_star", "tip"), ("bit_star", "tip")} <= {
+        (t["planner"], t["space"]) for t in ompl
+    }
+    assert any(t["space"] == "joint" for t in ompl)
+    curves = [t for t in tables if t["kind"] in ("bezier_opt", "nurbs_opt")]
+    assert {t.get("optimizer", "slsqp") for t in curves} - {"slsqp"}  # a metaheuristic too
+    # Randomised planners run 3 seeds; every search stops on a work budget.
+    for t in ompl + [t for t in curves if t.get("optimizer", "slsqp") != "slsqp"]:
+        assert t["seeds"] >= 3
+    for t in ompl + [t for t in tables if t["kind"] in ("shortest", "astar", "theta_star")]:
+        assert t["budget_checks"] > 0
 
 
 @pytest.mark.parametrize(
