@@ -308,3 +308,26 @@ def test_no_reference_path_is_no_path_of_this_planner(edited_case, shortest_xy) 
         planner.solve(scenario, budget_s=5.0, seed=0)
     assert err.value.planner == "opt" and err.value.reason == "disconnected"
     assert planner.curve is None  # nothing of the earlier run is left to report
+
+
+def test_a_metaheuristic_planner_loads_its_library_when_built_before_any_budget() -> None:
+    """mealpy takes seconds to import: building the planner imports it, so a solve's
+    budget does not pay for it (the sweep's PSO runs did, in every forked batch)."""
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT, SCENARIOS
+
+    script = (
+        "import sys\n"
+        "from harness.core.scenario_file import load_scenario\n"
+        "from planners import build_planner\n"
+        f"scenario = load_scenario({str(SCENARIOS / 'case1.toml')!r})\n"
+        "before = 'mealpy' in sys.modules\n"
+        "build_planner(scenario, 'bezier_pso')\n"
+        "print(before, 'mealpy' in sys.modules)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["False", "True"]
