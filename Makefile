@@ -82,8 +82,9 @@ sweep: $(EDITABLE)  ## the large generated suite on Dask (resumes if cut), repor
 # the simulated boards' tests (tests/hw/conftest.py) run one at a time on one worker, and the
 # other workers, which take the rest, yield the CPU to it (tests/conftest.py). The 15 slowest
 # tests are listed at the end. Three workers on two cores: the simulated boards' worker mostly
-# waits on the simulator's clock, so two CPU-bound workers share what it leaves (measured on
-# one commit, idle 2-core machine: 228 s with 3 workers, 251 s with 2).
+# waits on the simulator's clock, so two CPU-bound workers share what it leaves. In a clean
+# clone on this 2-core machine (2026-12-17): 1,089 tests in 283 s, the whole target 6 min 49 s
+# with the .venv's set-up.
 TEST_WORKERS ?= 3
 
 test: firmware  ## lint, type-check and run the test suite on parallel workers; the slowest last

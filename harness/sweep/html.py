@@ -31,10 +31,13 @@ from harness.sweep.storage import path_of
 
 __all__ = ["PALETTE", "html_report", "scene_svg"]
 
-#: One colour per planner, by its place among the report's planners (Tableau 10, twice).
+#: One colour per planner, by its place among the report's planners: matplotlib's tab20,
+#: its ten dark colours first, then their light ones, so that up to 20 planners never share one.
 PALETTE = (
     "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
     "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
+    "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
+    "#c49c94", "#f7b6d2", "#c7c7c7", "#dbdb8d", "#9edae5",
 )  # fmt: skip
 
 _STYLE = """

@@ -276,11 +276,11 @@ def pairwise_csv(comparisons: Sequence[PairedComparison]) -> str:
     return _records_csv(PairedComparison, comparisons)
 
 
-#: The Dolan-More profiles' costs: (column, label, cost of a row's value).
-PROFILE_COSTS: tuple[tuple[str, str, Callable[[float], float]], ...] = (
-    ("planning_time_s", "planning time", lambda x: max(x, 1e-6)),
-    ("gap_pct", "path length (1 + gap)", lambda x: 1.0 + x / 100.0),
-    ("collision_checks", "collision checks", lambda x: max(x, 1.0)),
+#: The Dolan-More profiles' costs: (column, label, cost of a row's value, largest tau shown).
+PROFILE_COSTS: tuple[tuple[str, str, Callable[[float], float], float], ...] = (
+    ("planning_time_s", "planning time", lambda x: max(x, 1e-6), 1e3),
+    ("gap_pct", "path length (1 + gap)", lambda x: 1.0 + x / 100.0, 1.3),
+    ("collision_checks", "collision checks", lambda x: max(x, 1.0), 1e3),
 )
 
 
@@ -289,15 +289,16 @@ def dolan_more_figure(rows: Sequence[dict[str, Any]]) -> Figure:
     the share of problems on which a planner is within a factor tau of the best planner."""
     problems = sorted({str(r["scenario"]) for r in rows if r["path_exists"]})
     names = list(dict.fromkeys(str(r["planner"]) for r in rows))
-    taus = np.logspace(0, 3, 200)
     fig, axes = plt.subplots(1, len(PROFILE_COSTS), figsize=(13, 4), sharey=True)
-    for ax, (column, label, cost) in zip(axes, PROFILE_COSTS, strict=True):
+    for ax, (column, label, cost, top) in zip(axes, PROFILE_COSTS, strict=True):
+        taus = np.geomspace(1.0, top, 300)
         values = per_problem(rows, column)
         costs = {p: {s: cost(v) for s, v in values.get(p, {}).items()} for p in names}
         profile = performance_profile(costs, problems, taus)
         for p in names:
             ax.step(taus, 100 * profile[p], where="post", label=p, color=planner_colour(p, names))
-        ax.set_xscale("log")
+        if top > 10:
+            ax.set_xscale("log")
         ax.set_xlabel(f"tau: within this factor of the best [{label}]")
         ax.grid(alpha=0.3, which="both")
         ax.set_ylim(-2, 102)

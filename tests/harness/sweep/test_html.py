@@ -160,3 +160,22 @@ def test_the_screenshots_of_the_front_page_and_a_scene_are_written(report) -> No
             assert image.size == (1280, 1000)
             # Not blank: a page drawn, with text and a map.
             assert len(image.convert("L").getcolors(maxcolors=1 << 16) or range(99)) > 10
+
+
+def test_a_planner_has_one_colour_in_the_figures_and_the_pages_and_twenty_never_share(
+    report,
+) -> None:
+    from matplotlib.colors import to_hex
+
+    from harness.sweep.html import PALETTE
+    from harness.sweep.report import dolan_more_figure, planner_colour
+
+    _, rows, out = report
+    assert len(set(PALETTE)) == len(PALETTE) == 20
+    names = list(dict.fromkeys(r["planner"] for r in rows))
+    page = (out / "index.html").read_text(encoding="utf-8")
+    fig = dolan_more_figure(rows)
+    for line in fig.axes[0].get_lines():
+        name = line.get_label()
+        assert to_hex(line.get_color()) == planner_colour(name, names)
+        assert f"<span style='color:{planner_colour(name, names)}'>&#9632; {name}</span>" in page
