@@ -264,8 +264,8 @@ def _read_manifest(sweep_dir: Path) -> dict[str, Any]:
     if found.get("format") != SWEEP_FORMAT:
         raise SweepError(
             f"{mpath}: format {found.get('format')!r}, and this planar2r reads and writes "
-            f"format {SWEEP_FORMAT} (its runs store their paths); run the sweep again into a "
-            "new --out folder"
+            f"format {SWEEP_FORMAT} (its runs store their paths); remove {sweep_dir} or give "
+            "another --out folder, and run the sweep again"
         )
     return found
 

@@ -89,6 +89,11 @@ def test_only_a_new_or_empty_folder_or_a_resume_of_the_same_suite_is_accepted(tm
         check_folder(out, _suite("other"), resume=True)
     with pytest.raises(SweepError, match="holds a sweep of suite 's'"):
         check_folder(out, _suite(digest="cd" * 32), resume=True)
+    # A sweep of the earlier format (no stored paths) is not resumed into this one.
+    manifest = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
+    (out / MANIFEST).write_text(json.dumps({**manifest, "format": 1}), encoding="utf-8")
+    with pytest.raises(SweepError, match=rf"format 1, .* format {SWEEP_FORMAT} .*remove"):
+        check_folder(out, _suite(), resume=True)
 
 
 #: The columns of every sweep stored so far, in order, with their Arrow types.
