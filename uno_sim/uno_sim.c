@@ -412,11 +412,11 @@ static avr_cycle_count_t poll_tick(avr_t *a, avr_cycle_count_t when, void *param
     return when + POLL_CYCLES;
 }
 
-/* Set up what every reset undoes: the poll tick, and simavr's default of polling a
- * level-triggered external interrupt's pin on every cycle while it reads low. The firmware
- * triggers INT0 on the rising edge and leaves INT1 off, so that polling never raises
- * anything, yet in simavr 1.6 it runs for both pins from reset on (the e-stop input reads low
- * while released) and took a quarter of the simulator's time. */
+/* Set up what every reset undoes: the poll tick, and simavr's "strict level triggering" (on
+ * after every reset), which polls an external interrupt's pin on every cycle while it reads
+ * low. The firmware triggers INT0 on the rising edge and leaves INT1 off, so that polling
+ * never raises anything; yet here it ran while the released e-stop input read low, and took
+ * a quarter of the simulator's time (perf: simavr's cycle timers calling avr_ioctl). */
 static void after_reset(void)
 {
     avr_extint_set_strict_lvl_trig(avr, 0, 0);
