@@ -7,7 +7,7 @@ inline SVG drawn from the scenario file and the paths the sweep stored, each sce
 inline too (shown, and as a download), and the tables sort by a click on a column's header
 (or by ``#summary?sort=COLUMN``) with a few lines of inline script.
 
-- *summary*: the sweep's ranking (:func:`harness.sweep.report.summarise`), the paired
+- *summary*: the sweep's ranking (:func:`harness.sweep.report.summary_cells`), the paired
   comparisons, the figures, and the families;
 - a page per family: its ranking and its scenes, each with its reference length and each
   planner's outcome;
@@ -67,7 +67,8 @@ function show() {
   window.scrollTo(0, 0);
 }
 function key(td) {
-  var v = td.getAttribute("data-v"), t = v === null ? td.textContent : v, x = parseFloat(t);
+  var v = td.getAttribute("data-v"), t = v === null ? td.textContent : v;
+  var x = parseFloat(t.replace(/,/g, ""));
   return isNaN(x) ? t : x;
 }
 function sortBy(th, toggle) {
@@ -118,34 +119,6 @@ def _table(
         "<tr>" + "".join(f"<td>{c if raw else _e(c)}</td>" for c in row) + "</tr>" for row in rows
     )
     return f'<table class="sortable"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
-
-
-def _summary_table(summaries: Sequence[Any]) -> str:
-    header = (
-        "planner", "runs", "success [%]", "95% CI [%]", "median gap [%]", "gap 95% CI [%]",
-        "median time [ms]", "p90 time [ms]", "checks", "smoothness [1/cm]", "motion [s]",
-    )  # fmt: skip
-    keys = (
-        "planner", "runs", "success", "success_ci", "gap", "gap_ci", "time", "p90", "checks",
-        "smoothness", "motion",
-    )  # fmt: skip
-    rows = [
-        (
-            _e(s.planner),
-            s.runs,
-            _num(100 * s.success_rate, ".1f"),
-            f"{_num(100 * s.ci_low, '.1f')} to {_num(100 * s.ci_high, '.1f')}",
-            _num(s.median_gap_pct, ".3f"),
-            f"{_num(s.gap_ci_low, '.3f')} to {_num(s.gap_ci_high, '.3f')}",
-            _num(1e3 * s.median_time_s, ".2f"),
-            _num(1e3 * s.p90_time_s, ".2f"),
-            _num(s.median_checks, ".0f"),
-            _num(s.median_smoothness_per_cm, ".4f"),
-            _num(s.median_motion_time_s, ".3f"),
-        )
-        for s in summaries
-    ]
-    return _table(header, rows, keys=keys, raw=True)
 
 
 def scene_svg(
@@ -210,12 +183,13 @@ def html_report(
     rows: Sequence[dict[str, Any]],
     *,
     title: str,
-    summarise: Callable[[Sequence[dict[str, Any]]], Sequence[Any]],
+    ranking: Callable[[Sequence[dict[str, Any]]], tuple[Sequence[str], Sequence[Sequence[str]]]],
     pairwise: tuple[Sequence[str], Mapping[tuple[str, str], str]],
     figures: Sequence[tuple[str, bytes]],
 ) -> str:
     """The report's HTML: ``rows`` (the sweep's), its scenario files under
-    ``sweep_dir/scenarios``, ``summarise`` (a summary per planner), ``pairwise`` (the paired
+    ``sweep_dir/scenarios``, ``ranking`` (the summary's columns and formatted rows of some
+    rows, :func:`harness.sweep.report.summary_cells`), ``pairwise`` (the paired
     comparisons' planners and (row, column) cells) and ``figures`` ((caption, PNG bytes),
     inline)."""
     names = list(dict.fromkeys(str(r["planner"]) for r in rows))
@@ -251,7 +225,7 @@ def html_report(
         "<p>Success over the problems where the reference found a path (95% Wilson "
         "interval); the gap to the reference over successful runs (95% bootstrap interval "
         "of the median); planning time and checks over every run.</p>",
-        _summary_table(summarise(rows)),
+        _table(*ranking(rows)),
         "<h2>Paired comparisons of the gap</h2>",
         "<p>Row against column on the problems both solved: the median of row minus column "
         "[%] (lower is better), <em>better</em> or <em>worse</em> where the Wilcoxon "
@@ -290,7 +264,7 @@ def html_report(
         out += [
             f"<section class='page' id='family-{_e(f)}'><h1>Family {_e(f)}</h1>",
             f"<p>{len(mine):,} runs on {len(fscenes)} scenes.</p>",
-            _summary_table(summarise(mine)),
+            _table(*ranking(mine)),
             "<h2>Scenes</h2><p>Each planner's gap to the reference [%] per seed, or why it "
             "failed.</p>",
             _table(header, table, keys=keys, raw=True),

@@ -211,15 +211,25 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
         "over length) and motion time under the time law over successful runs. The gap's "
         "interval is a 95% percentile bootstrap of its median.\n\n"
     )
-    header = (
+    header, table = summary_cells(summaries)
+    buf.write(_markdown_table(header, "lrrlrlrrrrrl", table))
+    return buf.getvalue()
+
+
+def summary_cells(
+    summaries: Sequence[PlannerSummary],
+) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """The summary's column names and its rows, formatted: the one table of the Markdown
+    summary and of the HTML report's rankings."""
+    header: tuple[str, ...] = (
         "planner", "runs", "success", "95% CI", "median gap [%]", "gap 95% CI [%]",
         "median time [ms]", "p90 time [ms]", "checks", "smoothness [1/cm]", "motion [s]",
         "failures",
     )  # fmt: skip
-    table = [
+    table: list[tuple[str, ...]] = [
         (
             s.planner,
-            s.runs,
+            str(s.runs),
             f"{_fmt(100 * s.success_rate, '.1f')}%",
             f"{_fmt(100 * s.ci_low, '.1f')}-{_fmt(100 * s.ci_high, '.1f')}%",
             _fmt(s.median_gap_pct, ".3f"),
@@ -233,8 +243,7 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
         )
         for s in summaries
     ]
-    buf.write(_markdown_table(header, "lrrlrlrrrrrl", table))
-    return buf.getvalue()
+    return header, table
 
 
 def pairwise_cells(
@@ -813,7 +822,7 @@ def write_report(sweep_dir: Path, out_dir: Path, *, screenshots: bool = False) -
         sweep_dir,
         rows,
         title=f"Sweep {name}",
-        summarise=summarise,
+        ranking=lambda some: summary_cells(summarise(some)),
         pairwise=(names, cells),
         figures=figures,
     )
