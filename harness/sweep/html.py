@@ -275,9 +275,7 @@ def html_report(
         text = toml_path.read_text(encoding="utf-8")
         scenario = load_scenario(toml_path)
         srows = by_scene[sc]
-        paths = {
-            f"{r['planner']} seed {r['seed']}": path_of(r) for r in srows if len(path_of(r)) > 1
-        }
+        paths = {f"{r['planner']} seed {r['seed']}": xy for r in srows if len(xy := path_of(r)) > 1}
         svg = scene_svg(scenario, paths, lambda label: colour(label.split(" seed ")[0]))
         legend = "".join(f"<span style='color:{colour(p)}'>&#9632; {_e(p)}</span> " for p in names)
         header = [
