@@ -27,26 +27,53 @@ def specialisations():
     return out
 """
 
-# Warm up for one planner, then plan with it: print what the plan compiled on top.
+# For each (scenario, planner, budget) argument triple: fork a child of this process, which has
+# imported every planner module and compiled nothing, warm up for that one planner, then plan
+# with it; print, per triple, what the plan compiled on top of the warm-up.
 _PLAN_AFTER_WARM_UP = (
-    "import json, sys\n"
+    "import json, os, sys\n"
     + _SPECIALISATIONS
     + """
+import importlib
 from harness.core.scenario_file import load_scenario
-from planners.warmup import warm_kernels
 from planners import build_planner
-scenario = load_scenario(sys.argv[1])
-planner = build_planner(scenario, sys.argv[2])
-warmed = warm_kernels([planner.kind]).groups
-before = specialisations()
-planner.solve(scenario, budget_s=float(sys.argv[3]), seed=0)
-after = specialisations()
-new = {k: sorted(set(v) - set(before.get(k, ()))) for k, v in after.items()}
-print(json.dumps({
-    "warmed": warmed,
-    "kernels": sum(1 for v in before.values() if v),
-    "new": {k: v for k, v in new.items() if v},
-}))
+from planners.registry import KINDS
+from planners.warmup import warm_kernels
+for module in KINDS.values():
+    importlib.import_module(module)
+assert not any(specialisations().values()), "the parent compiled a kernel"
+
+def child(path, name, budget_s):
+    scenario = load_scenario(path)
+    planner = build_planner(scenario, name)
+    warmed = warm_kernels([planner.kind]).groups
+    before = specialisations()
+    planner.solve(scenario, budget_s=budget_s, seed=0)
+    after = specialisations()
+    new = {k: sorted(set(v) - set(before.get(k, ()))) for k, v in after.items()}
+    return {
+        "warmed": warmed,
+        "kernels": sum(1 for v in before.values() if v),
+        "new": {k: v for k, v in new.items() if v},
+    }
+
+args = sys.argv[1:]
+for path, name, budget_s in zip(args[0::3], args[1::3], args[2::3]):
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        try:
+            found = child(path, name, float(budget_s))
+        except BaseException as exc:
+            found = {"error": repr(exc)}
+        os.write(write, json.dumps(found).encode())
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        text = pipe.read()
+    os.waitpid(pid, 0)
+    print(json.dumps([path, name, json.loads(text) if text else {"error": "no answer"}]))
 """
 )
 
@@ -90,15 +117,30 @@ def test_every_planner_kind_is_tried() -> None:
     assert tried == set(known_kinds()), "add the new kind to _ONE_OF_EACH_KIND"
 
 
+@pytest.fixture(scope="module")
+def after_warm_up() -> dict[tuple[str, str], dict]:
+    """What a plan compiled after its warm-up, per (scenario path, planner), for every entry of
+    :data:`_ONE_OF_EACH_KIND`: one interpreter imports the planners, then forks one child per
+    entry, so that no other test's (or entry's) compilation hides a specialisation the warm-up
+    missed; a kernel loaded from the disk cache counts as one made by the plan."""
+    args = [str(a) for entry in _ONE_OF_EACH_KIND for a in entry]
+    done = _python(["-c", _PLAN_AFTER_WARM_UP, *args])
+    assert done.returncode == 0, done.stderr[-2000:]
+    found = {}
+    for line in done.stdout.splitlines():
+        if line.startswith("["):
+            path, name, result = json.loads(line)
+            found[(path, name)] = result
+    return found
+
+
+@pytest.mark.xdist_group("warm_up")  # one worker runs the fixture's interpreter, once
 @pytest.mark.parametrize(("scenario", "planner", "budget_s"), _ONE_OF_EACH_KIND)
 def test_a_plan_after_the_warm_up_compiles_nothing_more(
-    scenario: Path, planner: str, budget_s: float
+    after_warm_up: dict[tuple[str, str], dict], scenario: Path, planner: str, budget_s: float
 ) -> None:
-    # A fresh process, so that no other test's compilation hides a specialisation the
-    # warm-up missed; a kernel loaded from the disk cache counts as one made by the plan.
-    done = _python(["-c", _PLAN_AFTER_WARM_UP, str(scenario), planner, str(budget_s)])
-    assert done.returncode == 0, done.stderr[-2000:]
-    found = json.loads(done.stdout.strip().splitlines()[-1])
+    found = after_warm_up[(str(scenario), planner)]
+    assert "error" not in found, found.get("error")
     assert found["new"] == {}
     if not found["warmed"]:
         assert found["kernels"] == 0  # a curve: no kernel loaded at all

@@ -84,12 +84,13 @@ def cluster() -> Iterator[str]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An uninterrupted sweep on the default engine: its own LocalCluster of 2 processes."""
+def reference(cluster: str, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An uninterrupted sweep from the command line, on the module's cluster (the sweeps of
+    the report, storage and load tests start their own LocalClusters)."""
     base = tmp_path_factory.mktemp("reference")
     suite = _suite(base / "tiny.toml")
     out = base / "sweep"
-    code = main(["sweep", str(suite), "--out", str(out), "--workers", "2", "--quiet"])
+    code = main(["sweep", str(suite), "--out", str(out), "--scheduler", cluster, "--quiet"])
     assert code == 0
     return out
 
