@@ -53,7 +53,7 @@ benchmark: firmware  ## plan and replay every case: Table 3, the planner table, 
 	rm -rf results/sweeps/default
 	$(BIN)/python -m harness sweep suites/default.toml --out results/sweeps/default --quiet
 	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/default --out results/sweep \
-		--screenshots
+		--screenshots --readme README.md
 	$(BIN)/python -m harness ompl-log results/sweeps/default --out results/sweeps/default/ompl \
 		--db results/sweep/planner_arena.db
 	$(BIN)/python -m hw.stress --out results/hw_stress.md

@@ -27,6 +27,7 @@ TARGETS_MS = {
     "test_optimised_curve_slsqp": 100.0,  # the gradient-optimised curve
     "test_refuse_hostile_scenario": 2000.0,  # a refusal within about 2 s
     "test_refuse_hostile_trajectory": 2000.0,
+    "test_report_from_10000_stored_runs": 60_000.0,  # the sweep report of 10,000 runs
 }
 
 
@@ -104,6 +105,10 @@ def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict
             "| --- | ---: | ---: | ---: | ---: | --- | --- |",
             *rows,
             "",
+            "Figures the benchmarks measured inside their runs:",
+            "",
+            *[f"- {line}" for line in config.stash[_FIGURES]],
+            "",
         ]
     )
     out = Path(config.getoption("speed_md"))
@@ -115,11 +120,12 @@ def pytest_benchmark_update_json(config: Any, benchmarks: Any, output_json: dict
 
 @pytest.hookimpl(trylast=True)
 def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: pytest.Config) -> None:
-    """After pytest-benchmark's table: the figures benchmarks measured inside a process
-    (numba's first-run and warm times), then each missed target, or that all were met."""
+    """After pytest-benchmark's table: the figures benchmarks measured inside their runs
+    (numba's first-run and warm times, the sweep engine's overhead per run, ...), then
+    each missed target, or that all were met."""
     figures = config.stash.get(_FIGURES, [])
     if figures:
-        terminalreporter.section("first-run and warm planning times")
+        terminalreporter.section("figures measured inside the benchmarks")
         for line in figures:
             terminalreporter.write_line(line)
     verdicts = config.stash.get(_VERDICTS, None)

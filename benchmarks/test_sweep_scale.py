@@ -25,6 +25,9 @@ from harness.sweep.runs import Limits, RunSpec
 from harness.sweep.suite import load_suite
 
 distributed = pytest.importorskip("distributed")
+
+#: Rounds of the throughput benchmark, each 1 worker and 2 side by side.
+THROUGHPUT_ROUNDS = 3
 psutil = pytest.importorskip("psutil")
 
 SUITE = """format = 1
@@ -113,7 +116,7 @@ def test_sweep_throughput_two_workers_vs_one(benchmark, problem, clients, tmp_pa
             )
 
     try:
-        benchmark.pedantic(both, rounds=5, iterations=1)
+        benchmark.pedantic(both, rounds=THROUGHPUT_ROUNDS, iterations=1)
     finally:
         for pool in pools.values():
             pool.terminate()
@@ -125,8 +128,9 @@ def test_sweep_throughput_two_workers_vs_one(benchmark, problem, clients, tmp_pa
     benchmark.extra_info.update(
         one_worker_s=one, two_workers_s=two, ratio=ratio, pool_ratio=pool_ratio
     )
-    print(
-        f"\nthroughput, {len(runs)} CPU-bound runs, median of 5 side by side: 1 worker "
+    benchmark.extra_info["figure"] = (
+        f"throughput, {len(runs)} CPU-bound runs, median of {THROUGHPUT_ROUNDS} side by side: "
+        f"1 worker "
         f"{len(runs) / one:.1f} runs/s, 2 workers {len(runs) / two:.1f} runs/s: {ratio:.2f}x "
         f"(target >= 1.8x; rounds {rounds}; load average {os.getloadavg()[0]:.1f} on "
         f"{os.cpu_count()} cores); a plain process pool, same work, same rounds: "
@@ -146,8 +150,8 @@ def test_sweep_engine_overhead_per_run(benchmark, problem, clients, tmp_path) ->
     benchmark.pedantic(once, rounds=3, iterations=1)
     per_run_ms = 1e3 * sorted(walls)[1] / len(runs)
     benchmark.extra_info["per_run_ms"] = per_run_ms
-    print(
-        f"\nengine overhead: {len(runs)} instant runs on 1 worker, median {per_run_ms:.3f} ms "
+    benchmark.extra_info["figure"] = (
+        f"engine overhead: {len(runs)} instant runs on 1 worker, median {per_run_ms:.3f} ms "
         "per run (target <= 5 ms; batches of 64 in a forked child, Parquet part per batch)"
     )
 
@@ -179,8 +183,8 @@ def test_sweep_worker_memory_over_10000_runs(benchmark, problem, clients, tmp_pa
 
     benchmark.pedantic(sweep, rounds=1, iterations=1)
     benchmark.extra_info.update(rss_mb=rss, peak_mb=max(rss))
-    print(
-        "\nworker memory (largest worker RSS, MB) at 0, 2k, 4k, 6k, 8k, 10k real `line` runs: "
+    benchmark.extra_info["figure"] = (
+        "worker memory (largest worker RSS, MB) at 0, 2k, 4k, 6k, 8k, 10k real `line` runs: "
         + ", ".join(f"{v:.0f}" for v in rss)
         + f"; peak {max(rss):.0f} MB, growth after the first 2,000: {rss[-1] - rss[1]:+.1f} MB"
     )

@@ -278,7 +278,12 @@ def _sweep(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     from harness.sweep.report import write_report
 
-    report = write_report(Path(args.sweep_dir), Path(args.out), screenshots=args.screenshots)
+    report = write_report(
+        Path(args.sweep_dir),
+        Path(args.out),
+        screenshots=args.screenshots,
+        readme=Path(args.readme) if args.readme else None,
+    )
     print(f"wrote {len(report.written)} files to {args.out}/")
     if report.reference_runs is not None:
         print(report.reference_runs.line())
@@ -320,6 +325,10 @@ def _add_sweep_parsers(sub: Any) -> None:
         "--screenshots",
         action="store_true",
         help="also picture the HTML report's front page and one scene in headless Chromium",
+    )
+    p.add_argument(
+        "--readme",
+        help="also write the findings between this Markdown file's sweep-findings markers",
     )
     p.set_defaults(func=_report)
 

@@ -18,6 +18,7 @@ import dataclasses
 import io
 import itertools
 import math
+import os
 import tomllib
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -39,6 +40,7 @@ from harness.core.atomic import output_path, write_atomic
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, analyse_workspace
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
+from harness.sweep.findings import findings_markdown, replace_section
 from harness.sweep.html import PALETTE, html_report
 from harness.sweep.stats import (
     PairedComparison,
@@ -46,6 +48,7 @@ from harness.sweep.stats import (
     paired_comparisons,
     per_problem,
     performance_profile,
+    wilson_interval,
 )
 from harness.sweep.storage import path_of, read_runs, write_text
 
@@ -60,27 +63,11 @@ __all__ = [
     "write_report",
 ]
 
-#: z of a two-sided 95% interval.
-Z95 = 1.959963984540054
 WORST_PER_PLANNER = 3
 #: A path shorter than the reference's by more than this beats the reference [cm].
 REFERENCE_TOLERANCE_CM = 0.01
 #: The kind of the reference planner every gap and "path exists" is measured against.
 REFERENCE_KIND = "shortest"
-
-
-def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion: (low, high), both in [0, 1].
-
-    ``(nan, nan)`` when ``n`` is 0.
-    """
-    if n <= 0:
-        return math.nan, math.nan
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 @dataclass(frozen=True)
@@ -756,16 +743,33 @@ class SweepReport:
         return reference_check_line(self.reference_issues, self.reference_check)
 
 
-def write_report(sweep_dir: Path, out_dir: Path, *, screenshots: bool = False) -> SweepReport:
-    """Write the summary table, the reference check, the figures and ``index.html`` of a
-    sweep to ``out_dir``; with ``screenshots``, also headless Chromium's pictures of the HTML
-    report's front page and of the scene of the first worst run (``report_front.png``,
-    ``report_scene.png``).
+#: The figures the findings point to, in the order they are named: (file, caption).
+FINDINGS_FIGURES = (
+    ("gap_vs_clutter.png", "gap against clutter"),
+    ("success_vs_clutter.png", "success against clutter"),
+    ("performance_profiles_dolan_more.png", "performance profiles"),
+    ("anytime_convergence.png", "anytime convergence"),
+    ("worst_cases.png", "hardest scenes"),
+)
+
+
+def write_report(
+    sweep_dir: Path, out_dir: Path, *, screenshots: bool = False, readme: Path | None = None
+) -> SweepReport:
+    """Write the summary table, the reference check, the figures, the findings in words
+    (``findings.md``) and ``index.html`` of a sweep to ``out_dir``; with ``screenshots``,
+    also headless Chromium's pictures of the HTML report's front page and of the scene of
+    the first worst run (``report_front.png``, ``report_scene.png``); with ``readme``, also
+    put the findings between that Markdown file's marker lines
+    (:func:`harness.sweep.findings.replace_section`), its figure links relative to it.
 
     Raises:
         SweepError: ``sweep_dir`` holds no sweep.
         BrowserError: ``screenshots`` without a headless Chromium.
+        ValueError: ``readme`` lacks the marker lines (checked before anything is written).
     """
+    if readme is not None:
+        replace_section(readme, "")  # its markers, before anything is written
     rows = read_runs(sweep_dir).to_pylist()
     summaries = summarise(rows)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -828,6 +832,20 @@ def write_report(sweep_dir: Path, out_dir: Path, *, screenshots: bool = False) -
     )
     index = write_text(output_path(out_dir, "index.html"), page)
     written.append(index)
+    shown = [(f, c) for f, c in FINDINGS_FIGURES if (out_dir / f) in written]
+    written.append(
+        write_text(output_path(out_dir, "findings.md"), findings_markdown(rows, figures=[
+            (c, f) for f, c in shown
+        ], heading=f"# Which planner wins where: sweep {name}"))
+    )  # fmt: skip
+    if readme is not None:
+        base = Path(os.path.relpath(out_dir.resolve(), readme.resolve().parent))
+        section = findings_markdown(
+            rows,
+            figures=[(c, (base / f).as_posix()) for f, c in shown],
+            heading="### Which planner wins where",
+        )
+        written.append(write_text(readme, replace_section(readme, section)))
     if screenshots and rows:
         from harness.sweep.browser import load_page
 

@@ -1,5 +1,6 @@
 """The statistics of a sweep's ranking: intervals, paired tests and performance profiles.
 
+- :func:`wilson_interval`: the Wilson score interval of a success rate;
 - :func:`bootstrap_median_interval`: a percentile-bootstrap interval of a median, seeded, so
   that a report drawn twice from the same rows says the same.
 - :func:`paired_comparisons`: every pair of planners on the problems both solved, by the
@@ -31,12 +32,29 @@ __all__ = [
     "paired_comparisons",
     "per_problem",
     "performance_profile",
+    "wilson_interval",
 ]
 
+#: z of a two-sided 95% interval.
+Z95 = 1.959963984540054
 #: Resamples of a bootstrap interval.
 BOOTSTRAP_RESAMPLES = 4000
 #: The bootstrap's seed: the same rows give the same interval.
 BOOTSTRAP_SEED = 20261217
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion: (low, high), both in [0, 1].
+
+    ``(nan, nan)`` when ``n`` is 0.
+    """
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def bootstrap_median_interval(
