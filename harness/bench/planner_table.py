@@ -15,7 +15,9 @@ from __future__ import annotations
 import math
 import os
 import platform
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import Executor
+from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -213,29 +215,56 @@ def _one_run(
     return PlannerRun(outcome.record, _failure_reason(outcome)), None
 
 
-def _seed_in_worker(source: str, name: str, seed: int) -> PlannerRun:
-    """One seed's run in a worker process: the scenario read again, the planner built."""
-    from harness.core.scenario_file import load_scenario
-    from planners import build_planner
+#: A worker process's scenarios and planners, by (scenario file, planner name), each built
+#: and warmed up (one untimed run) on its first seed in that process.
+_WORKER_PLANNERS: dict[tuple[str, str], tuple[Scenario, Planner]] = {}
 
-    sc = load_scenario(source)
-    planner = build_planner(sc, name)
+
+def _start_worker() -> None:
+    """A worker's start: every planner module imported and the planning kernels compiled (or
+    loaded), once for the whole table, before any seed is timed."""
+    from planners import known_kinds, planner_class
+    from planners.warmup import warm_kernels
+
+    for kind in known_kinds():
+        planner_class(kind)
+    warm_kernels(known_kinds())
+
+
+def _seed_in_worker(source: str, name: str, seed: int) -> PlannerRun:
+    """One seed's run in a worker process; the scenario is read and the planner built (and
+    warmed up, untimed) on the worker's first seed of it."""
+    key = (source, name)
+    if key not in _WORKER_PLANNERS:
+        from harness.core.scenario_file import load_scenario
+        from planners import build_planner
+
+        sc = load_scenario(source)
+        planner = build_planner(sc, name)
+        _one_run(sc, name, planner, 0, 0)  # no seed pays for a planner's first call
+        _WORKER_PLANNERS[key] = (sc, planner)
+    sc, planner = _WORKER_PLANNERS[key]
     record, _ = _one_run(sc, name, planner, seed, 0)
     return record
 
 
-def _seeds_in_workers(sc: Scenario, name: str, seeds: int, jobs: int) -> list[PlannerRun]:
-    """Every seed of a randomised planner over ``jobs`` worker processes, in seed order."""
+@contextmanager
+def worker_pool(jobs: int) -> Iterator[Executor]:
+    """``jobs`` worker processes for the seeds of randomised planners, started (spawned, and
+    warmed up by :func:`_start_worker`) once for a whole table."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        # Each worker warms up on its first seed; that seed is then run again, timed.
-        list(pool.map(_seed_in_worker, [str(sc.source)] * jobs, [name] * jobs, [0] * jobs))
-        return list(
-            pool.map(_seed_in_worker, [str(sc.source)] * seeds, [name] * seeds, range(seeds))
-        )
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=context, initializer=_start_worker
+    ) as pool:
+        yield pool
+
+
+def _seeds_in_workers(pool: Executor, sc: Scenario, name: str, seeds: int) -> list[PlannerRun]:
+    """Every seed of a randomised planner on the pool's workers, in seed order."""
+    return list(pool.map(_seed_in_worker, [str(sc.source)] * seeds, [name] * seeds, range(seeds)))
 
 
 def _short(message: str) -> str:
@@ -318,6 +347,19 @@ def run_planner_table(
     Returns:
         The rows, the runs, the reference and its convergence, example runs and maps.
     """
+    with ExitStack() as stack:
+        pool = stack.enter_context(worker_pool(jobs)) if jobs > 1 else None
+        return _run_table(scenarios, planners_for, repeats, seeds, pool, progress)
+
+
+def _run_table(
+    scenarios: Sequence[Scenario],
+    planners_for: Callable[[Scenario], Mapping[str, Planner]],
+    repeats: int,
+    seeds: int | None,
+    pool: Executor | None,
+    progress: Callable[[str], None] | None,
+) -> PlannerTable:
     table = PlannerTable()
     for sc in scenarios:
         wsmap = analyse_workspace(sc)
@@ -352,9 +394,9 @@ def run_planner_table(
                 _, warm = _one_run(sc, name, planner, 0, 0)
                 if warm is not None:
                     examples[name] = warm
-            parallel = jobs > 1 and not planner.deterministic and sc.source is not None
-            if parallel and planners_for is build_planners:
-                runs = _seeds_in_workers(sc, name, n_seeds, jobs)
+            parallel = pool is not None and not planner.deterministic and sc.source is not None
+            if parallel and pool is not None and planners_for is build_planners:
+                runs = _seeds_in_workers(pool, sc, name, n_seeds)
             else:
                 for seed in range(n_seeds):
                     rep = repeats if planner.deterministic else 0

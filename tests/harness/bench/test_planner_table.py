@@ -76,9 +76,10 @@ def test_the_table_runs_any_planner_and_writes_its_files(case2, tmp_path) -> Non
 
 
 def test_seeds_run_in_worker_processes_give_the_same_records(case2) -> None:
-    from harness.bench.planner_table import _one_run, _seeds_in_workers
+    from harness.bench.planner_table import _one_run, _seeds_in_workers, worker_pool
 
-    records = _seeds_in_workers(case2, "astar", 3, 2)
+    with worker_pool(2) as pool:
+        records = _seeds_in_workers(pool, case2, "astar", 3)
     assert [r.record.seed for r in records] == [0, 1, 2]
     here, _ = _one_run(case2, "astar", build_planner(case2, "astar"), 0, 0)
     for r in records:
