@@ -8,8 +8,8 @@ and builds the planner, so a Bezier plan loads no OMPL, numba or mealpy.
 
 This package re-exports the interface (:mod:`~planners.interface`), the errors
 (:mod:`~planners.errors`), budgets (:mod:`~planners.budget`), path types
-(:mod:`~planners.path`), the path check (:mod:`~planners.check`) and the registry
-(:mod:`~planners.registry`).
+(:mod:`~planners.path`), the path check (:mod:`~planners.check`), the registry
+(:mod:`~planners.registry`) and the planner families (:mod:`~planners.family`).
 """
 
 from __future__ import annotations
@@ -26,6 +26,16 @@ from planners.budget import (
 )
 from planners.check import check_path
 from planners.errors import BUDGET_KINDS, NO_PATH_REASONS, NoPath, PathRejected, PlanningError
+from planners.family import (
+    FAMILIES,
+    FAMILY_KEYS,
+    OTHER_FAMILY,
+    Family,
+    canonical_member,
+    family_index,
+    family_label,
+    planner_family,
+)
 from planners.interface import Found, Planner, PlannerFields
 from planners.path import PathCheck, PlanResult, PlanStats, SampledPath, Solution
 from planners.registry import build_planner, build_planners, known_kinds, planner_class
@@ -33,14 +43,18 @@ from planners.registry import build_planner, build_planners, known_kinds, planne
 __all__ = [
     "BUDGET_KINDS",
     "DEFAULT_BUDGET_S",
+    "FAMILIES",
+    "FAMILY_KEYS",
     "MAX_BUDGET_CHECKS",
     "MAX_BUDGET_ITERATIONS",
     "MAX_BUDGET_S",
     "MAX_SEEDS",
     "NO_PATH_REASONS",
+    "OTHER_FAMILY",
     "WORK_UNITS",
     "Budget",
     "BudgetTracker",
+    "Family",
     "Found",
     "NoPath",
     "PathCheck",
@@ -54,7 +68,11 @@ __all__ = [
     "Solution",
     "build_planner",
     "build_planners",
+    "canonical_member",
     "check_path",
+    "family_index",
+    "family_label",
     "known_kinds",
     "planner_class",
+    "planner_family",
 ]
