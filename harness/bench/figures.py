@@ -7,6 +7,8 @@ colormap; the pixels are the same.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
@@ -14,12 +16,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
+from harness.bench.colours import REFERENCE_COLOUR, PlannerIdentity, by_family, planner_colours
 from harness.bench.run import RunResult
 from harness.core.kinematics import forward_kinematics
 from harness.core.polyline import polyline_length
 from harness.core.scenario import Scenario
 from harness.core.workspace import PointClass, WorkspaceMap
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles
+from planners.family import family_label
 
 __all__ = [
     "basis_functions",
@@ -29,6 +33,7 @@ __all__ = [
     "joints_figure",
     "nurbs_weight_figure",
     "path_figure",
+    "planner_identities",
     "planners_figure",
     "workspace_figure",
 ]
@@ -253,6 +258,24 @@ def joints_figure(run: RunResult) -> Figure:
     return fig
 
 
+def planner_identities(scenario: Scenario, names: Iterable[str]) -> list[PlannerIdentity]:
+    """What decides the family and colour of each named planner of a scenario: its kind and
+    table; a name the scenario lacks counts as its own kind."""
+    out = []
+    for name in names:
+        spec = scenario.planners.get(name)
+        if spec is None:
+            out.append(PlannerIdentity(name, name, {}))
+        else:
+            out.append(PlannerIdentity(name, spec.kind, spec.table))
+    return out
+
+
+#: Small multiples: panels a row, and each panel's width [inch].
+PANEL_COLUMNS = 2
+PANEL_WIDTH_IN = 6.4
+
+
 def planners_figure(
     scenario: Scenario,
     wsmap: WorkspaceMap,
@@ -260,36 +283,77 @@ def planners_figure(
     reference_cm: float,
     reference: str | None = None,
 ) -> Figure:
-    """Every planner's tip path on the workspace map, with its length and gap to the reference.
+    """Every planner's tip path on the workspace map, a panel per planner family.
+
+    Each panel (shared axes, families in display order) draws the class map, the obstacles,
+    start and goal, its family's paths in their colours (:mod:`harness.bench.colours`) and,
+    thin, dashed and black, the reference's path for comparison; its legend gives each
+    path's length [cm] and gap to the reference [%].
 
     Args:
         scenario: the scenario.
         wsmap: its workspace map.
         paths: tip paths by planner name, each shape (N, 2) [cm].
         reference_cm: the reference (shortest) length [cm].
-        reference: the name of the reference planner, drawn in black on top.
+        reference: the name of the reference planner (a key of ``paths``), drawn dashed in
+            every panel; None draws no reference path.
     """
-    fig = _figure((10, 5.5))
-    ax = fig.subplots()
-    _draw_class_map(ax, wsmap, alpha=0.6)
-    draw_obstacles(ax, scenario.obstacles)
-    colours = matplotlib.colormaps["tab20"]
-    for k, (name, xy) in enumerate(paths.items()):
-        length = polyline_length(xy)
-        gap = 100.0 * (length - reference_cm) / reference_cm
-        ax.plot(
-            *np.asarray(xy).T,
-            lw=1.6,
-            color=colours(k % 20),
-            label=f"{name}: {length:.3f} cm (+{gap:.2f}%)",
-        )
-    ax.plot(*scenario.start, "g^", ms=9, label="start")
-    ax.plot(*scenario.goal, "rs", ms=8, label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [cm]")
-    ax.set_ylabel("y [cm]")
-    ax.set_title(f"{scenario.name}: every planner's tip path on the workspace map")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ids = planner_identities(scenario, paths)
+    colours = planner_colours(planner_identities(scenario, [*scenario.planners, *paths]))
+    groups = by_family(ids)
+    n = max(len(groups), 1)
+    cols = min(PANEL_COLUMNS, n)
+    rows = -(-n // cols)
+    (x0, x1), (y0, y1) = scenario.workspace.x_range, scenario.workspace.y_range
+    panel_h = PANEL_WIDTH_IN * (y1 - y0) / (x1 - x0) + 0.45
+    fig = _figure((PANEL_WIDTH_IN * cols + 0.6, panel_h * rows + 0.9))
+    axes = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False).ravel()
+    ref_xy = np.asarray(paths[reference]) if reference in paths else None
+    for ax, (family, members) in zip(axes, groups.items(), strict=False):
+        _draw_class_map(ax, wsmap, alpha=0.6)
+        draw_obstacles(ax, scenario.obstacles)
+        for p in members:
+            length = polyline_length(paths[p.name])
+            gap = 100.0 * (length - reference_cm) / reference_cm
+            ax.plot(
+                *np.asarray(paths[p.name]).T,
+                lw=1.6,
+                color=colours[p.name],
+                label=f"{p.name}: {length:.3f} cm ({gap:+.2f}%)",
+            )
+        if ref_xy is not None:
+            ax.plot(
+                *ref_xy.T, "--", lw=0.9, color=REFERENCE_COLOUR, zorder=4,
+                label=f"reference ({reference}): {reference_cm:.3f} cm",
+            )  # fmt: skip
+        ax.plot(*scenario.start, "g^", ms=7, zorder=5)
+        ax.plot(*scenario.goal, "rs", ms=6, zorder=5)
+        ax.set_title(family_label(family), fontsize=9)
+        # Lower left: the paths of the shipped cases run through the upper right half.
+        ax.legend(fontsize=6.5, loc="lower left", framealpha=0.85, handlelength=1.6)
+        ax.set_aspect("equal")
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.tick_params(labelsize=7)
+    for ax in axes[len(groups) :]:
+        ax.axis("off")
+    if len(groups) < len(axes):  # a free panel holds the key to the map
+        key = axes[len(groups)]
+        for c in PointClass:
+            key.fill([], [], color=CLASS_COLOURS[c], ec="black", label=c.describe())
+        key.fill([], [], color="#7f7f7f", alpha=0.8, ec="black", label="obstacle")
+        key.plot([], [], "g^", ms=7, label="start")
+        key.plot([], [], "rs", ms=6, label="goal")
+        key.legend(loc="center", fontsize=8, title="workspace map", title_fontsize=8)
+    for ax in axes.reshape(rows, cols)[:, 0]:
+        ax.set_ylabel("y [cm]", fontsize=8)
+    for ax in axes.reshape(rows, cols)[-1, :]:
+        ax.set_xlabel("x [cm]", fontsize=8)
+    fig.suptitle(
+        f"{scenario.name}: every planner's tip path, by family, on the workspace map "
+        "(start ▲, goal ■; the reference dashed in every panel)",
+        fontsize=10,
+    )
     fig.tight_layout()
     return fig
 
