@@ -200,13 +200,13 @@ def planner_colour(name: str, kind: str, options: Mapping[str, Any] | None = Non
 
 def by_family(planners: Iterable[PlannerIdentity]) -> dict[str, list[PlannerIdentity]]:
     """The planners grouped by family: families in display order (only those present), each
-    family's planners in its members' order, then by name."""
+    family's canonical members in the family's order, then the rest as they came."""
     groups: dict[str, list[PlannerIdentity]] = {}
     for p in planners:
         groups.setdefault(p.family, []).append(p)
 
-    def order(p: PlannerIdentity) -> tuple[int, str]:
+    def order(p: PlannerIdentity) -> int:
         members = FAMILIES[family_index(p.family)].members
-        return (members.index(p.member) if p.member in members else len(members), p.name)
+        return members.index(p.member) if p.member in members else len(members)
 
     return {k: sorted(groups[k], key=order) for k in FAMILY_KEYS if k in groups}

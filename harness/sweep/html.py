@@ -27,18 +27,10 @@ from typing import Any
 from harness.core.geometry import Circle
 from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
+from harness.sweep.facets import row_colours
 from harness.sweep.storage import path_of
 
-__all__ = ["PALETTE", "html_report", "scene_svg"]
-
-#: One colour per planner, by its place among the report's planners: matplotlib's tab20,
-#: its ten dark colours first, then their light ones, so that up to 20 planners never share one.
-PALETTE = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-    "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
-    "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
-    "#c49c94", "#f7b6d2", "#c7c7c7", "#dbdb8d", "#9edae5",
-)  # fmt: skip
+__all__ = ["html_report", "scene_svg"]
 
 _STYLE = """
 body { font: 14px/1.45 system-ui, sans-serif; margin: 0 auto; max-width: 1200px; padding: 1em; }
@@ -202,8 +194,10 @@ def html_report(
         ],
     )
 
+    colours = row_colours(rows)
+
     def colour(name: str) -> str:
-        return PALETTE[names.index(name) % len(PALETTE)] if name in names else "#000"
+        return colours.get(name, "#000000")
 
     families = list(dict.fromkeys(str(r["family"]) for r in rows))
     scenes = list(dict.fromkeys(str(r["scenario"]) for r in rows))

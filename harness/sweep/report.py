@@ -3,8 +3,10 @@
 ``python -m harness report SWEEP_DIR`` writes to ``results/sweep/``: ``summary.md`` and
 ``summary.csv`` (per planner: success rate with a 95% Wilson interval over the problems that
 have a path, median gap to the reference, median and 90th percentile planning time, failure
-reasons), ``success_vs_clutter.png``, ``gap_boxplot.png``, ``performance_profile.png``
-(share of problems solved against planning time), ``worst_cases.png`` (each planner's
+reasons), ``success_vs_clutter.png``, ``gap_vs_clutter.png`` (median gap and its
+interquartile range in clutter bins), ``performance_profile.png`` (share of problems solved
+against planning time), each of these a panel per planner family, ``gap_boxplot.png``,
+``performance_profiles_dolan_more.png``, ``worst_cases.png`` (each planner's
 worst runs drawn on their workspace maps, from the paths the sweep stored), and
 ``reference_check.md`` / ``.csv``: every run that beats the reference planner ``shortest``
 (a success where the reference has no path, or a path shorter than the reference's by more
@@ -23,7 +25,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import matplotlib
 
@@ -35,11 +37,13 @@ from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
+from harness.bench.colours import by_family
 from harness.core.atomic import output_path, write_atomic
 from harness.core.scenario_file import load_scenario
 from harness.core.workspace import PointClass, analyse_workspace
 from harness.sim.draw import CLASS_COLOURS, draw_obstacles, save_figure
-from harness.sweep.html import PALETTE, html_report
+from harness.sweep.facets import FacetPanel, family_panels, row_colours, row_planners
+from harness.sweep.html import html_report
 from harness.sweep.stats import (
     PairedComparison,
     bootstrap_median_interval,
@@ -51,10 +55,17 @@ from harness.sweep.storage import path_of, read_runs, write_text
 
 __all__ = [
     "REFERENCE_TOLERANCE_CM",
+    "GapBin",
     "PlannerSummary",
     "ReferenceIssue",
     "SweepReport",
+    "clutter_edges",
+    "gap_boxplot_figure",
+    "gap_by_clutter",
+    "gap_vs_clutter_figure",
+    "performance_profile_figure",
     "reference_check",
+    "success_vs_clutter_figure",
     "summarise",
     "wilson_interval",
     "write_report",
@@ -297,7 +308,8 @@ def dolan_more_figure(rows: Sequence[dict[str, Any]]) -> Figure:
     """Dolan-More performance profiles on planning time, path length and collision checks:
     the share of problems on which a planner is within a factor tau of the best planner."""
     problems = sorted({str(r["scenario"]) for r in rows if r["path_exists"]})
-    names = list(dict.fromkeys(str(r["planner"]) for r in rows))
+    names = [p.name for members in by_family(row_planners(rows)).values() for p in members]
+    colours = row_colours(rows)
     fig, axes = plt.subplots(1, len(PROFILE_COSTS), figsize=(13, 4), sharey=True)
     for ax, (column, label, cost, top) in zip(axes, PROFILE_COSTS, strict=True):
         taus = np.geomspace(1.0, top, 300)
@@ -305,7 +317,7 @@ def dolan_more_figure(rows: Sequence[dict[str, Any]]) -> Figure:
         costs = {p: {s: cost(v) for s, v in values.get(p, {}).items()} for p in names}
         profile = performance_profile(costs, problems, taus)
         for p in names:
-            ax.step(taus, 100 * profile[p], where="post", label=p, color=planner_colour(p, names))
+            ax.step(taus, 100 * profile[p], where="post", label=p, color=colours[p])
         if top > 10:
             ax.set_xscale("log")
         ax.set_xlabel(f"tau: within this factor of the best [{label}]")
@@ -318,35 +330,46 @@ def dolan_more_figure(rows: Sequence[dict[str, Any]]) -> Figure:
     return fig
 
 
-def planner_colour(name: str, names: Sequence[str]) -> str:
-    """One colour per planner, the same in every figure and page of a report: its place
-    among the report's planners (in the order they first appear) in the HTML report's
-    palette."""
-    return PALETTE[names.index(name) % len(PALETTE)]
-
-
 def summary_csv(summaries: Sequence[PlannerSummary]) -> str:
     """The summary as CSV: a line per planner, a column per field of :class:`PlannerSummary`
     (floats round-trip)."""
     return _records_csv(PlannerSummary, summaries)
 
 
+def clutter_edges(rows: Sequence[Mapping[str, Any]], bins: int) -> np.ndarray:
+    """The edges of ``bins`` clutter quantile bins over the rows on problems with a path
+    (clutter: obstacle area over reachable area, a fraction), repeated edges merged; empty
+    without such rows."""
+    clutter = np.array([r["clutter"] for r in rows if r["path_exists"]], dtype=float)
+    if not clutter.size:
+        return clutter
+    return np.unique(np.quantile(clutter, np.linspace(0, 1, bins + 1)))
+
+
+def _in_bins(
+    rows: Sequence[Mapping[str, Any]], edges: np.ndarray
+) -> list[tuple[float, float, list[Mapping[str, Any]]]]:
+    """Each clutter bin (low, high) and the rows in it: half open, the last one closed."""
+    out = []
+    for a, b in itertools.pairwise(edges):
+        last = b == edges[-1]
+        inb = [r for r in rows if a <= r["clutter"] and (r["clutter"] < b or last)]
+        out.append((float(a), float(b), inb))
+    return out
+
+
 def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figure:
-    """Success rate (with 95% intervals) against the clutter level, in quantile bins."""
+    """Success rate [%] (with 95% Wilson intervals) against clutter [%] in quantile bins, a
+    panel per planner family (shared axes), planners in their colours."""
     solvable = [r for r in rows if r["path_exists"]]
-    clutter = np.array([r["clutter"] for r in solvable], dtype=float)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    if clutter.size:
-        edges = np.unique(np.quantile(clutter, np.linspace(0, 1, bins + 1)))
-        every = list(dict.fromkeys(str(r["planner"]) for r in rows))
-        for name in dict.fromkeys(r["planner"] for r in solvable):
+    edges = clutter_edges(rows, bins)
+    colours = row_colours(rows)
+    fig, panels = family_panels(rows, "Success against clutter (95% Wilson intervals)")
+    for ax, members in panels.values():
+        for p in members:
             xs, ys, lo, hi = [], [], [], []
-            for a, b in itertools.pairwise(edges):
-                last = b == edges[-1]
-                inb = [
-                    r for r in solvable
-                    if r["planner"] == name and a <= r["clutter"] and (r["clutter"] < b or last)
-                ]  # fmt: skip
+            mine = [r for r in solvable if r["planner"] == p.name]
+            for a, b, inb in _in_bins(mine, edges):
                 if not inb:
                     continue
                 k = sum(1 for r in inb if r["success"])
@@ -356,23 +379,135 @@ def success_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> 
                 # Rounding can put an end of the interval a hair inside the rate itself.
                 lo.append(max(ys[-1] - 100 * low, 0.0))
                 hi.append(max(100 * high - ys[-1], 0.0))
-            ax.errorbar(
-                xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=name,
-                color=planner_colour(name, every),
-            )  # fmt: skip
-    ax.set_xlabel("clutter: obstacle area / reachable area [%]")
-    ax.set_ylabel("success rate [%] (problems with a path)")
-    ax.set_ylim(-5, 105)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("Success against clutter (95% Wilson intervals)")
+            if xs:
+                ax.errorbar(
+                    xs, ys, yerr=[lo, hi], marker="o", ms=3, capsize=2, lw=1.2, label=p.name,
+                    color=colours[p.name],
+                )  # fmt: skip
+        _panel_legend(ax)
+    _label_panels(
+        panels, "clutter: obstacle / reachable area [%]", "success [%] (problems with a path)"
+    )
+    for ax, _ in panels.values():
+        ax.set_ylim(-5, 105)
     fig.tight_layout()
     return fig
 
 
+@dataclass(frozen=True)
+class GapBin:
+    """One planner's gap to the reference in one clutter bin, over its successful runs.
+
+    Attributes:
+        clutter_low: the bin's lower edge (obstacle area over reachable area, a fraction).
+        clutter_high: its upper edge (a fraction).
+        runs: successful runs in the bin with a finite gap.
+        median_pct: their median gap [%].
+        q25_pct: its 25th percentile [%].
+        q75_pct: its 75th percentile [%].
+    """
+
+    clutter_low: float
+    clutter_high: float
+    runs: int
+    median_pct: float
+    q25_pct: float
+    q75_pct: float
+
+
+def gap_by_clutter(rows: Sequence[Mapping[str, Any]], bins: int = 5) -> dict[str, list[GapBin]]:
+    """Per planner (in the order they first appear), its gap to the reference in each
+    clutter quantile bin (:func:`clutter_edges`) where it has a successful run with a
+    finite gap: median and interquartile range."""
+    edges = clutter_edges(rows, bins)
+    out: dict[str, list[GapBin]] = {}
+    for name in dict.fromkeys(str(r["planner"]) for r in rows):
+        done = [
+            r for r in rows
+            if r["planner"] == name and r["success"] and r["path_exists"]
+            and _finite(r.get("gap_pct"))
+        ]  # fmt: skip
+        out[name] = []
+        for a, b, inb in _in_bins(done, edges):
+            if inb:
+                gaps = np.array([float(r["gap_pct"]) for r in inb])
+                q25, median, q75 = np.percentile(gaps, [25.0, 50.0, 75.0])
+                out[name].append(GapBin(a, b, len(inb), float(median), float(q25), float(q75)))
+    return out
+
+
+def gap_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figure:
+    """Gap to the reference [%] against clutter [%], a panel per planner family: per planner
+    the median of its successful runs in each clutter quantile bin, with the interquartile
+    range as a band. x is shared; y is each family's own, as their gaps differ by orders of
+    magnitude."""
+    colours = row_colours(rows)
+    binned = gap_by_clutter(rows, bins)
+    fig, panels = family_panels(
+        rows,
+        "Gap to the reference against clutter: median of successful runs, interquartile band",
+        sharey=False,
+    )
+    for ax, members in panels.values():
+        for p in members:
+            got = binned.get(p.name, [])
+            if not got:
+                continue
+            x = [100 * (g.clutter_low + g.clutter_high) / 2 for g in got]
+            colour = colours[p.name]
+            ax.fill_between(
+                x, [g.q25_pct for g in got], [g.q75_pct for g in got], color=colour, alpha=0.18,
+                lw=0,
+            )  # fmt: skip
+            ax.plot(x, [g.median_pct for g in got], "-o", ms=3, lw=1.2, color=colour, label=p.name)
+        _panel_legend(ax, loc="upper left")
+    _label_panels(panels, "clutter: obstacle / reachable area [%]", "gap to the reference [%]")
+    fig.tight_layout()
+    return fig
+
+
+def _panel_legend(ax: Axes, loc: Literal["lower left", "upper left"] = "lower left") -> None:
+    """A panel's legend of its planners, small, where there are any."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=6, loc=loc, framealpha=0.8, handlelength=1.5)
+
+
+def _label_panels(panels: Mapping[str, FacetPanel], xlabel: str, ylabel: str) -> None:
+    """Axis labels on the panels of the first column and of the bottom row only."""
+    axes = [ax for ax, _ in panels.values()]
+    if not axes:
+        return
+    for ax in axes:
+        spec = ax.get_subplotspec()
+        if spec is not None and spec.is_first_col():
+            ax.set_ylabel(ylabel, fontsize=8)
+        if spec is not None and (spec.is_last_row() or ax is axes[-1] or _nothing_below(ax)):
+            ax.set_xlabel(xlabel, fontsize=8)
+
+
+def _nothing_below(ax: Axes) -> bool:
+    """Whether the grid place below this panel holds no panel drawn (a hidden one)."""
+    spec = ax.get_subplotspec()
+    fig = ax.get_figure()
+    if spec is None or fig is None:
+        return True
+    grid = spec.get_gridspec()
+    row, col = spec.rowspan.start, spec.colspan.start
+    if row + 1 >= grid.nrows:
+        return True
+    below = [
+        a for a in fig.axes
+        if (s := a.get_subplotspec()) is not None
+        and s.rowspan.start == row + 1 and s.colspan.start == col
+    ]  # fmt: skip
+    return all(not a.axison for a in below)
+
+
 def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
-    """Box plots of the gap to the reference of each planner's successful runs."""
-    names = list(dict.fromkeys(r["planner"] for r in rows))
+    """Box plots of the gap to the reference [%] of each planner's successful runs,
+    planners by family in display order, in their colours."""
+    colours = row_colours(rows)
+    names = [p.name for members in by_family(row_planners(rows)).values() for p in members]
     data = [
         [
             r["gap_pct"]
@@ -381,13 +516,17 @@ def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
         ]
         for n in names
     ]
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(max(7.0, 0.65 * len(names) + 1.5), 4))
     boxes = ax.boxplot([d if d else [math.nan] for d in data], showfliers=True, patch_artist=True)
     for box, n in zip(boxes["boxes"], names, strict=True):
-        box.set_facecolor(planner_colour(n, names))
+        box.set_facecolor(colours[n])
         box.set_alpha(0.6)
     ax.set_xticks(
-        range(1, len(names) + 1), [f"{n}\n(n={len(d)})" for n, d in zip(names, data, strict=True)]
+        range(1, len(names) + 1),
+        [f"{n}\n(n={len(d)})" for n, d in zip(names, data, strict=True)],
+        rotation=30,
+        ha="right",
+        fontsize=7,
     )
     ax.set_ylabel("gap to the reference [%]")
     ax.set_title("Tip path length over the shortest path's, successful runs")
@@ -397,29 +536,32 @@ def gap_boxplot_figure(rows: Sequence[dict[str, Any]]) -> Figure:
 
 
 def performance_profile_figure(rows: Sequence[dict[str, Any]]) -> Figure:
-    """Share of problems solved within a planning time, per planner (a performance profile)."""
-    fig, ax = plt.subplots(figsize=(7, 4))
-    every = list(dict.fromkeys(str(r["planner"]) for r in rows))
-    for name in every:
-        mine = [r for r in rows if r["planner"] == name and r["path_exists"]]
-        t = np.sort([r["planning_time_s"] for r in mine if r["success"]])
-        if not mine:
-            continue
-        share = 100.0 * np.arange(1, t.size + 1) / len(mine)
-        ax.step(
-            np.concatenate([[t[0] if t.size else 1e-6], t]),
-            np.concatenate([[0.0], share]),
-            where="post",
-            label=name,
-            color=planner_colour(name, every),
-        )
-    ax.set_xscale("log")
-    ax.set_xlabel("planning time [s]")
-    ax.set_ylabel("problems solved [%]")
-    ax.set_ylim(-2, 102)
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    ax.set_title("Performance profile: share of problems (with a path) solved within a time")
+    """Share of problems (with a path) solved [%] within a planning time [s], a panel per
+    planner family (shared axes), planners in their colours."""
+    colours = row_colours(rows)
+    fig, panels = family_panels(
+        rows, "Performance profile: share of problems (with a path) solved within a time"
+    )
+    for ax, members in panels.values():
+        for p in members:
+            mine = [r for r in rows if r["planner"] == p.name and r["path_exists"]]
+            if not mine:
+                continue
+            t = np.sort([r["planning_time_s"] for r in mine if r["success"]])
+            share = 100.0 * np.arange(1, t.size + 1) / len(mine)
+            ax.step(
+                np.concatenate([[t[0] if t.size else 1e-6], t]),
+                np.concatenate([[0.0], share]),
+                where="post",
+                lw=1.2,
+                label=p.name,
+                color=colours[p.name],
+            )
+        ax.set_xscale("log")
+        _panel_legend(ax, loc="upper left")
+    _label_panels(panels, "planning time [s]", "problems solved [%]")
+    for ax, _ in panels.values():
+        ax.set_ylim(-2, 102)
     fig.tight_layout()
     return fig
 
@@ -444,7 +586,7 @@ def worst_runs(
     return out
 
 
-def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
+def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any], colour: str = "#1f77b4") -> None:
     scenario = load_scenario(sweep_dir / "scenarios" / f"{row['scenario']}.toml")
     wsmap = analyse_workspace(scenario, resolution=0.5)
     cmap = ListedColormap([CLASS_COLOURS[c] for c in PointClass])
@@ -457,7 +599,7 @@ def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
     draw_obstacles(ax, scenario.obstacles)
     xy = path_of(row)  # as the sweep stored it: the report plans nothing
     if len(xy):
-        ax.plot(xy[:, 0], xy[:, 1], "-", color="#1f77b4", lw=1.5, zorder=5)
+        ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.5, zorder=5)
     ax.plot(*scenario.start, "g^", ms=6, zorder=6)
     ax.plot(*scenario.goal, "rs", ms=5, zorder=6)
     what = f"gap {row['gap_pct']:.2f}%" if row["success"] else f"failed: {row['failure_reason']}"
@@ -469,6 +611,7 @@ def _draw_case(ax: Axes, sweep_dir: Path, row: dict[str, Any]) -> None:
 def worst_cases_figure(sweep_dir: Path, rows: Sequence[dict[str, Any]]) -> Figure:
     """Each planner's worst runs drawn on their workspace maps (one row per planner)."""
     worst = worst_runs(rows)
+    colours = row_colours(rows)
     names = list(dict.fromkeys(r["planner"] for r in worst)) or ["(none)"]
     fig, axes = plt.subplots(
         len(names), WORST_PER_PLANNER, figsize=(3.6 * WORST_PER_PLANNER, 2.2 * len(names)),
@@ -479,7 +622,7 @@ def worst_cases_figure(sweep_dir: Path, rows: Sequence[dict[str, Any]]) -> Figur
         for j in range(WORST_PER_PLANNER):
             ax = axes[i][j]
             if j < len(mine):
-                _draw_case(ax, sweep_dir, mine[j])
+                _draw_case(ax, sweep_dir, mine[j], colours[name])
             else:
                 ax.axis("off")
     fig.suptitle("Worst cases per planner, on their workspace maps (stored paths)", fontsize=9)
@@ -797,6 +940,11 @@ def write_report(sweep_dir: Path, out_dir: Path, *, screenshots: bool = False) -
             "success_vs_clutter.png",
             "Success against clutter, 95% Wilson intervals",
             success_vs_clutter_figure(rows),
+        ),
+        (
+            "gap_vs_clutter.png",
+            "Gap to the reference against clutter: median and interquartile band",
+            gap_vs_clutter_figure(rows),
         ),
         ("gap_boxplot.png", "Gap to the reference, successful runs", gap_boxplot_figure(rows)),
         (

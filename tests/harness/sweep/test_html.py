@@ -98,7 +98,7 @@ def test_every_link_and_figure_of_the_report_resolves_inside_the_one_file(report
     texts = {base64.b64decode(h.split(",", 1)[1]).decode() for h in downloads}
     assert texts == {p.read_text(encoding="utf-8") for p in (sweep / "scenarios").iterdir()}
     assert not [h for h in links.hrefs if not h.startswith(("#", "data:"))]
-    assert len(links.images) == 5
+    assert len(links.images) == 6  # the six figures of write_report
     for src in links.images:
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
@@ -162,20 +162,23 @@ def test_the_screenshots_of_the_front_page_and_a_scene_are_written(report) -> No
             assert len(image.convert("L").getcolors(maxcolors=1 << 16) or range(99)) > 10
 
 
-def test_a_planner_has_one_colour_in_the_figures_and_the_pages_and_twenty_never_share(
-    report,
-) -> None:
+def test_a_planner_has_one_colour_in_the_figures_the_pages_and_the_planner_table(report) -> None:
     from matplotlib.colors import to_hex
 
-    from harness.sweep.html import PALETTE
-    from harness.sweep.report import dolan_more_figure, planner_colour
+    from harness.bench.colours import planner_colour
+    from harness.sweep.facets import row_colours
+    from harness.sweep.report import dolan_more_figure, performance_profile_figure
 
     _, rows, out = report
-    assert len(set(PALETTE)) == len(PALETTE) == 20
-    names = list(dict.fromkeys(r["planner"] for r in rows))
+    colours = row_colours(rows)
+    assert len(set(colours.values())) == len(colours) == 2
     page = (out / "index.html").read_text(encoding="utf-8")
-    fig = dolan_more_figure(rows)
-    for line in fig.axes[0].get_lines():
-        name = line.get_label()
-        assert to_hex(line.get_color()) == planner_colour(name, names)
-        assert f"<span style='color:{planner_colour(name, names)}'>&#9632; {name}</span>" in page
+    for fig in (dolan_more_figure(rows), performance_profile_figure(rows)):
+        lines = [line for ax in fig.axes for line in ax.get_lines() if line.get_label()[0] != "_"]
+        assert {line.get_label() for line in lines} == set(colours)
+        for line in lines:
+            name = line.get_label()
+            # What the planner table's figure would give it: its kind and options alone.
+            assert to_hex(line.get_color()) == colours[name] == planner_colour(name, name)
+            assert f"<span style='color:{colours[name]}'>&#9632; {name}</span>" in page
+            assert f'stroke="{colours[name]}"' in page

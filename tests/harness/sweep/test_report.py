@@ -121,7 +121,9 @@ def test_the_report_writes_its_table_and_figures(tmp_path, capsys) -> None:
     write_part(sweep / "runs", "part-0.parquet", rows)
     out = tmp_path / "report"
     assert main(["report", str(sweep), "--out", str(out)]) == 0
-    for name in ("success_vs_clutter", "gap_boxplot", "performance_profile", "worst_cases"):
+    for name in (
+        "success_vs_clutter", "gap_vs_clutter", "gap_boxplot", "performance_profile", "worst_cases",
+    ):  # fmt: skip
         assert (out / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with (out / "summary.csv").open() as fh:
         table = {r["planner"]: r for r in csv.DictReader(fh)}
@@ -359,3 +361,137 @@ def test_the_report_writes_the_paired_comparisons_and_the_dolan_more_profiles(tm
         taus = np.asarray(line.get_xdata(), float)
         want = performance_profile(checks, problems, taus)[name]
         np.testing.assert_allclose(np.asarray(line.get_ydata(), float), 100 * want)
+
+
+#: Planners of four families, as a sweep's rows name them: (name, kind, options).
+FACETED = (
+    ("shortest", "shortest", {}),
+    ("astar", "astar", {}),
+    ("ompl_rrt_connect_tip", "ompl", {"planner": "rrt_connect", "space": "tip"}),
+    ("ompl_bit_star_tip", "ompl", {"planner": "bit_star", "space": "tip"}),
+    ("ompl_rrt_connect_joint", "ompl", {"planner": "rrt_connect", "space": "joint"}),
+    ("bezier_pso", "bezier_opt", {"optimizer": "pso", "degree": 6}),
+)
+
+
+def _faceted_rows() -> list[dict]:
+    """Made-up rows of :data:`FACETED` on 12 scenes of known clutter, a few failures."""
+    rng = np.random.default_rng(3)
+    rows = []
+    for s in range(12):
+        clutter = 0.02 * s
+        for name, kind, options in FACETED:
+            for seed in range(3):
+                ok = bool(rng.random() < 0.8) or name == "shortest"
+                rows.append(
+                    {
+                        "run_id": f"s{s}/{name}/{seed}", "scenario": f"s{s:05d}",
+                        "family": "open", "planner": name, "planner_kind": kind,
+                        "planner_options": json.dumps({"kind": kind, **options}),
+                        "seed": seed, "clutter": clutter, "path_exists": s != 5,
+                        "success": ok and s != 5,
+                        "failure_reason": "" if ok else "timeout",
+                        "gap_pct": 0.0 if name == "shortest" else float(rng.uniform(0, 9)),
+                        "planning_time_s": float(rng.uniform(1e-3, 1.0)),
+                    }
+                )  # fmt: skip
+    return rows
+
+
+def _panels_hold_their_families(fig, rows, *, shared_y: bool = True) -> dict:
+    """Assert one panel per family present, titled by it, with exactly its planners' lines
+    in their colours; returns planner -> its line (the first artist labelled by it)."""
+    from matplotlib.colors import to_hex
+
+    from harness.bench.colours import by_family
+    from harness.sweep.facets import row_colours, row_planners
+    from planners import family_label
+
+    groups = by_family(row_planners(rows))
+    assert list(groups) == ["tip_grid", "sampling_tip", "sampling_joint", "metaheuristic"]
+    panels = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_title() for ax in panels] == [family_label(f) for f in groups]
+    colours = row_colours(rows)
+    found = {}
+    for ax, members in zip(panels, groups.values(), strict=True):
+        labels, handles = ax.get_legend_handles_labels()[::-1]
+        assert labels == [p.name for p in members]
+        for name, handle in zip(labels, handles, strict=True):
+            line = handle.lines[0] if hasattr(handle, "lines") else handle
+            assert to_hex(line.get_color()) == colours[name]
+            found[name] = line
+    assert all(panels[0].get_shared_x_axes().joined(panels[0], ax) for ax in panels)
+    joined = [panels[0].get_shared_y_axes().joined(panels[0], ax) for ax in panels[1:]]
+    assert joined == [shared_y] * len(joined)
+    return found
+
+
+def test_success_and_the_performance_profile_are_a_panel_per_planner_family() -> None:
+    from harness.sweep.report import performance_profile_figure, success_vs_clutter_figure
+
+    rows = _faceted_rows()
+    lines = _panels_hold_their_families(success_vs_clutter_figure(rows, bins=1), rows)
+    for name, line in lines.items():
+        mine = [r for r in rows if r["planner"] == name and r["path_exists"]]
+        want = 100 * sum(r["success"] for r in mine) / len(mine)
+        np.testing.assert_allclose(np.asarray(line.get_ydata(), float), [want])
+    lines = _panels_hold_their_families(performance_profile_figure(rows), rows)
+    for name, line in lines.items():
+        mine = [r for r in rows if r["planner"] == name and r["path_exists"]]
+        assert np.asarray(line.get_ydata(), float)[-1] == pytest.approx(
+            100 * sum(r["success"] for r in mine) / len(mine)
+        )
+
+
+def test_the_gap_against_clutter_is_the_median_and_quartiles_of_each_bin() -> None:
+    from harness.sweep.report import gap_by_clutter, gap_vs_clutter_figure
+
+    rows = _faceted_rows()
+    bins = 3
+    # Brute force: the clutter of the rows with a path, cut at its terciles.
+    clutters = sorted(r["clutter"] for r in rows if r["path_exists"])
+    edges = [_percentile(clutters, 100 * k / bins) for k in range(bins + 1)]
+    got = gap_by_clutter(rows, bins)
+    # Each family's own y axis: their gaps differ by orders of magnitude.
+    lines = _panels_hold_their_families(gap_vs_clutter_figure(rows, bins), rows, shared_y=False)
+    for name, *_ in FACETED:
+        want = []
+        for k in range(bins):
+            gaps = [
+                r["gap_pct"] for r in rows
+                if r["planner"] == name and r["success"]
+                and edges[k] <= r["clutter"] and (r["clutter"] < edges[k + 1] or k == bins - 1)
+            ]  # fmt: skip
+            if gaps:
+                mid = 100 * (edges[k] + edges[k + 1]) / 2
+                want.append((mid, statistics.median(gaps), _percentile(gaps, 25),
+                             _percentile(gaps, 75), len(gaps)))  # fmt: skip
+        assert len(want) == bins
+        bins_got = [
+            (100 * (g.clutter_low + g.clutter_high) / 2, g.median_pct, g.q25_pct, g.q75_pct, g.runs)
+            for g in got[name]
+        ]
+        np.testing.assert_allclose(bins_got, want)
+        xy = lines[name].get_xydata()
+        np.testing.assert_allclose(xy, [(m, med) for m, med, *_ in want])
+    assert all(g.median_pct == 0.0 for g in got["shortest"])
+
+
+def test_a_sweep_of_the_default_suite_colours_its_planners_as_the_planner_table_does() -> None:
+    from harness.bench.colours import PlannerIdentity, planner_colours
+    from harness.core.scenario_file import load_scenario
+    from harness.sweep.facets import row_colours
+    from tests.conftest import ROOT
+
+    suite = load_suite(ROOT / "suites" / "default.toml")
+    # The rows a sweep stores: kind and the table as JSON (runs.py), one per planner.
+    rows = [
+        {"planner": n, "planner_kind": t["kind"], "planner_options": json.dumps(dict(t))}
+        for n, t in suite.planners.items()
+    ]
+    sweep = row_colours(rows)
+    assert len(set(sweep.values())) == len(sweep) == 12
+    case1 = load_scenario(ROOT / "scenarios" / "case1.toml")
+    bench = planner_colours(PlannerIdentity(n, s.kind, s.table) for n, s in case1.planners.items())
+    assert {n: sweep[n] for n in sweep if n in bench} == {n: bench[n] for n in sweep if n in bench}
+    assert len(set(sweep) & set(bench)) == 11
