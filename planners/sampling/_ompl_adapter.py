@@ -68,6 +68,8 @@ SPACES = ("tip", "joint")
 # slice the best path's length goes into the convergence history.
 HISTORY_SLICES = 40
 MIN_SLICE_S = 0.005
+# Under a check budget the slices end on counts instead: at least this many checks each.
+MIN_SLICE_CHECKS = 500
 # Paths come back sampled this finely: the tip (tip space) or any link point (joint space)
 # moves at most this far between samples [cm].
 SAMPLE_STEP_CM = 0.25
@@ -259,8 +261,9 @@ def run_ompl(
         seed: the run's seed, >= 0 (OMPL gets ``seed + 1``; it refuses 0).
         simplify: run OMPL's path simplifier (shortcuts and smoothing) on the solution.
         safety_cm: clearance kept on top of the scenario's margin [cm], >= 0.
-        max_checks: stop planning after this many state checks as well, in one slice (no
-            history); a run cut by checks before its time is up repeats exactly for a seed.
+        max_checks: stop planning after this many state checks as well; an anytime planner's
+            slices then end on counts (at least ``MIN_SLICE_CHECKS`` each), so a run cut by
+            checks before its time is up repeats exactly for a seed, history lengths too.
             Not for prm_star.
 
     Raises:
@@ -347,18 +350,29 @@ def _solve_in_slices(
         length [cm]) after each slice that has an exact solution; the time spent [s]).
     """
 
+    slice_checks = max_checks
+
     def stop() -> bool:
-        return max_checks is not None and validity.calls >= max_checks
+        return slice_checks is not None and validity.calls >= slice_checks
 
     slices = 1
-    if planner in ANYTIME and max_checks is None:
-        slices = max(1, min(HISTORY_SLICES, math.floor(budget_s / MIN_SLICE_S)))
+    if planner in ANYTIME:
+        if max_checks is None:
+            slices = max(1, min(HISTORY_SLICES, math.floor(budget_s / MIN_SLICE_S)))
+        else:
+            slices = max(1, min(HISTORY_SLICES, max_checks // MIN_SLICE_CHECKS))
     history: list[tuple[float, float]] = []
     status: Any = None
     t0 = time.perf_counter()
     for k in range(slices):
-        remaining = budget_s * (k + 1) / slices - (time.perf_counter() - t0)
-        if remaining > 0.0:
+        if max_checks is None:
+            remaining = budget_s * (k + 1) / slices - (time.perf_counter() - t0)
+        else:
+            # Slices end on counts, so that the run (and its history's lengths) repeats for a
+            # seed; the clock stays the whole budget's.
+            remaining = budget_s - (time.perf_counter() - t0)
+            slice_checks = max_checks * (k + 1) // slices
+        if remaining > 0.0 and not stop():
             ptc = ob.timedPlannerTerminationCondition(remaining)
             if max_checks is not None:
                 ptc = ob.plannerOrTerminationCondition(ptc, ob.PlannerTerminationCondition(stop))
@@ -368,6 +382,8 @@ def _solve_in_slices(
             history.append((elapsed, _best_tip_length(scenario, space, pdef.getSolutionPath())))
             if planner not in ANYTIME:
                 break
-        if time.perf_counter() - t0 >= budget_s or stop():
+        if time.perf_counter() - t0 >= budget_s or (
+            max_checks is not None and validity.calls >= max_checks
+        ):
             break
     return status, history, time.perf_counter() - t0

@@ -134,7 +134,10 @@ class OmplPlanner(Planner):
         them) and ``seed``.
 
         ``stats.time_s`` is the time in OMPL's planner and simplifier; building the problem
-        (and the kernels' one-time load) is left out.
+        (and the kernels' one-time load) is left out. An anytime planner's ``stats.history``
+        is (time since planning began [s], best tip length [cm]) after each slice, then the
+        simplified path's at ``stats.time_s`` where simplification shortened it; its times
+        are on the same clock as ``stats.time_s`` and never pass it.
 
         Raises:
             NoPath: reason "budget" when OMPL has no exact solution when the budget is spent:
@@ -165,13 +168,17 @@ class OmplPlanner(Planner):
                 f"{after} ({run.status})",
             )
         path, extra = self._sampled(scenario, run)
+        history = run.history if self.planner in ANYTIME else ()
+        final = (run.solve_time_s + run.simplification_time_s, tip_length_cm(path.xy))
+        if history and run.simplification_time_s > 0.0 and final[1] < history[-1][1]:
+            history = (*history, final)  # the simplified path is the run's result
         stats = PlanStats(
             time_s=run.solve_time_s + run.simplification_time_s,
             iterations=run.iterations,
             states=run.states,
             collision_checks=run.checks + run.simplification_checks,
             deterministic=False,
-            history=run.history if self.planner in ANYTIME else (),
+            history=history,
             extra=extra,
         )
         return Solution(path, stats)

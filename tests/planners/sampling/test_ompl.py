@@ -123,18 +123,24 @@ def test_anytime_planners_repeat_for_a_seed_when_cut_by_checks(
     case1: Scenario, planner: str
 ) -> None:
     # Under a time budget an anytime run depends on the machine's speed; cut by a number of
-    # state checks instead, the same seed gives the same path (and another seed another).
-    def run(seed: int) -> np.ndarray:
+    # state checks instead, the same seed gives the same path (and another seed another),
+    # and the same history of lengths: its slices end on counts too.
+    def run(seed: int) -> tuple[np.ndarray, list[float]]:
         r = run_ompl(
             case1, planner=planner, space="tip", resolution_cm=0.1, budget_s=60.0,
             seed=seed, simplify=False, max_checks=40_000,
         )  # fmt: skip
         assert r.solved and r.checks >= 40_000
-        return r.vertices
+        times = [t for t, _ in r.history]
+        assert len(times) > 10 and np.all(np.diff(times) > 0.0)
+        assert times[-1] <= r.solve_time_s
+        return r.vertices, [length for _, length in r.history]
 
-    first = run(1)
-    np.testing.assert_array_equal(first, run(1))
-    other = run(2)
+    first, lengths = run(1)
+    again, lengths_again = run(1)
+    np.testing.assert_array_equal(first, again)
+    assert lengths == lengths_again
+    other, _ = run(2)
     assert other.shape != first.shape or not np.array_equal(other, first)
 
 
