@@ -49,6 +49,7 @@ from harness.sweep.runs import (
 from harness.sweep.storage import (
     check_folder,
     part_name,
+    stored_history,
     stored_ids,
     stored_path,
     write_all_runs,
@@ -69,7 +70,8 @@ MAX_BATCH = 64
 def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, Any]:
     """The default run: :func:`harness.bench.run.run_once` (plan, check every sample, time the
     path, certify the trajectory), as the outcome columns of its row: the record's own
-    metrics under the sweep's names, and every other registered metric under its own.
+    metrics under the sweep's names, and every other registered metric under its own, the
+    stored path and the stored anytime history (:func:`~harness.sweep.storage.stored_history`).
 
     Returns:
         The outcome columns of a successful run.
@@ -89,6 +91,7 @@ def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, A
         if r.failure != "error":
             raise RunFailed(r.failure, r.failure_detail, budget_ended=r.budget_ended)
         outcome.unwrap()
+    history_time_s, history_length_cm = stored_history(r.history)
     return {
         "planner_kind": r.kind,
         "success": True,
@@ -105,6 +108,8 @@ def run_planner(scenario: Scenario, planner_name: str, seed: int) -> dict[str, A
         "states": r.states,
         "collision_checks": r.collision_checks,
         "path_xy_cm": stored_path(outcome.unwrap().plan.path.xy),
+        "history_time_s": history_time_s,
+        "history_length_cm": history_length_cm,
     }
 
 

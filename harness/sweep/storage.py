@@ -32,10 +32,12 @@ __all__ = [
     "VOLATILE",
     "check_folder",
     "columns",
+    "history_of",
     "part_name",
     "path_of",
     "read_runs",
     "schema",
+    "stored_history",
     "stored_ids",
     "stored_path",
     "write_all_runs",
@@ -46,11 +48,14 @@ __all__ = [
 
 MANIFEST = "sweep.json"
 #: 2: every run stores its tip path (``path_xy_cm``), which the report draws.
-SWEEP_FORMAT = 2
+#: 3: every run stores its anytime history (``history_time_s``, ``history_length_cm``).
+SWEEP_FORMAT = 3
 #: How closely a stored path follows the planned one [cm]: far below a figure's pixel.
 PATH_TOLERANCE_CM = 0.01
 #: Paths of at most this many samples are stored whole.
 PATH_WHOLE_UP_TO = 256
+#: Most entries of a stored history: the first and last kept, the rest evenly thinned.
+HISTORY_MAX_POINTS = 256
 
 #: A column: its name, Arrow type and meaning (units in the name).
 Column = tuple[str, pa.DataType, str]
@@ -99,6 +104,17 @@ _COLUMNS: tuple[Column, ...] = (
         "the tip path's vertices x0, y0, x1, y1, ...: whole, or within PATH_TOLERANCE_CM of "
         "the planned path [cm]; empty without a path",
     ),
+    (
+        "history_time_s",
+        pa.list_(pa.float64()),
+        "an anytime planner's history: when its best path changed, on the clock of "
+        "planning_time_s, from the budget's start [s]; empty for other planners and failed runs",
+    ),
+    (
+        "history_length_cm",
+        pa.list_(pa.float64()),
+        "the tip length of its best path from that time on [cm], one per history_time_s",
+    ),
     ("run_time_s", pa.float64(), "wall time of the whole run, checks and time law too [s]"),
     ("worker", pa.string(), "Dask worker address"),
     ("host", pa.string(), "host name"),
@@ -129,6 +145,7 @@ def schema() -> pa.Schema:
 #: Columns that depend on when and where a run ran, not on what it computed.
 VOLATILE = (
     "planning_time_s",
+    "history_time_s",
     "simplification_time_s",
     "run_time_s",
     "worker",
@@ -147,6 +164,39 @@ def stored_path(xy: NDArray[np.float64]) -> list[float]:
     xy = np.asarray(xy, dtype=float)
     kept = xy if len(xy) <= PATH_WHOLE_UP_TO else simplify_polyline(xy, PATH_TOLERANCE_CM)
     return kept.astype(np.float32).ravel().tolist()
+
+
+def stored_history(
+    history: Sequence[tuple[float, float]],
+) -> tuple[list[float], list[float]]:
+    """An anytime planner's history as its two cells, (``history_time_s`` [s],
+    ``history_length_cm`` [cm]).
+
+    Args:
+        history: (time since the budget started [s], tip length of the best path [cm]) pairs,
+            in time order, as a planner reports them (``PlanStats.history``).
+
+    Returns:
+        The times and lengths of the entries where the length changed (the first always):
+        a step function equal to the planner's at every time. Past
+        :data:`HISTORY_MAX_POINTS` entries, the first, the last and evenly spaced ones
+        between them are kept (the same entries for the same history).
+    """
+    kept = [
+        (float(t), float(v)) for i, (t, v) in enumerate(history) if i == 0 or v != history[i - 1][1]
+    ]
+    if len(kept) > HISTORY_MAX_POINTS:
+        picks = np.unique(np.round(np.linspace(0, len(kept) - 1, HISTORY_MAX_POINTS)).astype(int))
+        kept = [kept[i] for i in picks]
+    return [t for t, _ in kept], [v for _, v in kept]
+
+
+def history_of(row: Mapping[str, Any]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The stored history of a row: (times [s], best tip lengths [cm]), each shape (K,);
+    both empty for a run without one."""
+    times = np.asarray(row.get("history_time_s") or [], dtype=float)
+    lengths = np.asarray(row.get("history_length_cm") or [], dtype=float)
+    return times, lengths
 
 
 def path_of(row: Mapping[str, Any]) -> NDArray[np.float64]:
@@ -264,7 +314,8 @@ def _read_manifest(sweep_dir: Path) -> dict[str, Any]:
     if found.get("format") != SWEEP_FORMAT:
         raise SweepError(
             f"{mpath}: format {found.get('format')!r}, and this planar2r reads and writes "
-            f"format {SWEEP_FORMAT} (its runs store their paths); remove {sweep_dir} or give "
+            f"format {SWEEP_FORMAT} (its runs store their paths and anytime histories); "
+            f"remove {sweep_dir} or give "
             "another --out folder, and run the sweep again"
         )
     return found

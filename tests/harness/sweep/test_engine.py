@@ -299,3 +299,58 @@ def test_bad_options_are_refused_before_anything_starts(option, shown, tmp_path,
     code = main(["sweep", str(_suite(tmp_path / "tiny.toml")), "--out", str(out), *option])
     assert shown in _refused(capsys, code)
     assert not out.exists()
+
+
+def test_a_row_stores_the_history_its_planner_reported(case2, monkeypatch, tmp_path) -> None:
+    import harness.bench.run
+    from harness.sweep.engine import run_planner
+    from harness.sweep.runs import RunSpec, base_row, run_outcome
+    from harness.sweep.storage import history_of, write_manifest, write_part
+    from harness.sweep.suite import Suite
+    from planners import PlanStats, Solution, build_planner
+
+    planner = build_planner(case2, "bezier")
+    plain = planner.solve
+    history = ((0.001, 90.0), (0.0015, 90.0), (0.002, 80.5), (0.004, 70.25))
+
+    def anytime(scenario, *, budget_s, seed):  # type: ignore[no-untyped-def]
+        path = plain(scenario, budget_s=budget_s, seed=seed).path
+        return Solution(path, PlanStats(0.005, deterministic=False, history=history))
+
+    planner.solve = anytime  # type: ignore[method-assign]
+    monkeypatch.setattr(
+        harness.bench.run,
+        "build_planner",
+        lambda scenario, name: planner if name == "bezier" else build_planner(scenario, name),
+    )
+    # The fake anytime planner, a curve (no history) and a failed run.
+    runs = [RunSpec("case2", "bezier", 0), RunSpec("case2", "nurbs", 0)]
+    rows = [{**base_row(s, case2, "s", ""), **run_outcome(run_planner, case2, s)} for s in runs]
+    assert rows[0]["success"] and rows[0]["planning_time_s"] == 0.005 and rows[1]["success"]
+    out = tmp_path / "sweep"
+    write_manifest(out, Suite("s", "", 1, (("open", 1),), {}, tmp_path / "s.toml", "ab" * 32))
+    write_part(out / "runs", "part-a.parquet", [*rows, {"run_id": "case2/astar/0"}])
+    stored = {r["run_id"]: history_of(r) for r in read_runs(out).to_pylist()}
+    # The repeated 90.0 is no change of the best path; the rest is stored as reported.
+    np.testing.assert_array_equal(stored["case2/bezier/0"][0], [0.001, 0.002, 0.004])
+    np.testing.assert_array_equal(stored["case2/bezier/0"][1], [90.0, 80.5, 70.25])
+    for empty in ("case2/nurbs/0", "case2/astar/0"):
+        assert stored[empty][0].size == stored[empty][1].size == 0
+
+
+def test_an_ompl_rrt_star_rows_history_is_on_the_clock_of_its_planning_time(case1) -> None:
+    from harness.sweep.engine import run_planner
+    from harness.sweep.runs import RunSpec, base_row, run_outcome
+
+    spec = RunSpec("case1", "ompl_rrt_star_tip", 2)
+    row = {**base_row(spec, case1, "s", ""), **run_outcome(run_planner, case1, spec)}
+    assert row["success"] and row["budget_checks"] > 0  # slices that end on counts
+    times, lengths = np.array(row["history_time_s"]), np.array(row["history_length_cm"])
+    assert len(times) == len(lengths) > 3
+    assert times[0] > 0.0 and np.all(np.diff(times) > 0.0)
+    # Since the budget started, on the planner's clock: never past its planning time.
+    assert times[-1] <= row["planning_time_s"] + 1e-9
+    assert np.all(np.diff(lengths) < 0.0)  # tip space: only improvements are changes
+    # The history ends with the path the run returned (simplified, in tip space: no longer).
+    assert lengths[-1] == pytest.approx(row["length_cm"], abs=1e-6)
+    assert lengths[0] >= row["length_cm"]

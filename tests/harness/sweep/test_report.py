@@ -167,12 +167,16 @@ def test_the_report_draws_the_stored_paths_and_plans_nothing(tmp_path, monkeypat
             assert any(t.startswith(title) and np.array_equal(xy, path) for t, xy in drawn)
 
 
-def test_a_report_of_a_sweep_of_another_format_is_refused_naming_both(tmp_path, capsys) -> None:
+@pytest.mark.parametrize("old", [1, 2])  # no paths; paths but no histories
+def test_a_report_of_a_sweep_of_another_format_is_refused_naming_both(
+    tmp_path, capsys, old: int
+) -> None:
     sweep = _report_folder(tmp_path, _rows())
-    (sweep / "sweep.json").write_text(json.dumps({"suite": "rep", "format": 1}), encoding="utf-8")
+    manifest = json.dumps({"suite": "rep", "format": old})
+    (sweep / "sweep.json").write_text(manifest, encoding="utf-8")
     code = main(["report", str(sweep), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert code != 0 and "format 1" in err and f"format {SWEEP_FORMAT}" in err
+    assert code != 0 and f"format {old}," in err and "format 3 " in err
     assert not (tmp_path / "out").exists()
 
 

@@ -89,11 +89,14 @@ def test_only_a_new_or_empty_folder_or_a_resume_of_the_same_suite_is_accepted(tm
         check_folder(out, _suite("other"), resume=True)
     with pytest.raises(SweepError, match="holds a sweep of suite 's'"):
         check_folder(out, _suite(digest="cd" * 32), resume=True)
-    # A sweep of the earlier format (no stored paths) is not resumed into this one.
+    # A sweep of an earlier format (no stored paths; no stored histories) is not resumed
+    # into this one.
+    assert SWEEP_FORMAT == 3
     manifest = json.loads((out / MANIFEST).read_text(encoding="utf-8"))
-    (out / MANIFEST).write_text(json.dumps({**manifest, "format": 1}), encoding="utf-8")
-    with pytest.raises(SweepError, match=rf"format 1, .* format {SWEEP_FORMAT} .*remove"):
-        check_folder(out, _suite(), resume=True)
+    for old in (1, 2):
+        (out / MANIFEST).write_text(json.dumps({**manifest, "format": old}), encoding="utf-8")
+        with pytest.raises(SweepError, match=rf"format {old}, .* format 3 .*remove"):
+            check_folder(out, _suite(), resume=True)
 
 
 #: The columns of every sweep stored so far, in order, with their Arrow types.
@@ -112,6 +115,7 @@ STORED = (
     *(("planning_time_s", "double"), ("simplification_time_s", "double")),
     *(("iterations", "int64"), ("states", "int64"), ("collision_checks", "int64")),
     ("path_xy_cm", "list<item: float>"),
+    *(("history_time_s", "list<item: double>"), ("history_length_cm", "list<item: double>")),
     *(("run_time_s", "double"), ("worker", "string"), ("host", "string")),
     *(("machine", "string"), ("versions", "string"), ("finished_utc", "string")),
 )
@@ -158,3 +162,32 @@ def test_a_stored_path_reads_back_whole_or_within_the_tolerance(tmp_path) -> Non
     assert dist.max() <= PATH_TOLERANCE_CM + 1e-5
     # Chords are shorter than their arcs: by 2 um here, within 0.01 cm.
     assert polyline_length(kept) == pytest.approx(polyline_length(dense), abs=0.01)
+
+
+def test_a_stored_history_keeps_every_change_and_thins_a_long_one_keeping_both_ends(
+    tmp_path,
+) -> None:
+    from harness.sweep.storage import HISTORY_MAX_POINTS, history_of, stored_history
+
+    # A best length that stays for a while, then improves, then (joint space) rises.
+    history = [(0.1, 50.0), (0.2, 50.0), (0.3, 48.5), (0.4, 48.5), (0.5, 49.0)]
+    assert stored_history(history) == ([0.1, 0.3, 0.5], [50.0, 48.5, 49.0])
+    assert stored_history([]) == ([], [])
+    n = 3 * HISTORY_MAX_POINTS + 7
+    long = [(0.001 * (i + 1), 100.0 - 0.01 * i) for i in range(n)]
+    times, lengths = stored_history(long)
+    assert len(times) == len(lengths) == HISTORY_MAX_POINTS
+    assert (times[0], lengths[0]) == long[0] and (times[-1], lengths[-1]) == long[-1]
+    assert set(zip(times, lengths, strict=True)) <= set(long)
+    assert np.all(np.diff(times) > 0.0)
+    assert stored_history(long) == (times, lengths)  # the same entries every time
+    (tmp_path / "sweep.json").write_text(json.dumps({"format": SWEEP_FORMAT}), encoding="utf-8")
+    rows = [
+        {"run_id": "a", "history_time_s": times, "history_length_cm": lengths},
+        {"run_id": "b"},  # no history
+    ]
+    write_part(tmp_path / "runs", "part-0.parquet", rows)
+    back = {r["run_id"]: history_of(r) for r in read_runs(tmp_path).to_pylist()}
+    np.testing.assert_array_equal(back["a"][0], times)
+    np.testing.assert_array_equal(back["a"][1], lengths)
+    assert back["b"][0].shape == back["b"][1].shape == (0,)
