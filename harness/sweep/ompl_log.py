@@ -7,7 +7,9 @@ experiment properties, each planner of the sweep is a planner with its options a
 properties, and each seed is a run with OMPL's standard run properties (``time``,
 ``solved``, ``correct solution``, ``solution length``, ``solution clearance``, ``solution
 smoothness``, ``simplification time``, ``graph states``, ...) plus planar2r's own (gap to the
-reference, motion time, failure reason as an enum).
+reference, motion time, failure reason as an enum). A planner whose runs stored an anytime
+history has OMPL's progress properties too (``time``, ``best cost``: the tip length of its
+best path [cm]), which Planner Arena plots against time.
 """
 
 from __future__ import annotations
@@ -21,11 +23,12 @@ from typing import Any
 from harness.bench.run import FAILURES
 from harness.core.atomic import output_path, write_atomic
 from harness.sweep.runs import SWEEP_FAILURES
-from harness.sweep.storage import read_runs, write_text
+from harness.sweep.storage import history_of, read_runs, write_text
 
 __all__ = [
     "EXPERIMENT_PROPERTIES",
     "FAILURE_REASONS",
+    "PROGRESS_PROPERTIES",
     "RUN_PROPERTIES",
     "export_ompl_logs",
     "planner_arena_database",
@@ -64,6 +67,10 @@ RUN_PROPERTIES: tuple[tuple[str, str, str], ...] = (
     ("run time", "REAL", "run_time_s"),
     ("failure reason", "ENUM", ""),
 )
+#: Progress properties, sampled where a run's best path changed (its stored history):
+#: (OMPL name, SQLite type). ``time`` is the planner's own, since its budget started [s];
+#: ``best cost`` the tip length of its best path from then on [cm].
+PROGRESS_PROPERTIES: tuple[tuple[str, str], ...] = (("time", "REAL"), ("best cost", "REAL"))
 #: The values of the ``failure reason`` enum, by index ("none" for a successful run): every
 #: word a run can end with, the one run's (``FAILURES``) and the sweep's own, "error" last.
 FAILURE_REASONS: tuple[str, ...] = (
@@ -102,6 +109,25 @@ def _run_values(row: dict[str, Any]) -> list[str]:
             value = row[column]
         out.append(_text(value, kind))
     return out
+
+
+def _progress(rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The progress section of one planner's runs (in the order of their run lines): none
+    when no run has a history; else one line per run, ``time,best cost,;`` per entry."""
+    histories = [history_of(r) for r in rows]
+    if not any(len(t) for t, _ in histories):
+        return []
+    lines = [f"{len(PROGRESS_PROPERTIES)} progress properties for each run"]
+    lines += [f"{n} {k}" for n, k in PROGRESS_PROPERTIES]
+    lines.append(f"{len(rows)} runs")
+    lines += [
+        "".join(
+            f"{_text(float(t), 'REAL')},{_text(float(v), 'REAL')},;"
+            for t, v in zip(times, lengths, strict=True)
+        )
+        for times, lengths in histories
+    ]
+    return lines
 
 
 def _one_line(text: str) -> str:
@@ -152,10 +178,10 @@ def experiment_log(scenario: str, rows: Sequence[dict[str, Any]]) -> str:
         lines += [f"{k} = {_one_line(json.dumps(v))}" for k, v in sorted(options.items())]
         lines.append(f"{len(RUN_PROPERTIES)} properties for each run")
         lines += [f"{n} {k}" for n, k, _ in RUN_PROPERTIES]
+        prow = sorted(prow, key=lambda r: r["seed"])
         lines.append(f"{len(prow)} runs")
-        lines += [
-            "".join(f"{v}; " for v in _run_values(r)) for r in sorted(prow, key=lambda r: r["seed"])
-        ]
+        lines += ["".join(f"{v}; " for v in _run_values(r)) for r in prow]
+        lines += _progress(prow)
         lines.append(".")
     return "\n".join(lines) + "\n"
 

@@ -13,16 +13,25 @@ from harness.sweep.engine import run_sweep
 from harness.sweep.ompl_log import (
     EXPERIMENT_PROPERTIES,
     FAILURE_REASONS,
+    PROGRESS_PROPERTIES,
     RUN_PROPERTIES,
     export_ompl_logs,
     planner_arena_database,
 )
-from harness.sweep.storage import read_runs
+from harness.sweep.storage import history_of, read_runs
 from tests.harness.sweep.suites import LINE, write_suite
 
 pytest.importorskip("ompl.tools")
 
-PLANNERS = LINE + 'samples = 51\nseeds = 2\n[planners.shortest]\nkind = "shortest"\n'
+#: The line and the reference (no history), and RRT* (an anytime history, 2 seeds).
+RRT_STAR = """[planners.rrt]
+kind = "ompl"
+planner = "rrt_star"
+budget_s = 30
+budget_checks = 8_000
+seeds = 2
+"""
+PLANNERS = LINE + 'samples = 51\nseeds = 2\n[planners.shortest]\nkind = "shortest"\n' + RRT_STAR
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +58,7 @@ def test_ompl_reads_back_every_run_and_value_of_a_real_sweep(sweep, tmp_path) ->
     assert [p.name for p in db.parent.iterdir()] == ["planner_arena.db"]  # no temporary left
     con = sqlite3.connect(db)
     try:
-        assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == len(rows) == 3 * 3
+        assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == len(rows) == 3 * 5
         cols = [n.replace(" ", "_") for n, _, _ in RUN_PROPERTIES]
         for r in rows:
             found = con.execute(
@@ -81,11 +90,37 @@ def test_ompl_reads_back_every_run_and_value_of_a_real_sweep(sweep, tmp_path) ->
                 else:
                     assert value == r[column]
         settings = dict(con.execute("SELECT name, settings FROM plannerConfigs").fetchall())
-        assert set(settings) == {"line", "shortest"} and "samples = 51" in settings["line"]
+        assert set(settings) == {"line", "shortest", "rrt"} and "samples = 51" in settings["line"]
         enum = con.execute(
             "SELECT description FROM enums WHERE name = 'failure_reason' ORDER BY value"
         )
         assert tuple(v for (v,) in enum) == FAILURE_REASONS
+    finally:
+        con.close()
+
+
+def test_each_runs_history_is_its_progress_in_planner_arenas_database(sweep, tmp_path) -> None:
+    assert [n for n, _ in PROGRESS_PROPERTIES] == ["time", "best cost"]
+    db = planner_arena_database(export_ompl_logs(sweep, tmp_path / "logs"), tmp_path / "a.db")
+    rows = read_runs(sweep).to_pylist()
+    con = sqlite3.connect(db)
+    try:
+        with_history = 0
+        for r in rows:
+            times, lengths = history_of(r)
+            with_history += len(times) > 0
+            got = con.execute(
+                "SELECT g.time, g.best_cost FROM progress g JOIN runs r ON g.runid = r.id "
+                "JOIN experiments e ON r.experimentid = e.id JOIN plannerConfigs p "
+                "ON r.plannerid = p.id WHERE e.name = ? AND p.name = ? AND r.seed = ? "
+                "ORDER BY g.time",
+                (r["scenario"], r["planner"], r["seed"]),
+            ).fetchall()
+            assert [(float(t), float(v)) for t, v in got] == list(
+                zip(times.tolist(), lengths.tolist(), strict=True)
+            ), r["run_id"]
+            assert r["planner"] == "rrt" or not got
+        assert with_history >= 2  # RRT* found a path on the open scenes at least
     finally:
         con.close()
 
