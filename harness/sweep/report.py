@@ -34,6 +34,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from harness.core.atomic import output_path, write_atomic
 from harness.core.scenario_file import load_scenario
@@ -47,7 +48,7 @@ from harness.sweep.stats import (
     per_problem,
     performance_profile,
 )
-from harness.sweep.storage import path_of, read_runs, write_text
+from harness.sweep.storage import history_of, path_of, read_runs, write_text
 
 __all__ = [
     "REFERENCE_TOLERANCE_CM",
@@ -720,6 +721,164 @@ def reference_check_csv(issues: Sequence[ReferenceIssue]) -> str:
     return _records_csv(ReferenceIssue, issues)
 
 
+#: Points of the anytime convergence figure's log-spaced time grid.
+CONVERGENCE_POINTS = 200
+
+
+@dataclass(frozen=True)
+class ConvergenceBands:
+    """One anytime planner's gap to the reference against time, over a sweep's problems.
+
+    Attributes:
+        runs: its runs on problems with a path and a reference length (failed runs too).
+        q25, median, q75: at each time of the grid, that quantile over those runs of the gap
+            of the best path so far [%], shape (T,); +inf where it is not reached (a run with
+            no solution yet counts as an infinite gap).
+    """
+
+    runs: int
+    q25: NDArray[np.float64]
+    median: NDArray[np.float64]
+    q75: NDArray[np.float64]
+
+
+def _convergence_runs(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any]]]:
+    """The runs of each anytime planner (a successful run of it stored a history) on problems
+    with a path and a finite positive reference length (failed runs too), by planner in the
+    rows' order."""
+    anytime = {str(r["planner"]) for r in rows if r["success"] and len(history_of(r)[0])}
+    out: dict[str, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        ref = _num(r.get("reference_length_cm"))
+        if str(r["planner"]) in anytime and r.get("path_exists") and math.isfinite(ref) and ref > 0:
+            out.setdefault(str(r["planner"]), []).append(r)
+    return out
+
+
+def convergence_times(
+    rows: Sequence[Mapping[str, Any]], points: int = CONVERGENCE_POINTS
+) -> NDArray[np.float64]:
+    """The common time grid of the anytime convergence figure [s], shape (points,): log
+    spaced from the earliest first solution of a successful anytime run to the largest
+    planning time of the anytime runs; empty when no successful run stored a history."""
+    runs = [r for some in _convergence_runs(rows).values() for r in some]
+    firsts = [float(history_of(r)[0][0]) for r in runs if r["success"] and len(history_of(r)[0])]
+    if not firsts:
+        return np.zeros(0)
+    lo = max(min(firsts), 1e-6)
+    hi = max([lo, *(float(r["planning_time_s"]) for r in runs if _finite(r["planning_time_s"]))])
+    return np.geomspace(lo, max(hi, lo * 1.001), points)
+
+
+def _quantile_or_inf(sorted_gaps: NDArray[np.float64], q: float) -> NDArray[np.float64]:
+    """numpy's linear quantile ``q`` along axis 0 of gaps sorted along it, +inf where the
+    order statistic above the quantile's place is infinite."""
+    h = (sorted_gaps.shape[0] - 1) * q
+    lo, hi = math.floor(h), math.ceil(h)
+    a, b = sorted_gaps[lo], sorted_gaps[hi]
+    with np.errstate(invalid="ignore"):
+        value = a + (h - lo) * (b - a)
+    return np.where(np.isfinite(b), value, np.inf)
+
+
+def convergence_quantiles(
+    rows: Sequence[Mapping[str, Any]], times: NDArray[np.float64]
+) -> dict[str, ConvergenceBands]:
+    """Each anytime planner's quartiles of the gap to the reference of its best path so far.
+
+    Args:
+        rows: a sweep's rows; a planner is anytime when a successful run of it stored a
+            history.
+        times: when to measure [s], shape (T,), on the planners' own clock (since the
+            budget started, as ``history_time_s`` and ``planning_time_s``).
+
+    Returns:
+        By planner, over its runs on problems with a path: at each time, the gap of a run is
+        ``100 * (L / reference_length_cm - 1)`` [%] with ``L`` the length of its last
+        history entry at or before that time, +inf before its first one (and for a failed
+        run throughout); its 25th, 50th and 75th percentiles (numpy's linear quantile), +inf
+        where they fall on or beside an infinite gap, so a median is finite only where more
+        than half of the runs have a solution.
+    """
+    times = np.asarray(times, dtype=float)
+    out: dict[str, ConvergenceBands] = {}
+    for name, runs in _convergence_runs(rows).items():
+        gaps = np.full((len(runs), times.size), np.inf)
+        for i, r in enumerate(runs):
+            t, lengths = history_of(r)
+            if not r["success"] or not t.size:
+                continue
+            at = np.searchsorted(t, times, side="right") - 1
+            known = at >= 0
+            ref = float(r["reference_length_cm"])
+            gaps[i, known] = 100.0 * (lengths[at[known]] / ref - 1.0)
+        ordered = np.sort(gaps, axis=0)
+        out[name] = ConvergenceBands(
+            len(runs), *(_quantile_or_inf(ordered, q) for q in (0.25, 0.5, 0.75))
+        )
+    return out
+
+
+def anytime_convergence_figure(rows: Sequence[dict[str, Any]]) -> Figure:
+    """The anytime planners' convergence over the sweep, a panel per planner: its median gap
+    to the reference of the best path so far against planning time [s] (log), with the
+    interquartile band, where they are reached (:func:`convergence_quantiles`)."""
+    times = convergence_times(rows)
+    bands = convergence_quantiles(rows, times)
+    every = list(dict.fromkeys(str(r["planner"]) for r in rows))
+    if not bands:
+        fig, ax = plt.subplots(figsize=(8, 3))
+        ax.text(
+            0.5, 0.5, "no run of this sweep stored an anytime history\n(no anytime planner "
+            "solved a problem with a path)", ha="center", va="center", transform=ax.transAxes,
+        )  # fmt: skip
+        ax.set_axis_off()
+        ax.set_title("Anytime planners' convergence")
+        return fig
+    cols = min(2, len(bands))
+    grid = math.ceil(len(bands) / cols)
+    fig, axes = plt.subplots(
+        grid, cols, figsize=(5.5 * cols, 2.9 * grid + 0.8), sharex=True, sharey=True, squeeze=False
+    )
+    top = max(
+        [1.0, *(float(np.max(v[np.isfinite(v)])) for b in bands.values() for v in (b.q75, b.median)
+                if np.isfinite(v).any())]
+    )  # fmt: skip
+    for ax, (name, b) in zip(axes.flat, bands.items(), strict=False):
+        colour = planner_colour(name, every)
+        both = np.isfinite(b.q25) & np.isfinite(b.q75)
+        ax.fill_between(
+            times, np.where(both, b.q25, np.nan), np.where(both, b.q75, np.nan),
+            where=both, color=colour, alpha=0.25, lw=0, label="quartiles",
+        )  # fmt: skip
+        median = np.where(np.isfinite(b.median), b.median, np.nan)
+        ax.plot(times, median, color=colour, lw=2.0, label="median")
+        ax.axhline(0.0, color="0.4", lw=0.8, ls="--")
+        ax.set_title(f"{name} ({b.runs} runs)", fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7, loc="upper right")
+    for ax in axes.flat[len(bands) :]:
+        ax.set_axis_off()
+    first = axes[0, 0]
+    first.set_xscale("log")
+    # Linear below 0.1 %: gaps of 0 (the reference itself) and small negative ones show.
+    first.set_yscale("symlog", linthresh=0.1, linscale=0.6)
+    first.set_ylim(-0.03, 1.3 * top)
+    for ax in axes[-1]:
+        ax.set_xlabel("planning time since the budget started [s]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("gap, best path so far [%]")
+    problems = len({r["scenario"] for some in _convergence_runs(rows).values() for r in some})
+    fig.suptitle(
+        f"Anytime planners' convergence over {problems} problems with a path: gap to the "
+        "reference, median and quartiles\n(a run without a solution yet counts as an infinite "
+        "gap; a line or band is drawn where it is finite)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    return fig
+
+
 def _no_path_reasons(sweep_dir: Path, rows: Sequence[Mapping[str, Any]]) -> dict[str, str | None]:
     """The scenario file's no-path reason of each scene whose rows say it has no path."""
     out: dict[str, str | None] = {}
@@ -808,6 +967,11 @@ def write_report(sweep_dir: Path, out_dir: Path, *, screenshots: bool = False) -
             "performance_profiles_dolan_more.png",
             "Dolan-More performance profiles: time, length, checks",
             dolan_more_figure(rows),
+        ),
+        (
+            "anytime_convergence.png",
+            "Anytime planners' convergence: median gap against time, quartile bands",
+            anytime_convergence_figure(rows),
         ),
         (
             "worst_cases.png",
