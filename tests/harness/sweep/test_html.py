@@ -98,7 +98,10 @@ def test_every_link_and_figure_of_the_report_resolves_inside_the_one_file(report
     texts = {base64.b64decode(h.split(",", 1)[1]).decode() for h in downloads}
     assert texts == {p.read_text(encoding="utf-8") for p in (sweep / "scenarios").iterdir()}
     assert not [h for h in links.hrefs if not h.startswith(("#", "data:"))]
-    assert len(links.images) == 5
+    # Every figure the report wrote, inline (not the screenshots of the page itself).
+    figures = [p for p in out.glob("*.png") if not p.name.startswith("report_")]
+    assert "anytime_convergence.png" in {p.name for p in figures}
+    assert len(links.images) == len(figures) == 6
     for src in links.images:
         assert src.startswith("data:image/png;base64,")
         assert base64.b64decode(src.split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
