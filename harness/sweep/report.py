@@ -852,8 +852,8 @@ def anytime_convergence_figure(rows: Sequence[dict[str, Any]]) -> Figure:
             where=both, color=colour, alpha=0.25, lw=0, label="quartiles",
         )  # fmt: skip
         median = np.where(np.isfinite(b.median), b.median, np.nan)
-        ax.plot(times, median, color=colour, lw=2.0, label="median")
-        ax.axhline(0.0, color="0.4", lw=0.8, ls="--")
+        ax.axhline(0.0, color="0.4", lw=0.8, ls="--", zorder=1)  # the reference itself
+        ax.plot(times, median, color=colour, lw=2.0, label="median", zorder=3)
         ax.set_title(f"{name} ({b.runs} runs)", fontsize=9)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7, loc="upper right")
