@@ -955,7 +955,7 @@ def anytime_convergence_figure(rows: Sequence[dict[str, Any]]) -> Figure:
     interquartile band, where they are reached (:func:`convergence_quantiles`)."""
     times = convergence_times(rows)
     bands = convergence_quantiles(rows, times)
-    every = list(dict.fromkeys(str(r["planner"]) for r in rows))
+    colours = row_colours(rows)
     if not bands:
         fig, ax = plt.subplots(figsize=(8, 3))
         ax.text(
@@ -975,7 +975,7 @@ def anytime_convergence_figure(rows: Sequence[dict[str, Any]]) -> Figure:
                 if np.isfinite(v).any())]
     )  # fmt: skip
     for ax, (name, b) in zip(axes.flat, bands.items(), strict=False):
-        colour = planner_colour(name, every)
+        colour = colours[name]
         both = np.isfinite(b.q25) & np.isfinite(b.q75)
         ax.fill_between(
             times, np.where(both, b.q25, np.nan), np.where(both, b.q75, np.nan),
