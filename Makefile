@@ -74,9 +74,14 @@ twin: firmware  ## the firmware's pulses move the MuJoCo arm, for every planner'
 	MPLBACKEND=Agg $(BIN)/python -m hw.twin $(filter-out %_workspace.npz,$(wildcard results/case*_*.npz)) --out results/twin_all.md
 
 .PHONY: sweep
-sweep: $(EDITABLE)  ## the large generated suite on Dask (resumes if cut), report in results/sweep_large
+sweep: $(EDITABLE)  ## every planner over the large generated suite on Dask (resumes if cut), report in results/sweep_large
 	$(BIN)/python -m harness sweep suites/large.toml --out results/sweeps/large --resume
 	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/large --out results/sweep_large
+
+.PHONY: sweep-reference
+sweep-reference: $(EDITABLE)  ## the reference checked on 1,400 generated scenes (resumes if cut), report in results/sweep_reference
+	$(BIN)/python -m harness sweep suites/reference.toml --out results/sweeps/reference --resume
+	MPLBACKEND=Agg $(BIN)/python -m harness report results/sweeps/reference --out results/sweep_reference
 
 # The suite runs on TEST_WORKERS pytest-xdist workers (CI has 2 cores). With --dist loadgroup
 # the simulated boards' tests (tests/hw/conftest.py) run one at a time on one worker, and the

@@ -255,7 +255,14 @@ def findings_markdown(
             losses[loser] = losses.get(loser, 0) + 1
     compared = dict.fromkeys([c.a for c in comparisons] + [c.b for c in comparisons])
     unbeaten = [p for p in compared if p not in losses]
-    if comparisons:
+    if comparisons and not losses:
+        smallest = min(c.p_holm for c in comparisons)
+        lines.append(
+            f"- **Shortest:** no pair of planners differs significantly in gap on the "
+            f"{len(blocked)} blocked scenes ({len(comparisons)} pairs; the smallest "
+            f"Holm-adjusted p is {smallest:.2g}): more blocked scenes would tell them apart."
+        )
+    elif comparisons:
         most = sorted(losses.items(), key=lambda kv: (-kv[1], kv[0]))[:3]
         text = (
             f"- **Shortest:** on the blocked scenes no planner is significantly shorter than "
@@ -263,10 +270,9 @@ def findings_markdown(
             if unbeaten
             else "- **Shortest:** every planner is significantly beaten by another somewhere"
         )
-        if most:
-            text += "; the most often significantly longer are " + ", ".join(
-                f"`{p}` (against {n} of {len(compared) - 1} others)" for p, n in most
-            )
+        text += "; the most often significantly longer are " + ", ".join(
+            f"`{p}` (against {n} of {len(compared) - 1} others)" for p, n in most
+        )
         lines.append(text + ".")
     curves = [s for s in hard if s.kind in OPTIMISED_CURVE_KINDS]
     sampling = [s for s in hard if s.kind == SAMPLING_KIND]

@@ -189,7 +189,7 @@ def test_a_reference_path_along_the_shoulder_limit_is_timed_inside_the_limits() 
 
     root = Path(__file__).resolve().parents[3]
     made = generate_scenario(
-        load_suite(root / "suites" / "large.toml"), "sparse", 19, reference=False
+        load_suite(root / "suites" / "reference.toml"), "sparse", 19, reference=False
     )
     scenario = parse_scenario(tomllib.loads(made.toml), file="<sparse_00019>")
     path = build_planner(scenario, "shortest").solve(scenario, budget_s=30.0, seed=0).path

@@ -116,6 +116,14 @@ def test_the_findings_name_the_winners_the_rows_were_built_with() -> None:
     assert "[gap against clutter](g.png)" in text
 
 
+def test_too_few_blocked_scenes_for_a_significant_difference_are_said_to_be_too_few() -> None:
+    # Three blocked scenes: no Wilcoxon test of three differences reaches p < 0.05.
+    rows = [r for r in _known_rows() if r["scenario"] in OPEN + BLOCKED[:3]]
+    text = findings_markdown(rows)
+    assert "no pair of planners differs significantly in gap on the 3 blocked scenes" in text
+    assert "no planner is significantly shorter than" not in text
+
+
 def test_a_sweep_without_blocked_scenes_says_the_planners_are_not_told_apart() -> None:
     rows = [r for r in _known_rows() if r["scenario"] in OPEN]
     text = findings_markdown(rows)

@@ -90,16 +90,16 @@ def test_a_suite_larger_than_a_scenario_file_may_be_is_refused(tmp_path: Path) -
 
 
 def test_the_shipped_suites_pass_the_whole_check() -> None:
-    for name in ("default", "large"):
+    for name in ("default", "large", "reference"):
         suite = load_suite(ROOT / "suites" / f"{name}.toml")
         assert suite.planners["astar"]["budget_checks"] == 1_000_000
 
 
 def test_the_default_suite_holds_every_family_of_scenes_and_of_planners() -> None:
     default = load_suite(ROOT / "suites" / "default.toml")
-    large = load_suite(ROOT / "suites" / "large.toml")
-    assert {f for f, _ in default.counts} == {f for f, _ in large.counts} == set(FAMILIES)
-    assert large.total >= 1000 and default.total >= 5 * len(FAMILIES)
+    reference = load_suite(ROOT / "suites" / "reference.toml")
+    assert {f for f, _ in default.counts} == {f for f, _ in reference.counts} == set(FAMILIES)
+    assert reference.total >= 1000 and default.total >= 5 * len(FAMILIES)
     tables = list(default.planners.values())
     kinds = {t["kind"] for t in tables}
     assert {"line", "shortest", "astar", "theta_star", "astar_joint", "ompl"} <= kinds
@@ -155,3 +155,35 @@ def test_bad_suite_files_are_refused_naming_file_field_and_value(
     captured = capsys.readouterr().err
     assert code != 0 and "Traceback" not in captured and field in captured
     assert not out.exists()
+
+
+def test_the_large_suite_runs_every_planner_the_scenario_files_name_with_ten_seeds() -> None:
+    """Every planner of the shipped scenario files, with the same options, but the paper's
+    curves (their control points are a paper case's, so no generated scene's start and goal
+    lie on them); at least 10 seeds for a randomised planner."""
+    import tomllib
+
+    large = load_suite(ROOT / "suites" / "large.toml")
+    assert {f for f, _ in large.counts} == set(FAMILIES)
+    named: dict[str, dict] = {}
+    for case in sorted((ROOT / "scenarios").glob("case*.toml")):
+        for name, table in tomllib.loads(case.read_text())["planners"].items():
+            if table["kind"] not in ("bezier", "nurbs"):
+                named.setdefault(name, table)
+    assert set(large.planners) == set(named) | {"line"}
+    # The suite's own budgets, and the metaheuristics' evaluations (its header says why).
+    budgets = (
+        "seeds",
+        "budget_s",
+        "budget_checks",
+        "budget_iterations",
+        "evaluations",
+        "population",
+    )
+    for name, table in named.items():
+        mine = large.planners[name]
+        assert {k: v for k, v in mine.items() if k not in budgets} == {
+            k: v for k, v in table.items() if k not in budgets
+        }, name
+        if "seeds" in table:
+            assert mine["seeds"] >= 10, name
