@@ -3,7 +3,7 @@
 The runs are the default suite's, as ``make benchmark`` swept them into
 ``results/sweeps/default`` just before (every planner family, stored paths), copied under new
 seeds until there are at least 10,000: the report's work grows with the rows, the scenes and
-the planners, and these are the default suite's 35 scenes and 12 planners.
+the planners, and these are the default suite's 56 scenes and 12 planners.
 """
 
 from __future__ import annotations

@@ -424,6 +424,10 @@ def gap_by_clutter(rows: Sequence[Mapping[str, Any]], bins: int = 5) -> dict[str
     return out
 
 
+#: The smallest range of gaps a panel of :func:`gap_vs_clutter_figure` shows [%].
+MIN_GAP_SPAN_PCT = 0.1
+
+
 def gap_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figure:
     """Gap to the reference [%] against clutter [%], a panel per planner family: per planner
     the median of its successful runs in each clutter quantile bin, with the interquartile
@@ -448,6 +452,12 @@ def gap_vs_clutter_figure(rows: Sequence[dict[str, Any]], bins: int = 5) -> Figu
                 lw=0,
             )  # fmt: skip
             ax.plot(x, [g.median_pct for g in got], "-o", ms=3, lw=1.2, color=colour, label=p.name)
+        # At least 0.1 points of gap tall: a family that ties with the reference shows its
+        # zero, not rounding noise of 1e-14 % blown up to the panel's height.
+        low, high = ax.get_ylim()
+        if high - low < MIN_GAP_SPAN_PCT:
+            mid = (low + high) / 2
+            ax.set_ylim(mid - MIN_GAP_SPAN_PCT / 2, mid + MIN_GAP_SPAN_PCT / 2)
         _panel_legend(ax, loc="upper left")
     _label_panels(panels, "clutter: obstacle / reachable area [%]", "gap to the reference [%]")
     fig.tight_layout()
