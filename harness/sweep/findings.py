@@ -189,8 +189,9 @@ def findings_markdown(
         heading,
         "",
         f"*Written by `harness report` from the sweep `{suite}` ({len(rows):,} runs: "
-        f"{len(planners)} planners on {len(scenes)} generated scenes); `make benchmark` "
-        "rewrites it with the run it commits. Intervals are 95%: Wilson for success rates, "
+        f"{len(planners)} planners on {len(scenes)} generated scenes), and rewritten by "
+        "every report of it (`make benchmark`: the default suite; `make sweep`: the large "
+        "one). Intervals are 95%: Wilson for success rates, "
         "percentile bootstrap for medians. Significantly shorter means the Wilcoxon "
         "signed-rank test on the per-scene gaps, Holm-corrected over every pair of planners, "
         "at p < 0.05.*",
