@@ -12,11 +12,19 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.core.dynamics import ArmDynamics
 from harness.core.errors import HarnessError
 from harness.core.geometry import Circle, Obstacle
 from harness.core.scenario import Scenario
 
-__all__ = ["CM_PER_M", "ArmModel", "ModelError", "build_model", "mujoco_link_distance"]
+__all__ = [
+    "CM_PER_M",
+    "ArmModel",
+    "ModelError",
+    "arm_dynamics",
+    "build_model",
+    "mujoco_link_distance",
+]
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 CM_PER_M = 100.0
@@ -152,3 +160,39 @@ def mujoco_link_distance(arm_model: ArmModel, q: NDArray[np.float64]) -> NDArray
         mujoco.mj_sensorPos(m, d)
         out[i] = d.sensordata[: 2 * n_obs]
     return out.reshape(-1, 2, n_obs) * CM_PER_M + arm_model.radius_offset_cm
+
+
+def arm_dynamics(model: mujoco.MjModel) -> ArmDynamics:
+    """The links' and joints' dynamic parameters as the MuJoCo model holds them (its bodies
+    ``link1`` and ``link2`` and its two hinges), in SI units: one source, the model file, for
+    MuJoCo and for :func:`harness.core.dynamics.inverse_dynamics`.
+
+    Raises:
+        ModelError: a body is missing, or a link's centre of mass is off its axis or its
+            principal axes are not the body's (the planar formulas assume both).
+    """
+    ids = []
+    for name in ("link1", "link2"):
+        i = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if i < 0:
+            raise ModelError(f"the MuJoCo model has no body {name!r}")
+        ids.append(i)
+    link1, link2 = ids
+    if not np.allclose(model.body_iquat[ids], [1.0, 0.0, 0.0, 0.0]) or not np.allclose(
+        model.body_ipos[ids, 1:], 0.0
+    ):
+        raise ModelError(
+            "each link's centre of mass must lie on its axis, with body-aligned inertia"
+        )
+    return ArmDynamics(
+        l1_m=float(model.body_pos[link2][0]),
+        m1_kg=float(model.body_mass[link1]),
+        m2_kg=float(model.body_mass[link2]),
+        c1_m=float(model.body_ipos[link1][0]),
+        c2_m=float(model.body_ipos[link2][0]),
+        i1_kgm2=float(model.body_inertia[link1][2]),
+        i2_kgm2=float(model.body_inertia[link2][2]),
+        armature_kgm2=(float(model.dof_armature[0]), float(model.dof_armature[1])),
+        damping_nms=(float(model.dof_damping[0]), float(model.dof_damping[1])),
+        coulomb_nm=(float(model.dof_frictionloss[0]), float(model.dof_frictionloss[1])),
+    )
