@@ -21,18 +21,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from harness.sweep.stats import bootstrap_median_interval, paired_comparisons, wilson_interval
+from harness.sweep.stats import PlannerSummary, paired_comparisons, summarise
 
 __all__ = [
     "BEGIN_MARKER",
     "END_MARKER",
-    "PlannerStanding",
     "blocked_problems",
     "findings_markdown",
     "replace_section",
@@ -61,63 +57,18 @@ def blocked_problems(rows: Sequence[Mapping[str, Any]]) -> tuple[set[str], set[s
     return open_, problems - open_
 
 
-@dataclass(frozen=True)
-class PlannerStanding:
-    """One planner on a set of problems.
-
-    Attributes:
-        planner: its name.
-        kind: its kind.
-        runs: its runs on the problems.
-        successes: of those, the certified ones.
-        success_low, success_high: the success rate's 95% Wilson interval (0 to 1).
-        median_gap_pct: median gap to the reference over its successful runs [%].
-        gap_low_pct, gap_high_pct: that median's 95% bootstrap interval [%].
-        median_time_s: median planning time over its runs [s].
-    """
-
-    planner: str
-    kind: str
-    runs: int
-    successes: int
-    success_low: float
-    success_high: float
-    median_gap_pct: float
-    gap_low_pct: float
-    gap_high_pct: float
-    median_time_s: float
-
-    @property
-    def success_rate(self) -> float:
-        """Successes over runs (NaN without runs)."""
-        return self.successes / self.runs if self.runs else math.nan
+def standings(rows: Sequence[Mapping[str, Any]], problems: set[str]) -> list[PlannerSummary]:
+    """Each planner's summary (:func:`harness.sweep.stats.summarise`) over its runs on
+    ``problems``, in the order planners first appear; a planner without such runs is left
+    out."""
+    return summarise([dict(r) for r in rows if str(r["scenario"]) in problems])
 
 
-def standings(rows: Sequence[Mapping[str, Any]], problems: set[str]) -> list[PlannerStanding]:
-    """Each planner's standing on ``problems``, in the order planners first appear."""
-    out = []
-    for name in dict.fromkeys(str(r["planner"]) for r in rows):
-        mine = [r for r in rows if r["planner"] == name and str(r["scenario"]) in problems]
-        if not mine:
-            continue
-        wins = [r for r in mine if r["success"]]
-        gaps = [float(r["gap_pct"]) for r in wins if math.isfinite(float(r["gap_pct"]))]
-        low, high = wilson_interval(len(wins), len(mine))
-        glow, ghigh = bootstrap_median_interval(gaps)
-        out.append(
-            PlannerStanding(
-                planner=name,
-                kind=str(mine[0].get("planner_kind", "")),
-                runs=len(mine),
-                successes=len(wins),
-                success_low=low,
-                success_high=high,
-                median_gap_pct=float(np.median(gaps)) if gaps else math.nan,
-                gap_low_pct=glow,
-                gap_high_pct=ghigh,
-                median_time_s=float(np.median([float(r["planning_time_s"]) for r in mine])),
-            )
-        )
+def _kinds(rows: Sequence[Mapping[str, Any]]) -> dict[str, str]:
+    """Each planner's kind, from its first row."""
+    out: dict[str, str] = {}
+    for r in rows:
+        out.setdefault(str(r["planner"]), str(r.get("planner_kind", "")))
     return out
 
 
@@ -135,18 +86,16 @@ def _ms(x: float) -> str:
     return f"{1e3 * x:.1f} ms" if x < 1.0 else f"{x:.2f} s"
 
 
-def _success(s: PlannerStanding) -> str:
+def _success(s: PlannerSummary) -> str:
     return (
-        f"{s.successes}/{s.runs} ({_pct(s.success_low)} to {_pct(s.success_high)})"
-        if s.runs
-        else "no runs"
+        f"{s.successes}/{s.runs} ({_pct(s.ci_low)} to {_pct(s.ci_high)})" if s.runs else "no runs"
     )
 
 
-def _gap_ci(s: PlannerStanding) -> str:
+def _gap_ci(s: PlannerSummary) -> str:
     if not math.isfinite(s.median_gap_pct):
         return "n/a"
-    return f"{_gap(s.median_gap_pct)} ({_gap(s.gap_low_pct)} to {_gap(s.gap_high_pct)})"
+    return f"{_gap(s.median_gap_pct)} ({_gap(s.gap_ci_low)} to {_gap(s.gap_ci_high)})"
 
 
 def _names(items: Sequence[str]) -> str:
@@ -156,7 +105,7 @@ def _names(items: Sequence[str]) -> str:
     return ", ".join(quoted[:-1]) + " and " + quoted[-1]
 
 
-def _ranked(group: Sequence[PlannerStanding]) -> list[PlannerStanding]:
+def _ranked(group: Sequence[PlannerSummary]) -> list[PlannerSummary]:
     """Most successful first, then the shorter median gap, then the faster."""
     return sorted(
         group,
@@ -185,6 +134,7 @@ def findings_markdown(
     scenes = {str(r["scenario"]) for r in rows}
     planners = list(dict.fromkeys(str(r["planner"]) for r in rows))
     open_, blocked = blocked_problems(rows)
+    kinds = _kinds(rows)
     lines = [
         heading,
         "",
@@ -202,7 +152,7 @@ def findings_markdown(
         return "\n".join(lines)
     if open_:
         on_open = standings(rows, open_)
-        detours = [s for s in on_open if s.kind != LINE_KIND and s.median_gap_pct > 0.01]
+        detours = [s for s in on_open if kinds[s.planner] != LINE_KIND and s.median_gap_pct > 0.01]
         text = (
             f"- **Open scenes: the straight line wins.** On {len(open_)} of "
             f"{len(open_) + len(blocked)} scenes with a path the paper's straight line is "
@@ -275,8 +225,8 @@ def findings_markdown(
             f"`{p}` (against {n} of {len(compared) - 1} others)" for p, n in most
         )
         lines.append(text + ".")
-    curves = [s for s in hard if s.kind in OPTIMISED_CURVE_KINDS]
-    sampling = [s for s in hard if s.kind == SAMPLING_KIND]
+    curves = [s for s in hard if kinds[s.planner] in OPTIMISED_CURVE_KINDS]
+    sampling = [s for s in hard if kinds[s.planner] == SAMPLING_KIND]
     if curves and sampling:
         best_curve, best_sampler = _ranked(curves)[0], _ranked(sampling)[0]
         lines.append(

@@ -6,6 +6,7 @@
 - :func:`paired_comparisons`: every pair of planners on the problems both solved, by the
   Wilcoxon signed-rank test on the per-problem differences, with Holm's step-down correction
   over all pairs (the family-wise error rate held at ``alpha``).
+- :func:`summarise`: each planner's line of the ranking (:class:`PlannerSummary`);
 - :func:`performance_profile`: Dolan and More's profile, the share of problems on which a
   planner's cost is within a factor ``tau`` of the best planner's on that problem.
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -27,11 +29,13 @@ from numpy.typing import NDArray
 
 __all__ = [
     "PairedComparison",
+    "PlannerSummary",
     "bootstrap_median_interval",
     "holm_adjust",
     "paired_comparisons",
     "per_problem",
     "performance_profile",
+    "summarise",
     "wilson_interval",
 ]
 
@@ -188,3 +192,85 @@ def performance_profile(
     t = np.asarray(taus, dtype=float)
     share = (ratio[:, :, None] <= t[None, None, :]).mean(axis=1)
     return {p: share[i] for i, p in enumerate(names)}
+
+
+@dataclass(frozen=True)
+class PlannerSummary:
+    """One planner's line of the summary table.
+
+    Attributes:
+        planner: the planner's name.
+        runs: runs on problems where the reference found a path.
+        successes: of those, runs with a certified trajectory.
+        success_rate: successes / runs.
+        ci_low: lower end of the 95% Wilson interval of the success rate.
+        ci_high: upper end.
+        median_gap_pct: median gap to the reference over successful runs [%].
+        gap_ci_low: lower end of the 95% bootstrap interval of that median [%].
+        gap_ci_high: upper end [%].
+        median_time_s: median planning time over all runs [s].
+        p90_time_s: 90th percentile planning time over all runs [s].
+        median_checks: median pose validity checks per run, over all runs.
+        median_smoothness_per_cm: median integral of squared curvature over length, over
+            successful runs [1/cm].
+        median_motion_time_s: median duration of the timed trajectory, over successful runs [s].
+        failures: failure reason -> count, over every run (problems without a path too).
+    """
+
+    planner: str
+    runs: int
+    successes: int
+    success_rate: float
+    ci_low: float
+    ci_high: float
+    median_gap_pct: float
+    gap_ci_low: float
+    gap_ci_high: float
+    median_time_s: float
+    p90_time_s: float
+    median_checks: float
+    median_smoothness_per_cm: float
+    median_motion_time_s: float
+    failures: dict[str, int]
+
+
+def _median(values: Sequence[float], q: float = 50.0) -> float:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    return float(np.percentile(v, q)) if v.size else math.nan
+
+
+def summarise(rows: Sequence[dict[str, Any]]) -> list[PlannerSummary]:
+    """The summary of each planner, in the order planners first appear."""
+    planners = list(dict.fromkeys(r["planner"] for r in rows))
+    out = []
+    for name in planners:
+        mine = [r for r in rows if r["planner"] == name]
+        solvable = [r for r in mine if r["path_exists"]]
+        wins = sum(1 for r in solvable if r["success"])
+        low, high = wilson_interval(wins, len(solvable))
+        times = [r["planning_time_s"] for r in mine]
+        done = [r for r in mine if r["success"]]
+        gaps = [r["gap_pct"] for r in done]
+        gap_low, gap_high = bootstrap_median_interval(gaps)
+        out.append(
+            PlannerSummary(
+                planner=name,
+                runs=len(solvable),
+                successes=wins,
+                success_rate=wins / len(solvable) if solvable else math.nan,
+                ci_low=low,
+                ci_high=high,
+                median_gap_pct=_median(gaps),
+                gap_ci_low=gap_low,
+                gap_ci_high=gap_high,
+                median_time_s=_median(times),
+                p90_time_s=_median(times, 90.0),
+                median_checks=_median([float(r.get("collision_checks", 0)) for r in mine]),
+                median_smoothness_per_cm=_median(
+                    [r.get("smoothness_per_cm", math.nan) for r in done]
+                ),
+                median_motion_time_s=_median([r.get("motion_time_s", math.nan) for r in done]),
+                failures=dict(Counter(r["failure_reason"] for r in mine if not r["success"])),
+            )
+        )
+    return out

@@ -83,12 +83,12 @@ def test_the_standings_equal_scipys_intervals_and_plain_medians() -> None:
         wins = [r for r in mine if r["success"]]
         assert (s.runs, s.successes) == (len(mine), len(wins))
         ci = binomtest(len(wins), len(mine)).proportion_ci(method="wilson")
-        assert (s.success_low, s.success_high) == pytest.approx((ci.low, ci.high), abs=1e-9)
+        assert (s.ci_low, s.ci_high) == pytest.approx((ci.low, ci.high), abs=1e-9)
         gaps = sorted(r["gap_pct"] for r in wins)
         assert s.median_gap_pct == pytest.approx(
             float(np.median(gaps)) if gaps else math.nan, nan_ok=True
         )
-        assert s.gap_low_pct <= s.median_gap_pct <= s.gap_high_pct or not gaps
+        assert s.gap_ci_low <= s.median_gap_pct <= s.gap_ci_high or not gaps
         times = sorted(r["planning_time_s"] for r in mine)
         assert s.median_time_s == pytest.approx(float(np.median(times)))
 
@@ -173,12 +173,12 @@ def test_the_report_rewrites_the_readme_with_links_that_resolve(tmp_path) -> Non
     sweep = _sweep_folder(tmp_path, _known_rows())
     (tmp_path / "docs").mkdir()
     readme = _readme(tmp_path / "docs" / "README.md")
-    out = tmp_path / "results" / "sweep"
+    out = tmp_path / "out" / "report"
     write_report(sweep, out, readme=readme)
     text = readme.read_text()
     assert text.startswith("# Title\n\nintro\n") and text.endswith(f"{END_MARKER}\n\nafter\n")
     assert "old text" not in text and "\n### Which planner wins where\n" in text
     links = re.findall(r"\]\(([^)]+\.png)\)", text)
     assert links and all((readme.parent / link).resolve().is_file() for link in links)
-    assert all(link.startswith("../results/sweep/") for link in links)
+    assert all(link.startswith("../out/report/") for link in links)
     assert (out / "findings.md").read_text().startswith("# Which planner wins where: sweep known")
