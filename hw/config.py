@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from harness.core.drive import Drive, StepperMotor, joint_drive, parse_drive
 from harness.core.fields import Fields
 from hw.errors import ConfigError
 
@@ -123,6 +124,8 @@ class StepperConfig:
         axes: (shoulder, elbow).
         baud: serial baud rate [bit/s].
         source: the file it was read from.
+        drive: the motors, the links' masses and the torque margin (None: not known, and
+            no motion may run).
         watchdog_ms: the board stops both axes and disables the drivers when no frame came
             from the host for this long [ms].
         idle_disable_ms: the board disables the drivers after this long without motion [ms].
@@ -133,6 +136,7 @@ class StepperConfig:
     source: Path | None = None
     watchdog_ms: int = 250
     idle_disable_ms: int = 2000
+    drive: Drive | None = None
 
     def at_clock_speed(self, speed: float) -> StepperConfig:
         """This configuration for a simulated board whose clock runs ``speed`` times as fast
@@ -211,7 +215,9 @@ def _homing(f: Fields, spr: float, limits: tuple[float, float]) -> HomingConfig 
     )
 
 
-def _axis(f: Fields, name: str) -> AxisConfig:
+def _axis(f: Fields, name: str, motors: dict[str, StepperMotor] | None = None) -> AxisConfig:
+    if motors is not None:
+        joint_drive(f, name, motors)  # reads (and checks) the drive keys of this table
     full = f.integer("full_steps_per_rev", 200, minimum=1)
     micro = f.integer("microsteps", 16, minimum=1)
     if micro & (micro - 1) or micro > 256:
@@ -253,8 +259,17 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> StepperConfig:
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(path, "", f"not valid TOML: {e}") from None
     top = Fields(data, file=path, error=ConfigError)
-    if top.integer("format") != 1:
-        top.fail("format", "this planar2r reads stepper configuration format 1", data["format"])
+    version = top.integer("format")
+    if version == 1:
+        top.fail(
+            "format",
+            "format 1 has no motors or link masses, which the torque check needs: add "
+            "safety_factor, [motors.NAME], [links.link1], [links.link2] and each axis' motor "
+            f"key as in {DEFAULT_CONFIG}, then set format = 2",
+            version,
+        )
+    if version != 2:
+        top.fail("format", "this planar2r reads stepper configuration format 2", version)
     baud = top.integer("baud", FIRMWARE_BAUD)
     if baud != FIRMWARE_BAUD:
         top.fail("baud", f"the firmware talks at {FIRMWARE_BAUD} baud only (P2R_BAUD)", baud)
@@ -264,10 +279,13 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> StepperConfig:
     idle = top.integer("idle_disable_ms", 2000, minimum=0)
     if idle > 65535:
         top.fail("idle_disable_ms", "must be at most 65535 ms", idle)
-    shoulder = _axis(top.table("shoulder"), "shoulder")
-    elbow = _axis(top.table("elbow"), "elbow")
+    axes = {name: top.table(name) for name in AXES}
+    drive = parse_drive(top, axes)
+    motors = {j.motor.name: j.motor for j in drive.joints}
+    shoulder = _axis(axes["shoulder"], "shoulder", motors)
+    elbow = _axis(axes["elbow"], "elbow", motors)
     pins = [ax.homing.pin_name for ax in (shoulder, elbow) if ax.homing]
     if len(pins) == 2 and pins[0] == pins[1]:
         top.fail("elbow.endstop_pin", "the shoulder's switch uses that pin already", pins[1])
     top.finish()
-    return StepperConfig((shoulder, elbow), baud, path, watchdog, idle)
+    return StepperConfig((shoulder, elbow), baud, path, watchdog, idle, drive)

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from harness.core.drive import Drive
 from harness.core.errors import FieldError, ScenarioError
 from harness.core.geometry import Obstacle
 from harness.core.kinematics import Arm
@@ -97,6 +98,11 @@ class Scenario:
         paper_results: the paper's Table 3 values by planner name.
         source: the file it was read from, if any.
         digest: SHA-256 of the file's bytes, so a trajectory can tell if it changed.
+        time_law: how a path is timed: "constant" (per-joint speed and acceleration limits,
+            the default, as the paper's reproduction needs) or "torque" (each motor's
+            speed-dependent pull-out torque over the safety factor, with the speed limits).
+        drive: the motors and link masses of ``[arm] hardware`` (the shipped
+            ``hw/steppers.toml`` by default): the torque check's and the torque law's inputs.
         generated: for a file written by the scenario generator (``harness.sweep.generator``), its
             ``[generated]`` table: family, parameters, whether a path exists, reference
             length; plain strings, numbers and booleans. Empty for a hand-made scenario.
@@ -117,6 +123,8 @@ class Scenario:
     source: Path | None = None
     digest: str = ""
     generated: Mapping[str, str | float | int | bool] = field(default_factory=dict)
+    time_law: str = "constant"
+    drive: Drive | None = None
 
     def planner(self, name: str) -> PlannerSpec:
         """The planner table called ``name``.

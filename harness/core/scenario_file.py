@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from harness.core.drive import DEFAULT_HARDWARE, Drive, load_drive
 from harness.core.errors import FieldError, InputFileError, ScenarioError
 from harness.core.fields import MAX_TABLES, Fields, is_plain_name
 from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
@@ -79,6 +80,24 @@ def _arm(f: Fields) -> Arm:
         f.rethrow(e)
 
 
+#: The time laws a scenario can choose (``[arm] time_law``).
+TIME_LAWS = ("constant", "torque")
+
+
+def _drive(f: Fields, file: str | Path | None) -> Drive:
+    """The hardware record of ``[arm] hardware`` (relative to the scenario's folder), or the
+    shipped one."""
+    if not f.has("hardware"):
+        return load_drive(DEFAULT_HARDWARE)
+    name = f.string("hardware")
+    path = Path(name)
+    if not path.is_absolute() and file is not None:
+        path = Path(file).parent / path
+    if not path.is_file():
+        f.fail("hardware", f"no such hardware record ({path})", name)
+    return load_drive(path)
+
+
 def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None) -> Scenario:
     """Build a :class:`Scenario` from an already parsed TOML mapping.
 
@@ -96,6 +115,10 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
 
     arm_f = top.table("arm")
     arm = _arm(arm_f)
+    time_law = arm_f.string("time_law", "constant")
+    if time_law not in TIME_LAWS:
+        arm_f.fail("time_law", f"must be one of {', '.join(TIME_LAWS)}", time_law)
+    drive = _drive(arm_f, file)
     arm_f.finish()
 
     ws_f = top.table("workspace")
@@ -171,6 +194,8 @@ def parse_scenario(data: Mapping[str, object], *, file: str | Path | None = None
         paper_results=paper_results,
         source=Path(file) if file is not None else None,
         generated=generated,
+        time_law=time_law,
+        drive=drive,
     )
     _check_endpoints(scenario, task)
     return scenario
