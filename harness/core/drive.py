@@ -121,6 +121,8 @@ class JointDrive:
         microsteps: the driver's micro-steps per full step.
         damping_nms: viscous friction at the joint [N m s/rad].
         coulomb_nm: dry friction at the joint [N m].
+        max_step_rate_hz: the step pulse rate limit of the stepper configuration
+            [micro-steps/s]; inf when none is set.
     """
 
     joint: str
@@ -129,6 +131,12 @@ class JointDrive:
     microsteps: int = 16
     damping_nms: float = 0.0
     coulomb_nm: float = 0.0
+    max_step_rate_hz: float = math.inf
+
+    @property
+    def step_rate_speed_rad_s(self) -> float:
+        """The joint speed at ``max_step_rate_hz`` [rad/s]."""
+        return self.max_step_rate_hz * self.full_step_rad / self.microsteps
 
     @property
     def reflected_inertia_kgm2(self) -> float:
@@ -278,8 +286,8 @@ def _link(f: Fields) -> LinkMass:
 
 def joint_drive(f: Fields, joint: str, motors: dict[str, StepperMotor]) -> JointDrive:
     """A joint's drive from its axis table (``[shoulder]``, ``[elbow]``): reads ``motor``,
-    ``gear_ratio``, ``microsteps``, ``damping_nms`` and ``coulomb_nm``, and leaves the
-    table's other keys to the stepper configuration."""
+    ``gear_ratio``, ``microsteps``, ``damping_nms``, ``coulomb_nm`` and ``max_step_rate_hz``,
+    and leaves the table's other keys to the stepper configuration."""
     name = f.string("motor")
     if name not in motors:
         known = ", ".join(sorted(motors)) or "none"
@@ -291,6 +299,7 @@ def joint_drive(f: Fields, joint: str, motors: dict[str, StepperMotor]) -> Joint
         microsteps=f.integer("microsteps", 16, minimum=1),
         damping_nms=f.number("damping_nms", 0.0, minimum=0.0),
         coulomb_nm=f.number("coulomb_nm", 0.0, minimum=0.0),
+        max_step_rate_hz=f.number("max_step_rate_hz", math.inf, positive=True),
     )
     full = f.integer("full_steps_per_rev", round(drive.motor.full_steps_per_rev), minimum=1)
     if full != round(drive.motor.full_steps_per_rev):
