@@ -5,7 +5,9 @@ is certified against its scenario with the clearance the steppers need
 (:func:`check_collision_free`; the stepper limits are checked by ``hw.plan``). Once the board
 answers: it is idle, knows where the arm is and stands at the trajectory's start, or the
 run is told how to get there (:func:`start_action`); a move there is collision-checked
-before it is sent (:func:`approach_trajectory`).
+before it is sent (:func:`approach_trajectory`). Every motion, the trajectory and any
+approach move, must keep the hardware record's torque margin (:func:`check_torque`): a
+stepper asked for more than its pull-out torque loses steps without a sign.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from harness.core.collision import keeps_margin
 from harness.core.errors import TrajectoryFileError
 from harness.core.kinematics import Arm, forward_kinematics
 from harness.core.scenario_file import load_scenario
+from harness.core.torque import TorqueReport, torque_check
 from harness.core.trajectory import UNITS, Trajectory, trajectory_scenario
 from hw.config import StepperConfig
 from hw.errors import HardwareError
@@ -34,6 +37,7 @@ __all__ = [
     "approach_trajectory",
     "check_collision_free",
     "check_run_options",
+    "check_torque",
     "check_units",
     "execution_margin_cm",
     "start_action",
@@ -219,6 +223,47 @@ class StartAction(Enum):
     SET = "set"  # declare the position: the arm stands at the start (placed by hand)
     AT_START = "at start"  # the board's counters already stand there
     APPROACH = "approach"  # move there first (:func:`approach_trajectory`)
+
+
+def link_lengths_of(trajectory: Trajectory) -> tuple[float, float]:
+    """The link lengths that make the tip path the forward kinematics of the joint path,
+    by least squares [cm]: the arm a trajectory was planned for, without its scenario."""
+    q1, q12 = trajectory.q_rad[:, 0], trajectory.q_rad.sum(axis=1)
+    a = np.concatenate(
+        [np.column_stack([np.cos(q1), np.cos(q12)]), np.column_stack([np.sin(q1), np.sin(q12)])]
+    )
+    b = np.concatenate([trajectory.xy_cm[:, 0], trajectory.xy_cm[:, 1]])
+    (l1, l2), *_ = np.linalg.lstsq(a, b, rcond=None)
+    return float(l1), float(l2)
+
+
+def check_torque(
+    trajectory: Trajectory, config: StepperConfig, *, arm: Arm | None = None
+) -> TorqueReport:
+    """The torque check of a motion against the configuration's motors (see
+    :mod:`harness.core.torque`).
+
+    Args:
+        trajectory: the motion (times [s], joint angles [rad]).
+        config: the stepper configuration and its hardware record.
+        arm: the arm the motion runs on; without it, the link lengths are fitted to the
+            trajectory's tip path (:func:`link_lengths_of`).
+
+    Raises:
+        HardwareError: the configuration has no hardware record, or a sample needs more than
+            the motor's pull-out torque over the safety factor; names the joint, the time and
+            both torques.
+    """
+    if config.drive is None:
+        raise HardwareError(
+            f"{config.source}: no motors or link masses, so the torques cannot be checked"
+        )
+    if arm is None:
+        arm = Arm(link_lengths=link_lengths_of(trajectory))
+    report = torque_check(config.drive, arm, trajectory.time_s, trajectory.q_rad)
+    if not report.ok:
+        raise HardwareError(f"{report.summary()}\n{report.refusal()}; refusing")
+    return report
 
 
 def start_action(

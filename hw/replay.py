@@ -1,8 +1,10 @@
 """``python -m hw.replay TRAJECTORY.npz``: stream a planned trajectory to the Arduino arm.
 
 Nothing is sent to a board before every check passes: the file is ours, the stepper
-configuration is valid, and every sample keeps the configured angle, speed, acceleration
-and step-rate limits. The board must know where the arm is (homed, or ``--set-start``: you
+configuration is valid, every sample keeps the configured angle, speed, acceleration
+and step-rate limits, and every sample's required torque keeps the hardware record's safety
+factor below its motor's pull-out torque at that moment's step rate (printed per joint, also
+with ``--dry-run``). The board must know where the arm is (homed, or ``--set-start``: you
 placed the arm at the start pose by hand) and stand at the trajectory's start, unless
 ``--approach`` (a joint-space move from where the board says it is, collision-checked
 against the scenario before it runs) or ``--home`` (home first, then approach). With
@@ -36,6 +38,7 @@ from hw.preflight import (
     approach_trajectory,
     check_collision_free,
     check_run_options,
+    check_torque,
     check_units,
     start_action,
 )
@@ -249,6 +252,7 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
             trajectory, allow_unchecked=args.unchecked, path=path, config=config
         )
         plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+        torque = check_torque(trajectory, config)
     except HardwareError as e:  # a TrajectoryFileError names its file already
         raise type(e)(f"{path}: {e}") from None
     print(
@@ -256,6 +260,7 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
         f"{trajectory.meta.get('planner', '?')}, {checked}"
     )
     print(plan.summary())
+    print(torque.summary())
     return trajectory, config, plan
 
 
@@ -284,7 +289,11 @@ def _go_to_start(
     with link.kept_alive():
         move = approach_trajectory(trajectory, config, status.position_steps)
         approach_plan = plan_steps(config, move.time_s, move.q_rad)
-    print(f"approach: {approach_plan.summary().splitlines()[0]}, collision-checked")
+        approach_torque = check_torque(move, config)
+    print(
+        f"approach: {approach_plan.summary().splitlines()[0]}, collision-checked, torque "
+        f"margin {approach_torque.margin:.2f}"
+    )
     report = _execute(link, approach_plan, "approach", show, config)
     if report.stopped:
         return Stopped(report.final)

@@ -5,6 +5,7 @@ This module is the one boundary between the harness's cm and MuJoCo's metres.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,7 +13,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.dynamics import ArmDynamics
+from harness.core.drive import DEFAULT_HARDWARE, Drive, load_drive
+from harness.core.dynamics import ArmDynamics, mass_matrix
 from harness.core.errors import HarnessError
 from harness.core.geometry import Circle, Obstacle
 from harness.core.scenario import Scenario
@@ -88,8 +90,46 @@ def _add_obstacle(spec: mujoco.MjSpec, index: int, obstacle: Obstacle) -> None:
         spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_prism", **common)
 
 
-def build_model(scenario: Scenario, *, scene: Path = MODELS / "scene.xml") -> ArmModel:
-    """Compile ``scene`` with the scenario's link lengths, radius, joint limits and obstacles.
+#: A link's inertia about its own axis, as a fraction of that about the vertical: a slender
+#: link's. Nothing in the plane depends on it; MuJoCo needs a positive value.
+AXIAL_INERTIA_FRACTION = 0.03
+
+
+def _apply_drive(spec: mujoco.MjSpec, drive: Drive, l1_m: float) -> None:
+    """Set the links' masses, the joints' rotor inertia and friction, and the stand-in
+    servos' limits and gains from the hardware record: the one source of these numbers for
+    MuJoCo and for the torque check (the XML's values are placeholders).
+
+    Each servo's force limit is the joint's holding torque; its stiffness that of a hybrid
+    stepper near rest, N G^2 T_hold for N rotor teeth and ratio G; its damping about critical
+    for the joint's largest inertia.
+    """
+    for name, link in zip(("link1", "link2"), drive.links, strict=True):
+        body = spec.body(name)
+        body.mass = link.mass_kg
+        body.ipos = [link.com_m, 0.0, 0.0]
+        body.inertia = [AXIAL_INERTIA_FRACTION * link.inertia_kgm2, *(2 * [link.inertia_kgm2])]
+    dyn = drive.dynamics(l1_m)
+    largest = mass_matrix(dyn, np.zeros((1, 2)))[0].diagonal()  # elbow straight: the largest
+    for k, (name, joint) in enumerate(zip(("shoulder", "elbow"), drive.joints, strict=True)):
+        hinge = spec.joint(name)
+        hinge.armature = joint.reflected_inertia_kgm2
+        hinge.damping = [joint.damping_nms, 0.0, 0.0]
+        hinge.frictionloss = joint.coulomb_nm
+        servo = spec.actuator(name)
+        kp = joint.motor.rotor_teeth * joint.gear_ratio * joint.holding_torque_nm
+        kv = 2.0 * math.sqrt(kp * float(largest[k]))
+        servo.gainprm = [kp, *servo.gainprm[1:]]
+        servo.biasprm = [0.0, -kp, -kv, *servo.biasprm[3:]]
+        servo.forcerange = [-joint.holding_torque_nm, joint.holding_torque_nm]
+
+
+def build_model(
+    scenario: Scenario, *, scene: Path = MODELS / "scene.xml", drive: Drive | None = None
+) -> ArmModel:
+    """Compile ``scene`` with the scenario's link lengths, radius, joint limits and obstacles,
+    and the masses, rotor inertias, friction and motor limits of ``drive`` (the scenario's
+    hardware record when None, else the shipped ``hw/steppers.toml``).
 
     Raises:
         ModelError: MuJoCo cannot read or compile the model.
@@ -109,6 +149,8 @@ def build_model(scenario: Scenario, *, scene: Path = MODELS / "scene.xml") -> Ar
     spec.site("tool").pos = [l2, 0.0, 0.0]
     spec.joint("shoulder").range = list(arm.shoulder_limits)
     spec.joint("elbow").range = list(arm.elbow_limits)
+    drive = drive or scenario.drive or load_drive(DEFAULT_HARDWARE)
+    _apply_drive(spec, drive, l1)
     for i, obstacle in enumerate(scenario.obstacles):
         _add_obstacle(spec, i, obstacle)
     # One signed-distance sensor per link-obstacle pair: mj_sensorPos evaluates them all in

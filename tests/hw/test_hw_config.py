@@ -50,6 +50,10 @@ def test_gear_ratio_and_inversion_scale_and_flip_the_steps(tmp_path: Path) -> No
             "80 to 65535 ticks",
         ),
         ("invert = false", "invert = 'no'", "shoulder.invert", "true or false"),
+        ("format = 2", "format = 1", "format", "format 1 has no motors or link masses"),
+        ('motor = "nema17"', 'motor = "nema8"', "elbow.motor", "names no [motors] entry"),
+        ("damping_nms = 0.05", "damping_nms = -1.0", "shoulder.damping_nms", "at least 0"),
+        ("[links.link2]", "[links.link3]", "links.link2", "missing"),
         (
             "max_step_rate_hz = 20000.0",
             "max_step_rate_hz = 90000.0",
