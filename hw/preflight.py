@@ -40,6 +40,7 @@ __all__ = [
     "check_torque",
     "check_units",
     "execution_margin_cm",
+    "link_lengths_of",
     "start_action",
 ]
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from harness.core.kinematics import Arm
 from harness.core.torque import torque_check
 from harness.core.trajectory import Trajectory, load_trajectory
 from hw import preflight, replay, session
@@ -81,11 +82,9 @@ def test_a_motion_too_fast_for_the_motors_is_refused_naming_joint_time_and_torqu
     code = replay.main([str(fast), "--config", str(config_path), "--port", "/dev/null"])
     err = capsys.readouterr().err
     assert code == 1 and no_port == []
-    report = torque_check(
-        config.drive,
-        preflight.Arm((30.0, 20.0)),
-        *(lambda t: (t.time_s, t.q_rad))(load_trajectory(fast)),
-    )
+    t = load_trajectory(fast)
+    assert config.drive is not None
+    report = torque_check(config.drive, Arm((30.0, 20.0)), t.time_s, t.q_rad)
     worst = report.worst
     assert not report.ok
     assert str(fast) in err and "refusing" in err
