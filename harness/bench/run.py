@@ -295,7 +295,13 @@ def run_once(
         meta = trajectory_meta(scenario, plan, planner)
         trajectory, times["trajectory"] = time_stage(
             lambda: trajectory_from_path(
-                scenario.arm, check.q, path.xy, meta, scenario_file=scenario.source
+                scenario.arm,
+                check.q,
+                path.xy,
+                meta,
+                scenario_file=scenario.source,
+                time_law=scenario.time_law,
+                drive=scenario.drive,
             ),
             repeats,
         )
