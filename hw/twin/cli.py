@@ -21,13 +21,21 @@ def table_row(report: TwinReport, name: str) -> str:
     """One Markdown row of :func:`main`'s table."""
     dq, bound = report.max_joint_difference_rad, report.joint_bound_rad
     ex, pl = report.executed, report.planned
+    st = report.stepper
+    physics = (
+        "- | - | -"
+        if st is None
+        else f"{st.lost_steps[0]} / {st.lost_steps[1]} | "
+        f"{st.max_load_angle_deg[0]:.1f} / {st.max_load_angle_deg[1]:.1f} | "
+        f"{st.max_tracking_error_rad[0]:.2e} / {st.max_tracking_error_rad[1]:.2e}"
+    )
     return (
         f"| {name} | {report.motion.time_s[-1]:.3f} | {report.max_tip_difference_cm:.4f} | "
         f"{dq[0]:.2e} / {dq[1]:.2e} | {bound[0]:.2e} / {bound[1]:.2e} | "
         f"{report.max_lag_s * 1e6:.1f} | {ex.mujoco_contact_samples.size} / "
         f"{ex.geometric_contact_samples.size} of {report.motion.time_s.size} | "
         f"{pl.mujoco_contact_samples.size} / {pl.geometric_contact_samples.size} | "
-        f"{report.min_clearance_cm:.3f} / {report.min_between_cm:.3f} | "
+        f"{report.min_clearance_cm:.3f} / {report.min_between_cm:.3f} | {physics} | "
         f"{'yes' if report.complete else 'no'} | {'yes' if report.consistent else 'NO'} |"
     )
 
@@ -35,8 +43,10 @@ def table_row(report: TwinReport, name: str) -> str:
 TABLE_HEADER = (
     "| trajectory | executed [s] | max tip difference [cm] | max joint difference [rad] | "
     "bound [rad] | max lag [us] | contacts MuJoCo / geometric, executed | same, planned | "
-    "min clearance poses / between [cm] | complete | consistent |\n"
-    "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"
+    "min clearance poses / between [cm] | lost full steps | max load angle [el. deg] | "
+    "max tracking error [rad] | complete | consistent |\n"
+    "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | "
+    "--- | --- |"
 )
 
 

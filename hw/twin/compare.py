@@ -20,11 +20,13 @@ from harness.core.certificate import link_displacement_bound
 from harness.core.kinematics import Arm, forward_kinematics
 from harness.core.scenario import Scenario
 from harness.core.trajectory import Trajectory
+from harness.sim.model import ArmModel
 from harness.sim.replay import KinematicReport, kinematic_replay
 from hw.config import StepperConfig
 from hw.pinlog import FloatArray, PinLog, run_start_us, timing_errors_us
 from hw.plan import StepPlan
 from hw.twin.decode import ExecutedMotion, executed_motion
+from hw.twin.stepper import StepperReport, stepper_replay
 
 __all__ = ["TwinReport", "compare", "micro_step_sweep_cm", "move_bound_cm"]
 
@@ -74,6 +76,9 @@ class TwinReport:
         complete: the run reached the planned end on both axes.
         stopped_q_rad: the final pose (where the arm stopped), shape (2,) [rad].
         stopped_clearance_cm: geometric clearance of that pose [cm].
+        stepper: the stepper physics driven by the executed motion
+            (:mod:`hw.twin.stepper`): lost steps, load angles, tracking error; None when the
+            configuration has no hardware record.
     """
 
     label: str
@@ -90,6 +95,7 @@ class TwinReport:
     complete: bool
     stopped_q_rad: FloatArray
     stopped_clearance_cm: float
+    stepper: StepperReport | None = None
 
     @property
     def within_bound(self) -> bool:
@@ -114,9 +120,19 @@ class TwinReport:
         return not contacts and self.min_clearance_cm > 0 and self.min_between_cm > 0
 
     @property
+    def steps_kept(self) -> bool:
+        """The stepper physics loses no step (True when it did not run)."""
+        return self.stepper is None or not self.stepper.lost_any
+
+    @property
     def consistent(self) -> bool:
-        """Executed motion collision-free wherever the plan is, and within the bound."""
-        return self.within_bound and (self.executed_collision_free or not self.plan_collision_free)
+        """Executed motion collision-free wherever the plan is, within the bound, and no
+        step lost in the stepper physics."""
+        return (
+            self.within_bound
+            and self.steps_kept
+            and (self.executed_collision_free or not self.plan_collision_free)
+        )
 
     def summary(self) -> str:
         """A few lines for a person."""
@@ -137,6 +153,8 @@ class TwinReport:
             f"poses at least {self.min_between_cm:.3f} cm (moves of up to {self.sweep_cm:.3f} "
             "cm): " + ("collision-free" if self.executed_collision_free else "NOT collision-free"),
         ]
+        if self.stepper is not None:
+            lines.append(self.stepper.summary())
         if not self.complete:
             q = self.stopped_q_rad
             free = "collision-free" if self.stopped_clearance_cm > 0 else "IN CONTACT"
@@ -203,6 +221,10 @@ def compare(
     clearance = _min_clearance(executed)
     move_cm = move_bound_cm(scenario.arm, np.diff(motion.q_rad, axis=0))
     between = (clearance[:-1] + clearance[1:] - move_cm) / 2.0
+    stepper = None
+    if config.drive is not None:
+        model: ArmModel = arm_model  # type: ignore[assignment]
+        stepper = stepper_replay(model, config.drive, motion.time_s, motion.q_rad)
     return TwinReport(
         label=f"{trajectory.meta.get('scenario', '?')} / {trajectory.meta.get('planner', '?')}",
         motion=motion,
@@ -218,4 +240,5 @@ def compare(
         complete=complete,
         stopped_q_rad=motion.q_rad[-1],
         stopped_clearance_cm=float(clearance[-1]),
+        stepper=stepper,
     )

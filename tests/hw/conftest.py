@@ -26,6 +26,7 @@ WITHOUT_SIMULATOR = frozenset(
         "test_hw_link_heartbeats.py",
         "test_hw_parser_fuzz.py",
         "test_hw_plan.py",
+        "test_stepper_physics.py",
         "test_protocol_codes.py",
         "test_replay_input_fuzz.py",
     }
