@@ -28,7 +28,7 @@ TARGETS_MS = {
     "test_refuse_hostile_scenario": 2000.0,  # a refusal within about 2 s
     "test_refuse_hostile_trajectory": 2000.0,
     "test_report_from_10000_stored_runs": 60_000.0,  # the sweep report of 10,000 runs
-    "test_stepper_physics_3s_trajectory": 347.0,  # 3.47 s simulated at >= 10x real time
+    "test_stepper_physics_3s_trajectory": 345.0,  # 3.45 s simulated at >= 10x real time
 }
 
 

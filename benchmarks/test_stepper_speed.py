@@ -1,7 +1,7 @@
 """Speed of the stepper physics (``hw.twin.stepper``): the case-1 Bezier trajectory (3.17 s of
 motion, plus 0.3 s of settling) driven from its plan's step times, at the default 0.25 ms time
 step. Target: at least 10x real time, so under a tenth of the simulated duration (the target
-below is for the 3.47 s this trajectory simulates).
+below is for the 3.45 s this trajectory simulates).
 """
 
 from __future__ import annotations
