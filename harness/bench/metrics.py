@@ -22,12 +22,23 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
+from harness.core.drive import Drive, load_drive
 from harness.core.polyline import polyline_length
+from harness.core.torque import torque_check
+from harness.core.torque_law import time_parameterise_torque
 
 if TYPE_CHECKING:
     from harness.bench.result import RunResult
 
-__all__ = ["METRICS", "Metric", "RunRecord", "extra_metrics", "record_metrics"]
+__all__ = [
+    "METRICS",
+    "Metric",
+    "RunRecord",
+    "extra_metrics",
+    "record_metrics",
+    "torque_margin",
+    "torque_motion_time_s",
+]
 
 
 @dataclass(frozen=True)
@@ -64,6 +75,35 @@ class Metric:
         return self.dtype(self.of(run))
 
 
+def _drive_of(run: RunResult) -> Drive:
+    """The run's motors and link masses: its scenario's hardware record."""
+    return run.scenario.drive if run.scenario.drive is not None else load_drive()
+
+
+def torque_margin(run: RunResult) -> float:
+    """The smallest torque margin of the written trajectory over both joints: pull-out torque
+    at each moment's step rate over the torque the motion needs there
+    (:func:`harness.core.torque.torque_check`); below the hardware record's safety factor,
+    ``hw.replay`` refuses the trajectory."""
+    t = run.trajectory
+    return torque_check(_drive_of(run), run.scenario.arm, t.time_s, t.q_rad).margin
+
+
+def torque_motion_time_s(run: RunResult) -> float:
+    """The motion time of the run's checked path under the torque-limited time law [s]
+    (:mod:`harness.core.torque_law`), whichever law the scenario times with; NaN where the
+    motors cannot move the arm at all."""
+    if run.scenario.time_law == "torque":
+        return run.trajectory.duration_s
+    try:
+        timed = time_parameterise_torque(
+            run.scenario.arm, _drive_of(run), run.plan.check.q, run.plan.path.xy
+        )
+    except ValueError:
+        return math.nan
+    return float(timed.time_s[-1])
+
+
 #: Every per-run quality metric, in the order the tables list them.
 METRICS: tuple[Metric, ...] = (
     Metric(
@@ -98,8 +138,18 @@ METRICS: tuple[Metric, ...] = (
     ),
     Metric(
         "motion_time_s",
-        "duration of the time-optimal trajectory [s]",
+        "duration of the time-optimal trajectory under the scenario's time law [s]",
         lambda run: run.trajectory.duration_s,
+    ),
+    Metric(
+        "torque_margin",
+        "smallest pull-out over required torque of the written trajectory, both joints",
+        torque_margin,
+    ),
+    Metric(
+        "torque_motion_time_s",
+        "duration of the same path under the torque-limited time law [s], NaN if refused",
+        torque_motion_time_s,
     ),
 )
 

@@ -106,6 +106,9 @@ class PlannerRow:
         max_curvature_per_cm: median of the runs' largest curvature [1/cm].
         curvature_sq_integral_per_cm: median integral of curvature squared [1/cm].
         motion_time_s: median motion time [s].
+        torque_margin: smallest torque margin over the runs (pull-out over required torque,
+            both joints; ``hw.replay`` refuses below the record's safety factor).
+        torque_motion_time_s: median motion time under the torque-limited time law [s].
         plan_time_ms: median planning time [ms].
         plan_time_p25_ms: 25th percentile [ms].
         plan_time_p75_ms: 75th percentile [ms].
@@ -130,6 +133,8 @@ class PlannerRow:
     max_curvature_per_cm: float
     curvature_sq_integral_per_cm: float
     motion_time_s: float
+    torque_margin: float
+    torque_motion_time_s: float
     plan_time_ms: float
     plan_time_p25_ms: float
     plan_time_p75_ms: float
@@ -295,6 +300,11 @@ def _summarise(
         if not r.record.success:
             reasons[r.reason] = reasons.get(r.reason, 0) + 1
     length = med("length_cm")
+    torque_times = [
+        r.metrics["torque_motion_time_s"]
+        for r in ok
+        if math.isfinite(r.metrics["torque_motion_time_s"])
+    ]
     name = runs[0].record.planner
     paper = scenario.paper_results.get(name)
     return PlannerRow(
@@ -311,6 +321,8 @@ def _summarise(
         max_curvature_per_cm=med("max_curvature_per_cm"),
         curvature_sq_integral_per_cm=med("curvature_sq_integral_per_cm"),
         motion_time_s=med("motion_time_s"),
+        torque_margin=min((r.metrics["torque_margin"] for r in ok), default=math.nan),
+        torque_motion_time_s=float(np.median(torque_times)) if torque_times else math.nan,
         plan_time_ms=p50,
         plan_time_p25_ms=p25,
         plan_time_p75_ms=p75,
@@ -433,13 +445,18 @@ def render_planner_markdown(table: PlannerTable) -> str:
         "over the whole re-timed trajectory, between samples too), curvature in 1/cm, "
         "planning time in ms on this machine (median [25th-75th percentile] over the seeds "
         f"of a randomised planner, over {DETERMINISTIC_REPEATS} repeats of a deterministic "
-        "one).",
+        "one). *torque margin*: the smallest, over the runs, both joints and the written "
+        "trajectory, of the pull-out torque at that moment's step rate over the torque the "
+        "motion needs (`hw.replay` refuses below the hardware record's safety factor); "
+        "*motion time, torque law*: the same path timed by the torque-limited time law "
+        "instead of the constant limits (n/a: the motors cannot move the arm).",
         "",
         "| case | planner | kind | success | tip length | gap [%] | joint length [rad] | min "
-        "clearance | max curvature | integral of curvature^2 | motion time [s] | planning [ms] "
-        "| states | checks | paper length | paper time [s] |",
+        "clearance | max curvature | integral of curvature^2 | motion time [s] | torque margin | "
+        "motion time, torque law [s] | planning [ms] | states | checks | paper length | "
+        "paper time [s] |",
         "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | "
-        "---: | ---: | ---: | ---: |",
+        "---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in table.rows:
         success = f"{r.successes}/{r.runs}"
@@ -450,7 +467,8 @@ def render_planner_markdown(table: PlannerTable) -> str:
             f"| {r.case} | {r.planner} | {r.kind} | {success} | {_f(r.tip_length_cm, 4)} | "
             f"{_f(r.gap_pct, 3)} | {_f(r.joint_length_rad)} | {_f(r.min_clearance_cm)} | "
             f"{_f(r.max_curvature_per_cm)} | "
-            f"{_f(r.curvature_sq_integral_per_cm)} | {_f(r.motion_time_s)} | {timing} | "
+            f"{_f(r.curvature_sq_integral_per_cm)} | {_f(r.motion_time_s)} | "
+            f"{_f(r.torque_margin, 2)} | {_f(r.torque_motion_time_s)} | {timing} | "
             f"{_f(r.states, 0)} | {_f(r.collision_checks, 0)} | {_f(r.paper_length_cm, 4)} | "
             f"{_f(r.paper_time_s, 4)} |"
         )

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from harness.bench.metrics import torque_margin, torque_motion_time_s
 from harness.bench.run import RunOutcome, RunResult, StageTime, run_once, time_stage
 from harness.core.atomic import output_path, write_text_atomic
 from harness.core.kinematics import inverse_kinematics
@@ -82,6 +83,8 @@ def _row(
         "min_clearance_cm": run.min_clearance_cm,
         "collision_free": bool(run.motion.ok),
         "motion_time_s": run.trajectory.duration_s,
+        "torque_margin": torque_margin(run),
+        "torque_motion_time_s": torque_motion_time_s(run),
         "trajectory_samples": len(run.trajectory.time_s),
     }
     for name, st in stages.items():
@@ -246,8 +249,9 @@ def render_markdown(result: BenchmarkResult) -> str:
         "",
         "| case | planner | knot vector | inputs | arc length | polyline length (samples) | "
         "paper length | arc - paper | compute [ms] | paper time [s] | min clearance | "
-        "collision-free | motion time [s] |",
-        "| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |",
+        "collision-free | motion time [s] | torque margin | motion time, torque law [s] |",
+        "| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: | "
+        "---: | ---: |",
     ]
     for _, r in t.iterrows():
         out.append(
@@ -256,7 +260,8 @@ def render_markdown(result: BenchmarkResult) -> str:
             f"{_fmt(r['paper_length_cm'])} | {_fmt(r['arc_minus_paper_cm'])} | "
             f"{_fmt(r['compute_ms_median'], 3)} | {_fmt(r['paper_time_s'])} | "
             f"{_fmt(r['min_clearance_cm'], 3)} | {'yes' if r['collision_free'] else 'NO'} | "
-            f"{_fmt(r['motion_time_s'], 3)} |"
+            f"{_fmt(r['motion_time_s'], 3)} | {_fmt(r['torque_margin'], 2)} | "
+            f"{_fmt(r['torque_motion_time_s'], 3)} |"
         )
     out += [
         "",
@@ -288,8 +293,8 @@ def render_markdown(result: BenchmarkResult) -> str:
         "Kinematic replay: the model posed at every trajectory sample; MuJoCo's own contacts "
         "and signed distances (`mj_collision`, distance sensors) against the geometric "
         "analysis. Dynamic replay: the trajectory tracked under physics by the joint "
-        "actuators (stepper-like position servos; assumed, untuned numbers in "
-        "`models/README.md`).",
+        "actuators (position servos whose gains, force limits, rotor inertias and friction come "
+        "from the hardware record; which numbers are assumed: `models/README.md`).",
         "",
         "| case | planner | samples | contacts MuJoCo / geometric | disagreements | largest "
         "clearance difference [cm] | tracking error [mrad] | peak torque [N m] | followable |",
@@ -341,6 +346,13 @@ def render_markdown(result: BenchmarkResult) -> str:
         "scenario's link radius; 0 = the paper's line links) to any obstacle, over the samples.",
         "- *motion time*: the time-optimal, rest-to-rest time law under the scenario's "
         "per-joint speed and acceleration limits (assumed values, not the paper's).",
+        "- *torque margin*: over the written trajectory and both joints, the smallest ratio of "
+        "the pull-out torque at that moment's step rate to the torque the motion needs "
+        "(rigid-body dynamics, rotor inertia, friction; `hw/steppers.toml`); `hw.replay` "
+        "refuses a trajectory below the record's safety factor.",
+        "- *motion time, torque law*: the same path timed by the torque-limited time law "
+        '(`time_law = "torque"`): time-optimal under each motor\'s pull-out curve over the '
+        "safety factor, fitted from below by a line in speed squared, and the speed limits.",
         "- *compute*: workspace analysis + planning + validation + time law, medians added.",
         "",
         f"Machine: {platform.machine()}, {os.cpu_count()} CPUs, Python "

@@ -274,7 +274,7 @@ def html_report(
         legend = "".join(f"<span style='color:{colour(p)}'>&#9632; {_e(p)}</span> " for p in names)
         header = [
             "planner", "seed", "outcome", "length [cm]", "gap [%]", "clearance [cm]",
-            "time [ms]", "checks", "motion [s]",
+            "time [ms]", "checks", "motion [s]", "torque margin",
         ]  # fmt: skip
         scene_table = [
             (
@@ -287,6 +287,7 @@ def html_report(
                 _num(1e3 * float(r.get("planning_time_s", math.nan)), ".2f"),
                 _e(r.get("collision_checks", "")),
                 _num(r.get("motion_time_s"), ".3f"),
+                _num(r.get("torque_margin"), ".2f"),
             )
             for r in srows
         ]

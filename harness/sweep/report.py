@@ -130,7 +130,7 @@ def summary_markdown(summaries: Sequence[PlannerSummary], sweep: str, total: int
         "interval is a 95% percentile bootstrap of its median.\n\n"
     )
     header, table = summary_cells(summaries)
-    buf.write(_markdown_table(header, "lrrlrlrrrrrl", table))
+    buf.write(_markdown_table(header, "lrrlrlrrrrrrl", table))
     return buf.getvalue()
 
 
@@ -142,7 +142,7 @@ def summary_cells(
     header: tuple[str, ...] = (
         "planner", "runs", "success", "95% CI", "median gap [%]", "gap 95% CI [%]",
         "median time [ms]", "p90 time [ms]", "checks", "smoothness [1/cm]", "motion [s]",
-        "failures",
+        "min torque margin", "failures",
     )  # fmt: skip
     table: list[tuple[str, ...]] = [
         (
@@ -157,6 +157,7 @@ def summary_cells(
             _fmt(s.median_checks, ",.0f"),
             _fmt(s.median_smoothness_per_cm, ".4f"),
             _fmt(s.median_motion_time_s, ".3f"),
+            _fmt(s.min_torque_margin, ".2f"),
             ", ".join(f"{k} {v}" for k, v in sorted(s.failures.items())) or "-",
         )
         for s in summaries

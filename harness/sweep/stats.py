@@ -214,6 +214,8 @@ class PlannerSummary:
         median_smoothness_per_cm: median integral of squared curvature over length, over
             successful runs [1/cm].
         median_motion_time_s: median duration of the timed trajectory, over successful runs [s].
+        min_torque_margin: smallest torque margin (pull-out over required torque, both
+            joints) over successful runs; NaN where the sweep kept none.
         failures: failure reason -> count, over every run (problems without a path too).
     """
 
@@ -231,6 +233,7 @@ class PlannerSummary:
     median_checks: float
     median_smoothness_per_cm: float
     median_motion_time_s: float
+    min_torque_margin: float
     failures: dict[str, int]
 
 
@@ -270,6 +273,7 @@ def summarise(rows: Sequence[dict[str, Any]]) -> list[PlannerSummary]:
                     [r.get("smoothness_per_cm", math.nan) for r in done]
                 ),
                 median_motion_time_s=_median([r.get("motion_time_s", math.nan) for r in done]),
+                min_torque_margin=_median([r.get("torque_margin", math.nan) for r in done], 0.0),
                 failures=dict(Counter(r["failure_reason"] for r in mine if not r["success"])),
             )
         )

@@ -182,7 +182,7 @@ def compare(
     pins: PinLog,
     config: StepperConfig,
     scenario: Scenario,
-    arm_model: object,
+    arm_model: ArmModel,
 ) -> TwinReport:
     """Decode the pin log, replay it in MuJoCo and compare it with the planned trajectory.
 
@@ -216,15 +216,14 @@ def compare(
         axis=0
     )
     micro = np.array([1.0 / abs(ax.steps_per_rad) for ax in config.axes])
-    executed = kinematic_replay(arm_model, scenario, motion.q_rad)  # type: ignore[arg-type]
-    planned = kinematic_replay(arm_model, scenario, trajectory.q_rad)  # type: ignore[arg-type]
+    executed = kinematic_replay(arm_model, scenario, motion.q_rad)
+    planned = kinematic_replay(arm_model, scenario, trajectory.q_rad)
     clearance = _min_clearance(executed)
     move_cm = move_bound_cm(scenario.arm, np.diff(motion.q_rad, axis=0))
     between = (clearance[:-1] + clearance[1:] - move_cm) / 2.0
     stepper = None
     if config.drive is not None:
-        model: ArmModel = arm_model  # type: ignore[assignment]
-        stepper = stepper_replay(model, config.drive, motion.time_s, motion.q_rad)
+        stepper = stepper_replay(arm_model, config.drive, motion.time_s, motion.q_rad)
     return TwinReport(
         label=f"{trajectory.meta.get('scenario', '?')} / {trajectory.meta.get('planner', '?')}",
         motion=motion,

@@ -52,15 +52,20 @@ def _expected(xy, q_rad) -> dict[str, float]:  # type: ignore[no-untyped-def]
     return {"tip_samples_per_cm": len(xy) / walked, "trajectory_samples": len(q_rad)}
 
 
-def test_the_registered_metrics_are_the_records_own_fields() -> None:
+#: The registered metrics that are not fields of the record: the torque ones.
+TORQUE = ("torque_margin", "torque_motion_time_s")
+
+
+def test_the_registered_metrics_are_the_records_own_fields_then_the_torque_ones() -> None:
     names = [m.name for m in METRICS]
-    assert names == [
+    own = [
         *("length_cm", "arc_length_cm", "joint_length_rad", "min_clearance_cm"),
         *("max_curvature_per_cm", "curvature_sq_integral_per_cm", "motion_time_s"),
     ]
+    assert names == [*own, *TORQUE]
     record_fields = list(RunRecord.__dataclass_fields__)
-    assert record_fields[record_fields.index("length_cm") :] == [*names, "metrics"]
-    assert extra_metrics() == ()
+    assert record_fields[record_fields.index("length_cm") :] == [*own, "metrics"]
+    assert [m.name for m in extra_metrics()] == list(TORQUE)
     # planner_runs.csv keeps the columns it had before the registry (written out in
     # test_a_registered_metric_is_a_column_of_the_planner_tables_runs).
     assert run_columns() == (
@@ -69,6 +74,7 @@ def test_the_registered_metrics_are_the_records_own_fields() -> None:
         *("joint_length_rad", "min_clearance_cm", "max_curvature_per_cm"),
         *("curvature_sq_integral_per_cm", "motion_time_s", "iterations", "states"),
         "collision_checks",
+        *TORQUE,
     )
 
 
@@ -84,11 +90,11 @@ def test_a_registered_metric_is_in_the_record_of_a_run_and_empty_for_a_failed_on
     outcome = run_once(case2, "bezier")
     run = outcome.unwrap()
     want = _expected(run.plan.path.xy, run.trajectory.q_rad)
-    assert outcome.record.metrics == pytest.approx(want, rel=1e-12)
+    assert {k: outcome.record.metrics[k] for k in ADDED} == pytest.approx(want, rel=1e-12)
     assert isinstance(outcome.record.metrics["trajectory_samples"], int)
     # The record's own metrics are what they were without the extra ones.
     assert outcome.record.length_cm == run.polyline_length_cm
-    assert extra_metrics() == (TIP_DENSITY, TRAJECTORY_SAMPLES)
+    assert extra_metrics()[-2:] == (TIP_DENSITY, TRAJECTORY_SAMPLES)
 
     planner = build_planner(case2, "bezier")
 
@@ -104,7 +110,7 @@ def test_a_registered_metric_is_in_the_record_of_a_run_and_empty_for_a_failed_on
 @pytest.mark.usefixtures("registered")
 def test_a_registered_metric_is_a_column_of_the_sweep(case2, tmp_path) -> None:
     names = [name for name, _, _ in columns()]
-    assert names[-3:] == ["finished_utc", *ADDED]
+    assert names[-5:] == ["finished_utc", *TORQUE, *ADDED]
     types = {name: typ for name, typ, _ in columns()}
     assert types["tip_samples_per_cm"] == pa.float64() and types["trajectory_samples"] == pa.int64()
 
@@ -133,7 +139,7 @@ def test_a_registered_metric_is_a_column_of_the_planner_tables_runs(case2, tmp_p
     table = run_planner_table([case2], planners_for=planners_for, repeats=1)
     write_planner_table(table, tmp_path, trajectories_of=lambda case, name: False)
     runs = pd.read_csv(tmp_path / "planner_runs.csv")
-    assert list(runs.columns) == [*RUN_COLUMNS, *ADDED]
+    assert list(runs.columns) == [*RUN_COLUMNS, *TORQUE, *ADDED]
     for name, run in table.examples["case2"].items():
         want = _expected(run.plan.path.xy, run.trajectory.q_rad)
         got = runs.loc[runs["planner"] == name, list(ADDED)].iloc[0].to_dict()
