@@ -143,16 +143,20 @@ def fit_torque_limit(jd: JointDrive, safety_factor: float, w_top_rad_s: float) -
     w = np.unique(np.concatenate([[0.0, w_top], knots[knots < w_top]]))
     lim = torque_limit_nm(jd, safety_factor, w)
     slope = np.diff(lim) / np.diff(w)
+    # The search calls alpha_of some 60 times on a handful of pieces: plain floats, not numpy
+    # (whose per-call overhead would be most of the time), in the same order of operations.
+    w_l, lim_l, slope_l = w.tolist(), lim.tolist(), slope.tolist()
+    pieces = list(zip(w_l[:-1], w_l[1:], lim_l[:-1], slope_l, strict=True))
 
     def alpha_of(beta: float) -> float:
-        ends = lim + beta * w * w
-        best = float(ends.min())
+        best = min(lo + beta * wk * wk for wk, lo in zip(w_l, lim_l, strict=True))
         if beta > 0.0:
-            v = -slope / (2.0 * beta)
-            inside = (v > w[:-1]) & (v < w[1:])
-            if np.any(inside):
-                vertex = lim[:-1] + slope * (v - w[:-1]) + beta * v * v
-                best = min(best, float(vertex[inside].min()))
+            for w0, w1, l0, sk in pieces:
+                v = -sk / (2.0 * beta)
+                if w0 < v < w1:
+                    vertex = l0 + sk * (v - w0) + beta * v * v
+                    if vertex < best:
+                        best = vertex
         return best
 
     def mean_of(beta: float) -> float:
