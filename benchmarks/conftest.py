@@ -29,6 +29,8 @@ TARGETS_MS = {
     "test_refuse_hostile_trajectory": 2000.0,
     "test_report_from_10000_stored_runs": 60_000.0,  # the sweep report of 10,000 runs
     "test_stepper_physics_3s_trajectory": 345.0,  # 3.45 s simulated at >= 10x real time
+    "test_torque_law_case1_bezier": 10.0,  # the torque time law on a paper path
+    "test_torque_check_10k_samples": 20.0,  # the torque check of 10,000 samples
 }
 
 
