@@ -64,6 +64,7 @@ __all__ = [
     "time_parameterise_torque",
     "torque_limit_nm",
     "torque_rows",
+    "zero_torque_speed_rad_s",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -192,12 +193,37 @@ def fit_torque_limit(jd: JointDrive, safety_factor: float, w_top_rad_s: float) -
     return TorqueFit(jd.joint, alpha, beta, w_top, error, safety_factor)
 
 
+def zero_torque_speed_rad_s(jd: JointDrive, safety_factor: float) -> float:
+    """The lowest joint speed at which ``torque_limit_nm`` reaches 0 [rad/s]: the motor's
+    pull-out torque over the safety factor is all spent on friction there, so the law
+    cannot move the joint faster. The pull-out curve's last speed where the limit stays
+    positive up to it; 0 where it is not positive even at rest."""
+    knots = np.asarray(jd.motor.pullout_rate_hz, dtype=float) * jd.full_step_rad
+    w = np.unique(np.concatenate([[0.0, jd.top_speed_rad_s], knots]))
+    lim = torque_limit_nm(jd, safety_factor, w)
+    if lim[0] <= 0.0:
+        return 0.0
+    below = np.flatnonzero(lim <= 0.0)
+    if below.size == 0:
+        return float(w[-1])
+    k = int(below[0])  # L is linear between the knots: its zero on [w[k-1], w[k]]
+    return float(w[k - 1] + (w[k] - w[k - 1]) * lim[k - 1] / (lim[k - 1] - lim[k]))
+
+
 def speed_limits_rad_s(arm: Arm, drive: Drive) -> FloatArray:
-    """Each joint's top speed: the least of the scenario's limit, the step-rate limit's speed
-    and the pull-out curve's last speed, shape (2,) [rad/s]."""
+    """Each joint's top speed: the least of the scenario's limit, the step-rate limit's speed,
+    the pull-out curve's last speed and the speed at which friction takes all of the torque
+    the safety factor leaves (:func:`zero_torque_speed_rad_s`; just below it), shape (2,)
+    [rad/s]."""
+    sf = drive.safety_factor
     out: FloatArray = np.array(
         [
-            min(v, jd.step_rate_speed_rad_s, jd.top_speed_rad_s)
+            min(
+                v,
+                jd.step_rate_speed_rad_s,
+                jd.top_speed_rad_s,
+                zero_torque_speed_rad_s(jd, sf) * (1.0 - 1e-6),
+            )
             for v, jd in zip(arm.max_velocity, drive.joints, strict=True)
         ]
     )
@@ -292,6 +318,12 @@ def time_parameterise_torque(
     path = prepare_path(q, xy)
     sf = drive.safety_factor
     v_lim = speed_limits_rad_s(arm, drive)
+    for jd, v in zip(drive.joints, v_lim, strict=True):
+        if v <= 0.0:
+            raise ValueError(
+                f"{jd.joint}: its motor's pull-out torque over the safety factor {sf:g} does "
+                "not cover the joint's friction; the torque law cannot move it"
+            )
     fits = (
         fit_torque_limit(drive.joints[0], sf, float(v_lim[0])),
         fit_torque_limit(drive.joints[1], sf, float(v_lim[1])),

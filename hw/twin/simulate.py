@@ -8,6 +8,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
@@ -21,6 +22,9 @@ from hw.runner import run_plan
 from hw.session import open_session
 from hw.twin.compare import TwinReport, compare
 from hw.twin.render import write_picture, write_video
+
+if TYPE_CHECKING:
+    from harness.sim.model import ArmModel
 
 __all__ = ["TwinRun", "simulate", "twin_of_simulated_run"]
 
@@ -50,7 +54,7 @@ def simulate(
     trajectory: Trajectory,
     config: StepperConfig,
     scenario: Scenario,
-    arm_model: object,
+    arm_model: ArmModel,
     *,
     stop_at_fraction: float | None = None,
     log_dir: Path | None = None,

@@ -211,8 +211,8 @@ def stepper_physics(
     m = stepper_model(arm_model, drive, timestep_s)
     d = mujoco.MjData(m)
     steps = math.ceil((motion_s + settle_s) / timestep_s - 1e-9)
-    t = np.arange(steps + 1) * timestep_s
-    q_cmd = np.asarray(command(t), dtype=float)
+    t: FloatArray = np.arange(steps + 1, dtype=np.float64) * timestep_s
+    q_cmd: FloatArray = np.asarray(command(t), dtype=np.float64)
     # The torque of each step acts over [t_k, t_k + dt): the command at t_k drives it.
     n = [jd.motor.rotor_teeth * jd.gear_ratio for jd in drive.joints]  # electrical rad / rad
     pull = [pullout_function(jd) for jd in drive.joints]
@@ -262,7 +262,9 @@ def stepper_replay(
     drive: Drive,
     motion_time_s: FloatArray,
     motion_q_rad: FloatArray,
-    **kwargs: float,
+    *,
+    settle_s: float = DEFAULT_SETTLE_S,
+    timestep_s: float = DEFAULT_TIMESTEP_S,
 ) -> StepperReport:
     """The stepper physics driven by a motion that holds its pose between instants: the
     firmware's own pulses (:class:`hw.twin.decode.ExecutedMotion`'s ``time_s`` and ``q_rad``)
@@ -273,7 +275,8 @@ def stepper_replay(
         drive: the hardware record's drive.
         motion_time_s: instants the commanded pose changes, increasing, shape (E,) [s].
         motion_q_rad: the pose from each instant on, shape (E, 2) [rad].
-        **kwargs: ``settle_s``, ``timestep_s`` of :func:`stepper_physics`.
+        settle_s: settling time after the last instant [s].
+        timestep_s: the physics time step [s].
     """
     times = np.asarray(motion_time_s, dtype=float)
     poses = np.asarray(motion_q_rad, dtype=float)
@@ -282,7 +285,10 @@ def stepper_replay(
         k = np.searchsorted(times, t, side="right") - 1
         return poses[np.clip(k, 0, None)]
 
-    return stepper_physics(arm_model, drive, command, float(max(times[-1], 0.0)), **kwargs)
+    return stepper_physics(
+        arm_model, drive, command, float(max(times[-1], 0.0)),
+        settle_s=settle_s, timestep_s=timestep_s,
+    )  # fmt: skip
 
 
 def commanded_from_plan(plan: StepPlan) -> tuple[FloatArray, FloatArray]:

@@ -27,6 +27,7 @@ from harness.core.torque_law import (
     speed_limits_rad_s,
     time_parameterise_torque,
     torque_limit_nm,
+    zero_torque_speed_rad_s,
 )
 
 CASES = ("case1", "case2")
@@ -116,6 +117,31 @@ def test_a_joint_whose_friction_the_motor_cannot_beat_is_refused(paths) -> None:
     )
     with pytest.raises(ValueError, match=r"shoulder.*cannot move"):
         time_parameterise_torque(scenario.arm, drive, q, xy)
+
+
+def test_a_joint_whose_friction_takes_all_its_torque_above_some_speed_moves_below_it(
+    paths,
+) -> None:
+    scenario, q, xy = paths["case1_bezier"]
+    shoulder = scenario.drive.joints[0]
+    sf = scenario.drive.safety_factor
+    # Viscous friction that, at 0.6 rad/s, equals the pull-out torque there over the safety
+    # factor: within the scenario's 1.0 rad/s the limit crosses zero.
+    w0 = 0.6
+    damping = float(torque_limit_nm(shoulder, sf, w0) + shoulder.damping_nms * w0) / w0
+    drive = dataclasses.replace(
+        scenario.drive,
+        joints=(dataclasses.replace(shoulder, damping_nms=damping), scenario.drive.joints[1]),
+    )
+    # The zero, found here on a fine grid of the exact limit.
+    grid = np.linspace(0.0, 1.0, 200_001)
+    zero = grid[np.argmax(torque_limit_nm(drive.joints[0], sf, grid) <= 0.0)]
+    assert zero_torque_speed_rad_s(drive.joints[0], sf) == pytest.approx(zero, abs=1e-5)
+    assert speed_limits_rad_s(scenario.arm, drive)[0] < zero
+    timed = time_parameterise_torque(scenario.arm, drive, q, xy)
+    assert torque_check(drive, scenario.arm, timed.time_s, timed.q_rad).ok
+    speed = np.abs(np.diff(timed.q_rad[:, 0])) / np.diff(timed.time_s)
+    assert speed.max() < zero
 
 
 # --- the limit line --------------------------------------------------------------------
