@@ -4,9 +4,6 @@ before any port is opened."""
 
 from __future__ import annotations
 
-import dataclasses
-from pathlib import Path
-
 import pytest
 
 from harness.core.kinematics import Arm
@@ -14,38 +11,7 @@ from harness.core.torque import torque_check
 from harness.core.trajectory import Trajectory, load_trajectory
 from hw import preflight, replay, session
 from hw.config import load_config
-from tests.conftest import ROOT
-
-DEFAULT = (ROOT / "hw" / "steppers.toml").read_text()
-
-
-def relaxed_config(folder: Path, *, safety_factor: float | None = None) -> Path:
-    """The shipped configuration with speed and acceleration limits far above the motors'
-    (so that only the torque check can refuse a fast motion)."""
-    text = DEFAULT
-    for old, new in (
-        ("max_velocity_rad_s = 1.5", "max_velocity_rad_s = 30.0"),
-        ("max_velocity_rad_s = 2.0", "max_velocity_rad_s = 30.0"),
-        ("max_acceleration_rad_s2 = 4.0", "max_acceleration_rad_s2 = 5000.0"),
-        ("max_acceleration_rad_s2 = 6.0", "max_acceleration_rad_s2 = 5000.0"),
-    ):
-        assert old in text
-        text = text.replace(old, new)
-    if safety_factor is not None:
-        text = text.replace("safety_factor = 1.5", f"safety_factor = {safety_factor}")
-    path = folder / "relaxed.toml"
-    path.write_text(text)
-    return path
-
-
-def sped_up(path: Path, factor: float) -> Path:
-    """The trajectory in ``path`` run ``factor`` times as fast, written beside it."""
-    t = load_trajectory(path)
-    faster = dataclasses.replace(
-        t, time_s=t.time_s / factor, meta={**t.meta, "dt_s": t.meta["dt_s"] / factor}
-    )
-    out = path.with_name(f"{path.stem}_x{factor:g}.npz")
-    return faster.save(out)
+from tests.hw.fast_motion import relaxed_config, sped_up
 
 
 @pytest.fixture

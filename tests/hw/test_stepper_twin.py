@@ -16,6 +16,7 @@ from harness.core.timelaw import time_parameterise
 from harness.core.trajectory import Trajectory
 from harness.sim.model import build_model
 from harness.sim.replay import load_replay_inputs
+from hw import replay
 from hw.config import load_config
 from hw.pinlog import PinLog
 from hw.plan import TICK_HZ, plan_steps
@@ -24,6 +25,7 @@ from hw.twin.compare import compare
 from hw.twin.simulate import simulate
 from hw.twin.stepper import commanded_from_plan, stepper_replay
 from tests.conftest import SCENARIOS
+from tests.hw.fast_motion import relaxed_config, sped_up
 from tests.hw.simboard import FAST_SIM
 
 CONFIG = load_config()
@@ -82,3 +84,24 @@ def test_pulses_too_fast_for_the_motors_make_the_twin_inconsistent() -> None:
     assert not report.steps_kept and not report.consistent
     assert "STEPS LOST" in report.summary() and "NOT consistent" in report.summary()
     assert table_row(report, "too_fast").endswith("| yes | NO |")
+
+
+def test_one_too_fast_trajectory_is_refused_by_the_dry_run_and_loses_steps_on_the_board(
+    planned, tmp_path, capsys
+) -> None:
+    # The case-1 Bezier run six times as fast, under a configuration whose speed and
+    # acceleration limits let it through: only the motors' torque stands in its way.
+    config_path = relaxed_config(tmp_path)
+    fast = sped_up(planned["case1_bezier"], 6.0, tmp_path)
+    assert replay.main([str(fast), "--config", str(config_path), "--dry-run"]) == 1
+    assert "refusing" in capsys.readouterr().err
+    # The same file on the simulated board: its own pulses, in the stepper physics.
+    config = load_config(config_path)
+    trajectory, scenario, model = load_replay_inputs(fast)
+    report = simulate(trajectory, config, scenario, model, sim_speed=FAST_SIM).report
+    assert report.complete and report.within_bound  # the board stepped what it was told ...
+    assert report.stepper is not None and report.stepper.lost_any  # ... the motors could not
+    assert not report.consistent
+    # And the trajectory at its planned speed passes both.
+    normal = planned["case1_bezier"]
+    assert replay.main([str(normal), "--config", str(config_path), "--dry-run"]) == 0

@@ -46,7 +46,7 @@ def test_a_scenarios_own_hardware_record_is_the_one_the_model_uses(edited_case, 
     record = tmp_path / "my_arm.toml"
     record.write_text(DEFAULT_HARDWARE.read_text().replace("mass_kg = 0.2\n", "mass_kg = 0.5\n"))
     scenario = load_scenario(
-        edited_case(("[arm]\n", f'[arm]\nhardware = "{record}"\ntime_law = "torque"\n'))
+        edited_case(('time_law = "constant"\n', f'time_law = "torque"\nhardware = "{record}"\n'))
     )
     assert scenario.time_law == "torque"
     assert build_model(scenario).model.body("link2").mass[0] == pytest.approx(0.5)

@@ -118,6 +118,8 @@ STORED = (
     *(("history_time_s", "list<item: double>"), ("history_length_cm", "list<item: double>")),
     *(("run_time_s", "double"), ("worker", "string"), ("host", "string")),
     *(("machine", "string"), ("versions", "string"), ("finished_utc", "string")),
+    # Registered metrics that are not fields of the run record, in the registry's order.
+    *(("torque_margin", "double"), ("torque_motion_time_s", "double")),
 )
 
 
@@ -128,6 +130,7 @@ def test_the_columns_are_those_of_every_stored_sweep_and_the_metrics_in_their_or
     # no joint length), with the gap to the reference after the arc length.
     names = [name for name, _ in STORED]
     quality = names[names.index("budget_ended") + 1 : names.index("planning_time_s")]
+    quality += names[names.index("finished_utc") + 1 :]
     sweep_name = {"curvature_sq_integral_per_cm": "smoothness_per_cm"}
     metrics = [sweep_name.get(m.name, m.name) for m in METRICS if m.name != "joint_length_rad"]
     assert quality == [*metrics[:2], "gap_pct", *metrics[2:]]
