@@ -162,8 +162,17 @@ class StepPlan:
         return "\n".join(lines)
 
 
-def check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> None:
+def check_limits(
+    config: StepperConfig, time_s: FloatArray, q_rad: FloatArray, *, acceleration: bool = True
+) -> None:
     """Check every sample against the configured angle, speed, acceleration, step-rate limits.
+
+    Args:
+        config: the stepper configuration.
+        time_s: sample times, increasing, shape (N,) [s].
+        q_rad: joint angles, shape (N, 2) [rad].
+        acceleration: check the acceleration limits too (False: the motion is held to the
+            motors' torque instead, :func:`hw.preflight.check_torque`).
 
     Raises:
         LimitError: naming the first sample, the joint and the limit broken, or a trajectory
@@ -176,10 +185,12 @@ def check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -
         )
     # Huge values or tiny steps overflow to inf, which breaks the limit as it should.
     with np.errstate(over="ignore", invalid="ignore"):
-        _check_limits(config, time_s, q_rad)
+        _check_limits(config, time_s, q_rad, acceleration)
 
 
-def _check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) -> None:
+def _check_limits(
+    config: StepperConfig, time_s: FloatArray, q_rad: FloatArray, acceleration: bool
+) -> None:
     h = np.diff(time_s)
     qd = np.diff(q_rad, axis=0) / h[:, None]
     qdd = np.diff(qd, axis=0) / ((h[:-1] + h[1:]) / 2.0)[:, None]
@@ -195,7 +206,7 @@ def _check_limits(config: StepperConfig, time_s: FloatArray, q_rad: FloatArray) 
                 f"{ax.max_velocity_rad_s:g} rad/s",
             ),
             (
-                np.abs(qdd[:, j]) > ax.max_acceleration_rad_s2 * (1 + 1e-9),
+                acceleration & (np.abs(qdd[:, j]) > ax.max_acceleration_rad_s2 * (1 + 1e-9)),
                 qdd[:, j],
                 "acceleration",
                 f"{ax.max_acceleration_rad_s2:g} rad/s^2",
@@ -462,6 +473,7 @@ def plan_steps(
     q_rad: FloatArray,
     *,
     moves_per_s: float = LINK_MOVES_PER_S,
+    torque_limited: bool = False,
 ) -> StepPlan:
     """Check the limits, then plan both axes' steps and moves.
 
@@ -471,12 +483,16 @@ def plan_steps(
         q_rad: joint angles, shape (N, 2) [rad].
         moves_per_s: the moves the serial link carries [moves/s]: the plan is refused when
             it needs more than that beyond what the board's queues hold.
+        torque_limited: the motion was timed by the torque law
+            (:func:`hw.preflight.torque_limited`): its accelerations are held to the motors' torque
+            (:func:`hw.preflight.check_torque`, which the caller runs) instead of the
+            configuration's acceleration limits; every other limit still holds.
 
     Raises:
         LimitError: a sample breaks a limit of the configuration, or the moves come faster
             than the serial link can feed them (found while they are made).
     """
-    check_limits(config, time_s, q_rad)
+    check_limits(config, time_s, q_rad, acceleration=not torque_limited)
     axes = []
     for j, ax in enumerate(config.axes):
         s = radians_to_steps(ax, q_rad[:, j])

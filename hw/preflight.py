@@ -23,6 +23,7 @@ from harness.core.errors import TrajectoryFileError
 from harness.core.kinematics import Arm, forward_kinematics
 from harness.core.scenario_file import load_scenario
 from harness.core.torque import TorqueReport, torque_check
+from harness.core.torque_law import TORQUE_LAW
 from harness.core.trajectory import UNITS, Trajectory, trajectory_scenario
 from hw.config import StepperConfig
 from hw.errors import HardwareError
@@ -238,6 +239,14 @@ def link_lengths_of(trajectory: Trajectory) -> tuple[float, float]:
     return float(l1), float(l2)
 
 
+def torque_limited(trajectory: Trajectory) -> bool:
+    """Whether the trajectory was timed by the torque law (``meta_json.time_law``): its
+    accelerations are then held to the motors' torque (:func:`check_torque`, which every
+    motion passes anyway) instead of the configuration's acceleration limits, which the law
+    does not know."""
+    return trajectory.meta.get("time_law") == TORQUE_LAW
+
+
 def check_torque(
     trajectory: Trajectory, config: StepperConfig, *, arm: Arm | None = None
 ) -> TorqueReport:
@@ -247,7 +256,8 @@ def check_torque(
     Args:
         trajectory: the motion (times [s], joint angles [rad]).
         config: the stepper configuration and its hardware record.
-        arm: the arm the motion runs on; without it, the link lengths are fitted to the
+        arm: the arm the motion runs on; without it, the arm of the trajectory's scenario,
+            and without that (a missing scenario, ``--unchecked``) link lengths fitted to the
             trajectory's tip path (:func:`link_lengths_of`).
 
     Raises:
@@ -260,7 +270,11 @@ def check_torque(
             f"{config.source}: no motors or link masses, so the torques cannot be checked"
         )
     if arm is None:
-        arm = Arm(link_lengths=link_lengths_of(trajectory))
+        source = trajectory.scenario_file
+        if source is not None and source.is_file():
+            arm = load_scenario(source).arm
+        else:
+            arm = Arm(link_lengths=link_lengths_of(trajectory))
     report = torque_check(config.drive, arm, trajectory.time_s, trajectory.q_rad)
     if not report.ok:
         raise HardwareError(f"{report.summary()}\n{report.refusal()}; refusing")

@@ -41,6 +41,7 @@ from hw.preflight import (
     check_torque,
     check_units,
     start_action,
+    torque_limited,
 )
 from hw.runner import RunReport, commanded_steps, run_plan
 from hw.session import Reset, Session, open_session
@@ -251,7 +252,8 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
         checked = check_collision_free(
             trajectory, allow_unchecked=args.unchecked, path=path, config=config
         )
-        plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+        by_torque = torque_limited(trajectory)
+        plan = plan_steps(config, trajectory.time_s, trajectory.q_rad, torque_limited=by_torque)
         torque = check_torque(trajectory, config)
     except HardwareError as e:  # a TrajectoryFileError names its file already
         raise type(e)(f"{path}: {e}") from None
@@ -260,6 +262,11 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
         f"{trajectory.meta.get('planner', '?')}, {checked}"
     )
     print(plan.summary())
+    if by_torque:
+        print(
+            "timed by the torque law: its accelerations are held to the torque check below, "
+            "not to the configuration's acceleration limits"
+        )
     print(torque.summary())
     return trajectory, config, plan
 

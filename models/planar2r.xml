@@ -34,7 +34,7 @@
             conaffinity="0" material="base"/>
       <body name="link1">
         <joint name="shoulder" range="0 3.141592653589793" armature="3e-05"/>
-        <inertial pos="0.15 0 0" mass="0.45" diaginertia="0.0001 0.0035 0.0035"/>
+        <inertial pos="0.27 0 0" mass="0.5" diaginertia="0.000078 0.0026 0.0026"/>
         <geom name="link1_visual" class="visual" fromto="0 0 0 0.3 0 0" size="0.01"/>
         <geom name="link1" class="collision" fromto="0 0 0 0.3 0 0" size="0.01"/>
         <body name="link2" pos="0.3 0 0">
@@ -52,7 +52,7 @@
     <!-- Position servos standing in for stepper motors: stiffness = holding torque x 50 rotor
          teeth, damping about critical, force limited to the holding torque (models/README.md). -->
     <general name="shoulder" joint="shoulder" class="planar2r" gainprm="63"
-             biasprm="0 -63 -3.4178150915" forcerange="-1.26 1.26"/>
+             biasprm="0 -63 -4.2530647773" forcerange="-1.26 1.26"/>
     <general name="elbow" joint="elbow" class="planar2r" gainprm="29.5"
              biasprm="0 -29.5 -0.5653031045" forcerange="-0.59 0.59"/>
   </actuator>

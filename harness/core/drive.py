@@ -28,6 +28,7 @@ from harness.core.fields import Fields
 __all__ = [
     "DEFAULT_HARDWARE",
     "DEFAULT_SAFETY_FACTOR",
+    "HARDWARE_FORMAT",
     "JOINTS",
     "Drive",
     "DriveFileError",
@@ -336,11 +337,16 @@ def parse_drive(top: Fields, axes: dict[str, Fields] | None = None) -> Drive:
     return Drive(joints, links, factor, Path(top.file) if top.file is not None else None)
 
 
+#: The hardware record's format that holds motors and link masses.
+HARDWARE_FORMAT = 2
+
+
 def load_drive(path: str | Path = DEFAULT_HARDWARE) -> Drive:
     """Read the drive part of a hardware record (the stepper configuration file).
 
     Raises:
-        DriveFileError: naming the file, the field and the value of the first problem.
+        DriveFileError: naming the file, the field and the value of the first problem (a
+            record of another format than :data:`HARDWARE_FORMAT` among them).
     """
     path = Path(path)
     try:
@@ -349,4 +355,13 @@ def load_drive(path: str | Path = DEFAULT_HARDWARE) -> Drive:
         raise DriveFileError(path, "", f"cannot read the file: {e.strerror}") from None
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise DriveFileError(path, "", f"not valid TOML: {e}") from None
-    return parse_drive(Fields(data, file=path, error=DriveFileError))
+    top = Fields(data, file=path, error=DriveFileError)
+    version = top.integer("format")
+    if version != HARDWARE_FORMAT:
+        top.fail(
+            "format",
+            f"a hardware record with motors and link masses is format {HARDWARE_FORMAT} "
+            f"(see {DEFAULT_HARDWARE})",
+            version,
+        )
+    return parse_drive(top)

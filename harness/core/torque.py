@@ -22,9 +22,9 @@ from numpy.typing import NDArray
 from harness.core.drive import Drive
 from harness.core.dynamics import ArmDynamics, inverse_dynamics
 from harness.core.kinematics import Arm
+from harness.core.units import CM_PER_M
 
 __all__ = [
-    "M_PER_CM",
     "JointTorque",
     "TorqueReport",
     "arm_dynamics_of",
@@ -33,14 +33,13 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-M_PER_CM = 0.01  # the arm's lengths are in cm, the dynamics in SI
 _TINY_NM = 1e-12  # a required torque below this needs no motor: its margin is infinite
 
 
 def arm_dynamics_of(drive: Drive, arm: Arm) -> ArmDynamics:
     """The dynamics of ``arm`` (its first link's length, cm converted to m) with the drive's
     masses, rotor inertias and friction."""
-    return drive.dynamics(l1_m=arm.link_lengths[0] * M_PER_CM)
+    return drive.dynamics(l1_m=arm.link_lengths[0] / CM_PER_M)
 
 
 def joint_rates(time_s: FloatArray, q_rad: FloatArray) -> tuple[FloatArray, FloatArray]:

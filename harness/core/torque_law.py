@@ -338,17 +338,24 @@ def time_parameterise_torque(
     x = forward_pass(path.ds, reach, *rows)
     seg_t = segment_times(path.ds, x)
 
-    checked: list[tuple[FloatArray, float]] = []  # the grid last checked, and its margin
+    # The grid last checked, its torque margin and its largest speed over the limits.
+    checked: list[tuple[FloatArray, float, float]] = []
 
     def excess(t: FloatArray, q_t: FloatArray) -> float:
         q_t = clip_to_joint_limits(arm, q_t)
         v_ratio = float((np.abs(np.diff(q_t, axis=0)) / (t[1] - t[0]) / v_lim).max())
         margin = torque_check(drive, arm, t, q_t).margin
-        checked[:] = [(q_t, margin)]
+        checked[:] = [(q_t, margin, v_ratio)]
         torque = 1.0 if margin >= sf else (math.sqrt(sf / margin) if margin > 0.0 else 2.0)
         return max(v_ratio, torque)
 
     t, q_t, lam = slow_to_limits(path, x, seg_t, dt, excess, rounds=_ROUNDS)
     # slow_to_limits returns the grid it checked last: its margin is known.
-    q_t, margin = checked[0]
+    q_t, margin, v_ratio = checked[0]
+    if margin < sf or v_ratio > 1.0:
+        raise ValueError(
+            f"the torque law's output still needs {sf / margin if margin > 0 else math.inf:.3g} "
+            f"times the torque or {v_ratio:.3g} times the speed it may have after {_ROUNDS} "
+            "uniform slow-downs; the path cannot be timed within the motors' limits"
+        )
     return TorqueTiming(t, q_t, fits, lam, margin)

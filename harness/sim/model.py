@@ -18,6 +18,7 @@ from harness.core.dynamics import ArmDynamics, mass_matrix
 from harness.core.errors import HarnessError
 from harness.core.geometry import Circle, Obstacle
 from harness.core.scenario import Scenario
+from harness.core.units import CM_PER_M
 
 __all__ = [
     "CM_PER_M",
@@ -29,7 +30,6 @@ __all__ = [
 ]
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-CM_PER_M = 100.0
 # MuJoCo has no zero-radius capsule: the paper's line links get this radius, and the
 # distances MuJoCo reports are corrected by it.
 MIN_LINK_RADIUS_M = 0.0005

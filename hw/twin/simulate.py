@@ -18,6 +18,7 @@ from hw.config import StepperConfig
 from hw.errors import HardwareError
 from hw.pinlog import PinLog
 from hw.plan import plan_steps
+from hw.preflight import torque_limited
 from hw.runner import run_plan
 from hw.session import open_session
 from hw.twin.compare import TwinReport, compare
@@ -72,7 +73,9 @@ def simulate(
         log_dir: keep the simulator's pin log there (``pins.bin``); default a temporary one.
         sim_speed: the simulated board's clock against real time (see ``SimulatedUno``).
     """
-    plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    plan = plan_steps(
+        config, trajectory.time_s, trajectory.q_rad, torque_limited=torque_limited(trajectory)
+    )
     config = config.at_clock_speed(sim_speed)
     stop = threading.Event()
 
@@ -120,7 +123,9 @@ def twin_of_simulated_run(
     if source is None or not source.is_file():
         raise HardwareError(f"--twin needs the trajectory's scenario file ({source})")
     scenario = load_scenario(source)
-    plan = plan_steps(config, trajectory.time_s, trajectory.q_rad)
+    plan = plan_steps(
+        config, trajectory.time_s, trajectory.q_rad, torque_limited=torque_limited(trajectory)
+    )
     report = compare(trajectory, plan, pins, config, scenario, build_model(scenario))
     print(report.summary())
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -22,13 +22,14 @@ Contacts, joint limits and sensors are switched off: the kinematic replay
 (:mod:`hw.twin.compare`) answers collisions; this answers whether the rotors keep up.
 
 Time step: the stepper's stiffness ``N G^2 T_hold`` against the joint's inertia gives natural
-frequencies of about 6 Hz (shoulder) and 17 Hz (elbow) with the shipped record. MuJoCo's
-semi-implicit step at :data:`DEFAULT_TIMESTEP_S` = 0.25 ms resolves the fastest of them with
-about 240 steps per period (omega dt = 0.026), and the commanded angle moves at most
-``speed x dt`` within one step (0.4 electrical degrees at the elbow's 2 rad/s); the oracle test
-(an independent ODE integration) agrees to a small fraction of a degree of load angle. After the
-last commanded step the physics runs :data:`DEFAULT_SETTLE_S` longer so that the rotors settle
-before the final offset is read.
+frequencies of about 5 Hz (shoulder, arm stretched) and 17 Hz (elbow) with the shipped record.
+The motor torque enters explicitly (``qfrc_applied``, from the state at the start of each
+step), so the step must resolve the fastest of them: at :data:`DEFAULT_TIMESTEP_S` = 0.25 ms,
+omega dt = 0.026, about 240 steps per period. The command itself moves by whole micro-steps
+(90 / 16 = 5.6 electrical degrees each at 16 micro-steps). The oracle test (an independent ODE
+integration) agrees to a small fraction of a degree of load angle. After the last commanded
+step the physics runs :data:`DEFAULT_SETTLE_S` longer so that the rotors settle before the
+final offset is read.
 
 Left out: detent torque, mid-band resonance and its instability, the driver's current decay
 and micro-step current shape (the sine is ideal), and back-EMF beyond what the pull-out curve

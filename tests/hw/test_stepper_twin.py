@@ -18,6 +18,7 @@ from harness.sim.model import build_model
 from harness.sim.replay import load_replay_inputs
 from hw import replay
 from hw.config import load_config
+from hw.errors import LimitError
 from hw.pinlog import PinLog
 from hw.plan import TICK_HZ, plan_steps
 from hw.twin.cli import TABLE_HEADER, table_row
@@ -105,3 +106,26 @@ def test_one_too_fast_trajectory_is_refused_by_the_dry_run_and_loses_steps_on_th
     # And the trajectory at its planned speed passes both.
     normal = planned["case1_bezier"]
     assert replay.main([str(normal), "--config", str(config_path), "--dry-run"]) == 0
+
+
+def test_a_torque_law_trajectory_runs_on_the_shipped_configuration_and_keeps_its_steps(
+    tmp_path, capsys
+) -> None:
+    (tmp_path / "scenarios").mkdir()
+    source = tmp_path / "scenarios" / "case1.toml"
+    text = (SCENARIOS / "case1.toml").read_text()
+    source.write_text(text.replace('time_law = "constant"', 'time_law = "torque"'))
+    run = plan_scenario(load_scenario(source), "bezier")
+    path = run.trajectory.save(tmp_path / "results" / "case1_bezier_torque.npz")
+    # Its accelerations are beyond the configuration's constant limits: only the torque
+    # check holds them.
+    with pytest.raises(LimitError, match="acceleration"):
+        plan_steps(CONFIG, run.trajectory.time_s, run.trajectory.q_rad)
+    assert replay.main([str(path), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "timed by the torque law" in out and ": ok" in out
+    # On the simulated board, the motors keep every step of it.
+    trajectory, scenario, model = load_replay_inputs(path)
+    report = simulate(trajectory, CONFIG, scenario, model, sim_speed=FAST_SIM).report
+    assert report.stepper is not None and not report.stepper.lost_any
+    assert report.complete and report.consistent

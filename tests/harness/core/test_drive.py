@@ -73,7 +73,7 @@ def test_a_gear_multiplies_the_torque_and_the_step_rate_and_the_reflected_inerti
 def test_the_links_masses_and_the_joints_friction_make_the_arms_dynamics() -> None:
     drive = load_drive()
     dyn = drive.dynamics(0.3)
-    assert (dyn.m1_kg, dyn.c1_m, dyn.i1_kgm2) == (0.45, 0.15, 0.0035)
+    assert (dyn.m1_kg, dyn.c1_m, dyn.i1_kgm2) == (0.5, 0.27, 0.0026)
     assert dyn.armature_kgm2 == (3.0e-5, 8.2e-6)
     assert dyn.damping_nms == (0.05, 0.05)
 
@@ -94,7 +94,7 @@ def test_the_links_masses_and_the_joints_friction_make_the_arms_dynamics() -> No
             "motors.nema23.pullout_torque_nm",
             "between 0 and the holding torque",
         ),
-        ("mass_kg = 0.45", "mass_kg = -0.45", "links.link1.mass_kg", "must be"),
+        ("mass_kg = 0.5\n", "mass_kg = -0.5\n", "links.link1.mass_kg", "must be"),
         ("safety_factor = 1.5", "safety_factor = 0.8", "safety_factor", "at least 1"),
         (
             'assumed = ["detent_torque_nm",',
@@ -103,6 +103,7 @@ def test_the_links_masses_and_the_joints_friction_make_the_arms_dynamics() -> No
             "names a field",
         ),
         ("step_angle_deg = 1.8", "step_angle_deg = 1.7", "motors.nema23.step_angle_deg", "4 full"),
+        ("format = 2", "format = 1", "format", "format 2"),
     ],
 )
 def test_a_bad_record_names_the_file_the_field_and_the_value(

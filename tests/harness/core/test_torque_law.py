@@ -286,3 +286,24 @@ def test_an_unknown_time_law_is_refused(paths) -> None:
     scenario, q, xy = paths["case1_bezier"]
     with pytest.raises(ValueError, match="time_law"):
         trajectory_from_path(scenario.arm, q, xy, {}, time_law="fastest")
+
+
+def test_a_timing_the_slow_downs_cannot_bring_within_the_limits_is_refused(
+    paths, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A torque check ten times as strict as the one the law was built for: one slow-down
+    # cannot reach it, and the law says so instead of returning what it has.
+    import harness.core.torque_law as law
+
+    exact = law.torque_check
+
+    def strict(*args, **kwargs):  # type: ignore[no-untyped-def]
+        report = exact(*args, **kwargs)
+        joints = tuple(dataclasses.replace(j, min_margin=j.min_margin / 10) for j in report.joints)
+        return dataclasses.replace(report, joints=joints)
+
+    monkeypatch.setattr(law, "torque_check", strict)
+    monkeypatch.setattr(law, "_ROUNDS", 1)
+    scenario, q, xy = paths["case1_bezier"]
+    with pytest.raises(ValueError, match=r"cannot be timed within the motors' limits"):
+        time_parameterise_torque(scenario.arm, scenario.drive, q, xy)
