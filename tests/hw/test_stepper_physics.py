@@ -111,16 +111,18 @@ def test_the_physics_and_the_torque_check_agree_over_time_scalings_of_one_path(c
     assert any(lost for _, _, lost in verdicts)
 
 
-def _oracle(model, command, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+def _oracle(model, command, t_end: float, drive) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
     """The same physics by hand: the 2R arm's equations of motion (the planar formulas of
     harness.core.dynamics, written out here) under the stepper torques, integrated by
     scipy's RK45 to a tight tolerance."""
-    (a, b), (s, e) = DRIVE.links, DRIVE.joints
+    (a, b), (s, e) = drive.links, drive.joints
+    teeth = np.array([jd.motor.rotor_teeth * jd.gear_ratio for jd in drive.joints])
+    full = np.array([jd.full_step_rad for jd in drive.joints])
     l1 = model.model.body("link2").pos[0]
     m1, m2, c1, c2, i1, i2 = a.mass_kg, b.mass_kg, a.com_m, b.com_m, a.inertia_kgm2, b.inertia_kgm2
     arm = np.array([s.reflected_inertia_kgm2, e.reflected_inertia_kgm2])
     damp = np.array([s.damping_nms, e.damping_nms])
-    gains = [jd.gear_ratio for jd in DRIVE.joints]
+    gains = [jd.gear_ratio for jd in drive.joints]
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         q, qd = y[:2], y[2:]
@@ -129,10 +131,10 @@ def _oracle(model, command, t_end: float) -> tuple[np.ndarray, np.ndarray]:
         m12 = i2 + m2 * (c2**2 + l1 * c2 * cos2)
         m22 = i2 + m2 * c2**2 + arm[1]
         qc = command(np.array([t]))[0]
-        rate = np.abs(qd) / FULL  # the motors' full-step rates
-        motors = [jd.motor for jd in DRIVE.joints]
+        rate = np.abs(qd) / full  # the motors' full-step rates
+        motors = [jd.motor for jd in drive.joints]
         pull = np.array([gains[j] * float(motors[j].pullout_at(rate[j])) for j in (0, 1)])
-        tau = pull * np.sin(N * (qc - q)) - damp * qd
+        tau = pull * np.sin(teeth * (qc - q)) - damp * qd
         bias = np.array([-h * (2 * qd[0] * qd[1] + qd[1] ** 2), h * qd[0] ** 2])
         qdd = np.linalg.solve(np.array([[m11, m12], [m12, m22]]), tau - bias)
         return np.concatenate([qd, qdd])
@@ -143,26 +145,38 @@ def _oracle(model, command, t_end: float) -> tuple[np.ndarray, np.ndarray]:
     return sol.t, sol.y[:2].T
 
 
-def test_the_physics_agrees_with_an_independent_ode_integration(case1) -> None:
+def _geared(drive, ratios: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """The drive with gearboxes of these ratios (motor turns per joint turn)."""
+    joints = tuple(
+        dataclasses.replace(jd, gear_ratio=g) for jd, g in zip(drive.joints, ratios, strict=True)
+    )
+    return dataclasses.replace(drive, joints=joints)
+
+
+@pytest.mark.parametrize("ratios", [(1.0, 1.0), (3.0, 2.0)], ids=["direct", "geared"])
+def test_the_physics_agrees_with_an_independent_ode_integration(case1, ratios) -> None:
     _, _, model = case1
+    drive = _geared(DRIVE, ratios)
+    n = np.array([jd.motor.rotor_teeth * jd.gear_ratio for jd in drive.joints])
     q0 = np.array([1.2, -0.8])
-    speed = np.array([1.0, -1.5])  # rad/s: 318 and 477 full steps/s, on the pull-out curve
+    # rad/s: 318 and 477 full steps/s direct (on the pull-out curve), more through gears.
+    speed = np.array([1.0, -1.5]) / np.array(ratios) ** 0.5
 
     def command(t: np.ndarray) -> np.ndarray:
         return q0 + np.minimum(np.asarray(t), 0.4)[:, None] * speed  # constant speed, then hold
 
     t_end = 0.6
-    t_ref, q_ref = _oracle(model, command, t_end)
-    report = stepper_physics(model, DRIVE, command, 0.4, settle_s=0.2, timestep_s=0.1e-3)
+    t_ref, q_ref = _oracle(model, command, t_end, drive)
+    report = stepper_physics(model, drive, command, 0.4, settle_s=0.2, timestep_s=0.1e-3)
     q_sim = np.column_stack([np.interp(t_ref, report.time_s, report.q_rad[:, j]) for j in (0, 1)])
-    load_ref = np.degrees(np.abs(N * (command(t_ref) - q_ref))).max(axis=0)
+    load_ref = np.degrees(np.abs(n * (command(t_ref) - q_ref))).max(axis=0)
     # The ramp's start jerks the rotors to a load angle of tens of degrees ...
     assert np.all(load_ref > 10.0)
     np.testing.assert_allclose(report.max_load_angle_deg, load_ref, rtol=0.03)
     # ... and the joint angles agree within 1 electrical degree throughout.
-    assert np.all(np.degrees(np.abs(N * (q_sim[1:] - q_ref[1:]))) < 1.0)
+    assert np.all(np.degrees(np.abs(n * (q_sim[1:] - q_ref[1:]))) < 1.0)
     # The default time step stays within a few electrical degrees of it too.
-    coarse = stepper_physics(model, DRIVE, command, 0.4, settle_s=0.2)
+    coarse = stepper_physics(model, drive, command, 0.4, settle_s=0.2)
     np.testing.assert_allclose(coarse.max_load_angle_deg, load_ref, rtol=0.1)
 
 
