@@ -25,7 +25,9 @@ def table_row(report: TwinReport, name: str) -> str:
     physics = (
         "- | - | -"
         if st is None
-        else f"{st.lost_steps[0]} / {st.lost_steps[1]} | "
+        else f"{st.lost_steps[0]} / {st.lost_steps[1]}"
+        + (" (lagged beyond a full step)" if any(st.left_stable_region) else "")
+        + " | "
         f"{st.max_load_angle_deg[0]:.1f} / {st.max_load_angle_deg[1]:.1f} | "
         f"{st.max_tracking_error_rad[0]:.2e} / {st.max_tracking_error_rad[1]:.2e}"
     )

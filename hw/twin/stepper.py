@@ -14,7 +14,8 @@ pull-out torque at the rotor's speed (:meth:`harness.core.drive.StepperMotor.pul
 holding torque at rest). ``N (phi_cmd - phi)`` is the load angle in electrical radians: the
 rotor is stable while it stays within +-90 electrical degrees (one full step); beyond that the
 torque falls as it lags further, and past 180 degrees it pulls towards the next stable point,
-4 full steps on. The hardware record (``hw/steppers.toml``) supplies the links' masses,
+4 full steps on: that is a slip, and the steps are lost (the report counts both the final
+offset and any excursion past 180 degrees; beyond 90 it warns). The hardware record (``hw/steppers.toml``) supplies the links' masses,
 centres and inertias (set on the model), the rotors' inertias (the joints' armature, reflected
 through the ratio) and the joints' viscous and dry friction.
 
@@ -55,6 +56,8 @@ from hw.plan import TICK_HZ, StepPlan
 __all__ = [
     "DEFAULT_SETTLE_S",
     "DEFAULT_TIMESTEP_S",
+    "SLIP_LOAD_ANGLE_DEG",
+    "STABLE_LOAD_ANGLE_DEG",
     "StepperReport",
     "commanded_from_plan",
     "pullout_function",
@@ -72,6 +75,9 @@ DEFAULT_TIMESTEP_S = 0.25e-3
 DEFAULT_SETTLE_S = 0.3
 #: Load angle beyond which the rotor has left its stable region [electrical degrees].
 STABLE_LOAD_ANGLE_DEG = 90.0
+#: Load angle beyond which the rotor has slipped: past the unstable point between two stable
+#: ones, it is pulled towards the next, 4 full steps on [electrical degrees].
+SLIP_LOAD_ANGLE_DEG = 180.0
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,12 @@ class StepperReport:
         max_load_angle_deg: per joint, the largest |N (phi_cmd - phi)| [electrical degrees].
         max_tracking_error_rad: per joint, the largest |theta_cmd - theta| [joint rad].
         left_stable_region: per joint, whether the load angle ever went beyond 90 electrical
-            degrees (one full step), where the rotor loses its grip.
+            degrees (a lag of one full step), where the torque starts to fall as the rotor
+            lags further: a warning, since a transient load can carry the rotor past it and
+            back without a step lost.
+        slipped: per joint, whether the load angle ever went beyond 180 electrical degrees,
+            past the unstable point: the rotor slipped towards another stable point, whatever
+            the ringing did afterwards.
         duration_s: simulated time, the commanded motion plus the settling time [s].
         timestep_s: the physics time step [s].
         time_s: the physics steps' times, shape (K,) [s].
@@ -98,6 +109,7 @@ class StepperReport:
     max_load_angle_deg: tuple[float, float]
     max_tracking_error_rad: tuple[float, float]
     left_stable_region: tuple[bool, bool]
+    slipped: tuple[bool, bool]
     duration_s: float
     timestep_s: float
     time_s: FloatArray
@@ -106,8 +118,9 @@ class StepperReport:
 
     @property
     def lost_any(self) -> bool:
-        """Whether a rotor lost a step or left its stable region on either joint."""
-        return any(s != 0 for s in self.lost_steps) or any(self.left_stable_region)
+        """Whether a rotor lost steps (it ended at another stable point) or slipped on either
+        joint."""
+        return any(s != 0 for s in self.lost_steps) or any(self.slipped)
 
     def summary(self) -> str:
         """Two lines for a person."""
@@ -115,6 +128,8 @@ class StepperReport:
         a, b = self.max_load_angle_deg
         t1, t2 = self.max_tracking_error_rad
         verdict = "STEPS LOST" if self.lost_any else "no step lost"
+        if not self.lost_any and any(self.left_stable_region):
+            verdict += " (a rotor lagged beyond one full step and came back)"
         return (
             f"  stepper physics over {self.duration_s:.3f} s (dt {self.timestep_s * 1e3:g} ms): "
             f"lost full steps {s} / {e}, largest load angle {a:.1f} / {b:.1f} electrical deg, "
@@ -245,11 +260,13 @@ def stepper_physics(
     peak_load = load.max(axis=0) if steps else np.zeros(2)
     peak_err = np.abs(err).max(axis=0) if steps else np.zeros(2)
     left = peak_load > STABLE_LOAD_ANGLE_DEG
+    slip = peak_load > SLIP_LOAD_ANGLE_DEG
     return StepperReport(
         lost_steps=(int(final[0]), int(final[1])) if steps else (0, 0),
         max_load_angle_deg=(float(peak_load[0]), float(peak_load[1])),
         max_tracking_error_rad=(float(peak_err[0]), float(peak_err[1])),
         left_stable_region=(bool(left[0]), bool(left[1])),
+        slipped=(bool(slip[0]), bool(slip[1])),
         duration_s=steps * timestep_s,
         timestep_s=timestep_s,
         time_s=t[1:],

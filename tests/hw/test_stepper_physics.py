@@ -95,7 +95,8 @@ def test_the_physics_and_the_torque_check_agree_over_time_scalings_of_one_path(c
     scenario, run, model = case1
     trajectory = run.trajectory
     verdicts = []
-    for scale in (0.2, 0.25, 0.3, 0.4, 0.6, 1.0):
+    # 2.4 and 2.45 times as fast lie just above the safety factor 1.5: the sharpest test.
+    for scale in (0.2, 0.25, 0.3, 0.4, 1 / 2.45, 1 / 2.4, 0.6, 1.0):
         time_s = trajectory.time_s * scale
         torque = torque_check(DRIVE, scenario.arm, time_s, trajectory.q_rad)
         report = stepper_physics(
