@@ -15,9 +15,10 @@ holding torque at rest). ``N (phi_cmd - phi)`` is the load angle in electrical r
 rotor is stable while it stays within +-90 electrical degrees (one full step); beyond that the
 torque falls as it lags further, and past 180 degrees it pulls towards the next stable point,
 4 full steps on: that is a slip, and the steps are lost (the report counts both the final
-offset and any excursion past 180 degrees; beyond 90 it warns). The hardware record (``hw/steppers.toml``) supplies the links' masses,
-centres and inertias (set on the model), the rotors' inertias (the joints' armature, reflected
-through the ratio) and the joints' viscous and dry friction.
+offset and any excursion past 180 degrees; beyond 90 it warns). The hardware record
+(``hw/steppers.toml``) supplies the links' masses, centres and inertias (set on the model),
+the rotors' inertias (the joints' armature, reflected through the ratio) and the joints'
+viscous and dry friction.
 
 Contacts, joint limits and sensors are switched off: the kinematic replay
 (:mod:`hw.twin.compare`) answers collisions; this answers whether the rotors keep up.
