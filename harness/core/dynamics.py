@@ -16,6 +16,12 @@ With ``l1`` the first link's length and ``h = m2 l1 c2 sin(q2)``::
     M22 = I2 + m2 c2^2 + armature_2
     tau1 = M11 qdd1 + M12 qdd2 - h (2 qd1 qd2 + qd2^2) + damping_1 qd1 + coulomb_1 sign(qd1)
     tau2 = M21 qdd1 + M22 qdd2 + h qd1^2 + damping_2 qd2 + coulomb_2 sign(qd2)
+
+Each armature sits on its own joint alone, as MuJoCo's does: the elbow motor's rotor, riding
+on link 1, also turns with the shoulder, which adds its own inertia (not times ratio^2) to
+M11 and M12; that is left out (8.2e-6 kg m^2 for the shipped Nema-17, against an M11 of
+about 0.07 kg m^2), while the motor's mass and its inertia about its axis belong to link 1's
+numbers.
 """
 
 from __future__ import annotations
