@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from enum import Enum
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,9 +29,12 @@ from harness.core.trajectory import UNITS, Trajectory, trajectory_scenario
 from hw.config import StepperConfig
 from hw.errors import HardwareError
 from hw.link import Status
-from hw.plan import rest_to_rest
+from hw.plan import StepPlan, rest_to_rest
 from hw.simulator import MAX_SPEED
 from hw.stop import check_no_estop
+
+if TYPE_CHECKING:
+    from hw.twin.stepper import StepperReport
 
 __all__ = [
     "STEP_TIMING_ERROR_S",
@@ -38,11 +42,13 @@ __all__ = [
     "approach_trajectory",
     "check_collision_free",
     "check_run_options",
+    "check_steps",
     "check_torque",
     "check_units",
     "execution_margin_cm",
     "link_lengths_of",
     "start_action",
+    "torque_limited",
 ]
 
 DT_RTOL = 1e-6  # the samples' spacing against meta_json.dt_s, relative
@@ -278,6 +284,37 @@ def check_torque(
     report = torque_check(config.drive, arm, trajectory.time_s, trajectory.q_rad)
     if not report.ok:
         raise HardwareError(f"{report.summary()}\n{report.refusal()}; refusing")
+    return report
+
+
+def check_steps(
+    trajectory: Trajectory, config: StepperConfig, plan: StepPlan
+) -> StepperReport | None:
+    """The missed-step prediction before a run: the plan's STEP times through the motors'
+    torque-angle physics in MuJoCo (:func:`hw.twin.stepper.predict_run`), beside the torque
+    check, which is quasi-static and does not see a rotor ringing on its magnetic spring.
+
+    Returns:
+        The physics' report; None when it cannot run (no scenario, ``--unchecked``).
+
+    Raises:
+        HardwareError: a rotor slips (the steps are lost); names the joint and the load angle.
+    """
+    source = trajectory.scenario_file
+    if config.drive is None or source is None or not source.is_file():
+        return None
+    from hw.twin.stepper import predict_run  # MuJoCo loads here, not at start-up
+
+    report = predict_run(plan, config.drive, load_scenario(source))
+    if report.lost_any:
+        joint = max(range(2), key=lambda j: report.max_load_angle_deg[j])
+        name = config.drive.joints[joint].joint
+        raise HardwareError(
+            f"{report.summary().strip()}\nthe stepper physics predicts that the {name} motor "
+            f"slips (load angle {report.max_load_angle_deg[joint]:.0f} electrical degrees, "
+            f"{abs(report.lost_steps[joint])} full steps lost) although the torque check passes: "
+            "slow the trajectory down or raise the safety factor; refusing"
+        )
     return report
 
 

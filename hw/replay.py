@@ -38,6 +38,7 @@ from hw.preflight import (
     approach_trajectory,
     check_collision_free,
     check_run_options,
+    check_steps,
     check_torque,
     check_units,
     start_action,
@@ -255,6 +256,7 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
         by_torque = torque_limited(trajectory)
         plan = plan_steps(config, trajectory.time_s, trajectory.q_rad, torque_limited=by_torque)
         torque = check_torque(trajectory, config)
+        steps = check_steps(trajectory, config, plan)
     except HardwareError as e:  # a TrajectoryFileError names its file already
         raise type(e)(f"{path}: {e}") from None
     print(
@@ -268,6 +270,10 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
             "not to the configuration's acceleration limits"
         )
     print(torque.summary())
+    if steps is None:
+        print("stepper physics: not run (no scenario, so no model of the arm)")
+    else:
+        print(steps.summary().strip())
     return trajectory, config, plan
 
 

@@ -51,7 +51,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from harness.core.drive import Drive, JointDrive
-from harness.sim.model import ArmModel
+from harness.core.scenario import Scenario
+from harness.sim.model import ArmModel, build_model
 from hw.plan import TICK_HZ, StepPlan
 
 __all__ = [
@@ -61,6 +62,7 @@ __all__ = [
     "STABLE_LOAD_ANGLE_DEG",
     "StepperReport",
     "commanded_from_plan",
+    "predict_run",
     "pullout_function",
     "quantised_command",
     "stepper_model",
@@ -308,6 +310,20 @@ def stepper_replay(
         arm_model, drive, command, float(max(times[-1], 0.0)),
         settle_s=settle_s, timestep_s=timestep_s,
     )  # fmt: skip
+
+
+def predict_run(plan: StepPlan, drive: Drive, scenario: Scenario) -> StepperReport:
+    """The stepper physics of a step plan before it runs: its planned STEP times (as the
+    firmware steps them, :func:`commanded_from_plan`) drive the rotors in the scenario's
+    MuJoCo model, built with the drive's masses and rotor inertias.
+
+    Args:
+        plan: the step plan (``hw.plan.plan_steps``).
+        drive: the hardware record's drive the run uses.
+        scenario: the trajectory's scenario (the arm's link lengths).
+    """
+    model = build_model(scenario, drive=drive)
+    return stepper_replay(model, drive, *commanded_from_plan(plan))
 
 
 def commanded_from_plan(plan: StepPlan) -> tuple[FloatArray, FloatArray]:

@@ -78,3 +78,29 @@ def test_the_arm_of_a_trajectory_without_its_scenario_is_fitted_to_its_tip_path(
     t: Trajectory = load_trajectory(planned["case2_nurbs"])
     l1, l2 = preflight.link_lengths_of(t)
     assert l1 == pytest.approx(30.0, abs=1e-6) and l2 == pytest.approx(20.0, abs=1e-6)
+
+
+def test_the_dry_run_predicts_the_steps_in_the_stepper_physics(planned, capsys) -> None:
+    assert replay.main([str(planned["case1_bezier"]), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "stepper physics over" in out and "lost full steps 0 / 0" in out
+    assert "no step lost" in out
+
+
+def test_a_motion_the_torque_check_passes_but_the_motors_cannot_follow_is_refused(
+    planned, tmp_path, capsys, no_port
+) -> None:
+    # At a safety factor of 1 the torque check lets the case-1 Bezier run three times as fast
+    # through (its margin is 1.04), but the shoulder's rotor, ringing on its magnetic spring,
+    # slips: the physics refuses it before a port is opened.
+    config_path = relaxed_config(tmp_path, safety_factor=1.0)
+    config = load_config(config_path)
+    fast = sped_up(planned["case1_bezier"], 3.0, tmp_path)
+    t = load_trajectory(fast)
+    assert config.drive is not None
+    assert torque_check(config.drive, Arm((30.0, 20.0)), t.time_s, t.q_rad).ok
+    code = replay.main([str(fast), "--config", str(config_path), "--port", "/dev/null"])
+    err = capsys.readouterr().err
+    assert code == 1 and no_port == []
+    assert str(fast) in err and "STEPS LOST" in err
+    assert "predicts that the shoulder motor slips" in err and "refusing" in err
