@@ -4,15 +4,14 @@ conversion of the project."""
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from harness.core.drive import Drive, StepperMotor, joint_drive, parse_drive
-from harness.core.fields import Fields
+from harness.core.drive import HARDWARE_FORMAT, Drive, StepperMotor, joint_drive, parse_drive
+from harness.core.fields import Fields, read_toml_file
 from hw.errors import ConfigError
 
 __all__ = [
@@ -252,12 +251,7 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> StepperConfig:
         ConfigError: naming the file, the field and the value of the first problem.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ConfigError(path, "", f"cannot read the file: {e.strerror}") from None
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise ConfigError(path, "", f"not valid TOML: {e}") from None
+    _, data = read_toml_file(path, error=ConfigError, what="a stepper configuration is a few kB")
     top = Fields(data, file=path, error=ConfigError)
     version = top.integer("format")
     if version == 1:
@@ -265,11 +259,13 @@ def load_config(path: str | Path = DEFAULT_CONFIG) -> StepperConfig:
             "format",
             "format 1 has no motors or link masses, which the torque check needs: add "
             "safety_factor, [motors.NAME], [links.link1], [links.link2] and each axis' motor "
-            f"key as in {DEFAULT_CONFIG}, then set format = 2",
+            f"key as in {DEFAULT_CONFIG}, then set format = {HARDWARE_FORMAT}",
             version,
         )
-    if version != 2:
-        top.fail("format", "this planar2r reads stepper configuration format 2", version)
+    if version != HARDWARE_FORMAT:
+        top.fail(
+            "format", f"this planar2r reads stepper configuration format {HARDWARE_FORMAT}", version
+        )
     baud = top.integer("baud", FIRMWARE_BAUD)
     if baud != FIRMWARE_BAUD:
         top.fail("baud", f"the firmware talks at {FIRMWARE_BAUD} baud only (P2R_BAUD)", baud)

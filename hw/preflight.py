@@ -22,6 +22,7 @@ from harness.core.certificate import certify_joint_path, link_displacement_bound
 from harness.core.collision import keeps_margin
 from harness.core.errors import TrajectoryFileError
 from harness.core.kinematics import Arm, forward_kinematics
+from harness.core.scenario import Scenario
 from harness.core.scenario_file import load_scenario
 from harness.core.torque import TorqueReport, torque_check
 from harness.core.torque_law import TORQUE_LAW
@@ -47,6 +48,7 @@ __all__ = [
     "check_units",
     "execution_margin_cm",
     "link_lengths_of",
+    "scenario_of",
     "start_action",
     "torque_limited",
 ]
@@ -276,23 +278,31 @@ def check_torque(
             f"{config.source}: no motors or link masses, so the torques cannot be checked"
         )
     if arm is None:
-        source = trajectory.scenario_file
-        if source is not None and source.is_file():
-            arm = load_scenario(source).arm
-        else:
-            arm = Arm(link_lengths=link_lengths_of(trajectory))
+        scenario = scenario_of(trajectory)
+        arm = scenario.arm if scenario else Arm(link_lengths=link_lengths_of(trajectory))
     report = torque_check(config.drive, arm, trajectory.time_s, trajectory.q_rad)
     if not report.ok:
         raise HardwareError(f"{report.summary()}\n{report.refusal()}; refusing")
     return report
 
 
+def scenario_of(trajectory: Trajectory) -> Scenario | None:
+    """The scenario the trajectory names, or None when its file is missing."""
+    source = trajectory.scenario_file
+    return load_scenario(source) if source is not None and source.is_file() else None
+
+
 def check_steps(
-    trajectory: Trajectory, config: StepperConfig, plan: StepPlan
+    config: StepperConfig, plan: StepPlan, scenario: Scenario | None
 ) -> StepperReport | None:
     """The missed-step prediction before a run: the plan's STEP times through the motors'
     torque-angle physics in MuJoCo (:func:`hw.twin.stepper.predict_run`), beside the torque
     check, which is quasi-static and does not see a rotor ringing on its magnetic spring.
+
+    Args:
+        config: the stepper configuration and its hardware record.
+        plan: the run's step plan.
+        scenario: the trajectory's scenario (:func:`scenario_of`); None: no model of the arm.
 
     Returns:
         The physics' report; None when it cannot run (no scenario, ``--unchecked``).
@@ -300,12 +310,11 @@ def check_steps(
     Raises:
         HardwareError: a rotor slips (the steps are lost); names the joint and the load angle.
     """
-    source = trajectory.scenario_file
-    if config.drive is None or source is None or not source.is_file():
+    if config.drive is None or scenario is None:
         return None
     from hw.twin.stepper import predict_run  # MuJoCo loads here, not at start-up
 
-    report = predict_run(plan, config.drive, load_scenario(source))
+    report = predict_run(plan, config.drive, scenario)
     if report.lost_any:
         joint = max(range(2), key=lambda j: report.max_load_angle_deg[j])
         name = config.drive.joints[joint].joint

@@ -41,6 +41,7 @@ from hw.preflight import (
     check_steps,
     check_torque,
     check_units,
+    scenario_of,
     start_action,
     torque_limited,
 )
@@ -255,8 +256,9 @@ def _checked_plan(args: argparse.Namespace) -> tuple[Trajectory, StepperConfig, 
         )
         by_torque = torque_limited(trajectory)
         plan = plan_steps(config, trajectory.time_s, trajectory.q_rad, torque_limited=by_torque)
-        torque = check_torque(trajectory, config)
-        steps = check_steps(trajectory, config, plan)
+        scenario = scenario_of(trajectory)
+        torque = check_torque(trajectory, config, arm=scenario.arm if scenario else None)
+        steps = check_steps(config, plan, scenario)
     except HardwareError as e:  # a TrajectoryFileError names its file already
         raise type(e)(f"{path}: {e}") from None
     print(

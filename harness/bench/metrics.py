@@ -11,7 +11,8 @@ places them in its own columns (the sweep names one ``smoothness_per_cm`` and ke
 length; the planner table's runs name one ``tip_length_cm`` and keep no arc length). Any other
 registered metric (:func:`extra_metrics`) is in the record's ``metrics`` mapping and adds a
 column of its own name, after the existing ones, to the sweep's rows and Parquet schema
-(:func:`harness.sweep.storage.columns`) and to the planner table's ``planner_runs.csv``.
+(:func:`harness.sweep.storage.columns`), to the planner table's ``planner_runs.csv`` and
+to Table 3's rows.
 Adding a metric is one function and one line in :data:`METRICS`.
 """
 

@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from harness.bench.metrics import torque_margin, torque_motion_time_s
 from harness.bench.run import RunOutcome, RunResult, StageTime, run_once, time_stage
 from harness.core.atomic import output_path, write_text_atomic
 from harness.core.kinematics import inverse_kinematics
@@ -83,8 +82,6 @@ def _row(
         "min_clearance_cm": run.min_clearance_cm,
         "collision_free": bool(run.motion.ok),
         "motion_time_s": run.trajectory.duration_s,
-        "torque_margin": torque_margin(run),
-        "torque_motion_time_s": torque_motion_time_s(run),
         "trajectory_samples": len(run.trajectory.time_s),
     }
     for name, st in stages.items():
@@ -151,9 +148,11 @@ def run_benchmark(
             if progress:
                 progress(f"{sc.name}: {name}")
             replay = partial(_replay, arm_model, sc, result)
-            run = run_once(sc, name, planner=planner, repeats=repeats, post_run=(replay,)).unwrap()
+            outcome = run_once(sc, name, planner=planner, repeats=repeats, post_run=(replay,))
+            run = outcome.unwrap()
             result.runs.append(run)
-            rows.append(_row(run, ws_time, result.kinematic[-1], result.dynamic[-1]))
+            row = _row(run, ws_time, result.kinematic[-1], result.dynamic[-1])
+            rows.append({**row, **outcome.record.metrics})
     result.table = _label_inputs(pd.DataFrame(rows))
     return result
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from numpy.typing import NDArray
 
 from harness.core.dynamics import ArmDynamics
 from harness.core.errors import InputFileError
-from harness.core.fields import Fields
+from harness.core.fields import Fields, read_toml_file
 
 __all__ = [
     "DEFAULT_HARDWARE",
@@ -349,12 +348,7 @@ def load_drive(path: str | Path = DEFAULT_HARDWARE) -> Drive:
             record of another format than :data:`HARDWARE_FORMAT` among them).
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise DriveFileError(path, "", f"cannot read the file: {e.strerror}") from None
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise DriveFileError(path, "", f"not valid TOML: {e}") from None
+    _, data = read_toml_file(path, error=DriveFileError, what="a hardware record is a few kB")
     top = Fields(data, file=path, error=DriveFileError)
     version = top.integer("format")
     if version != HARDWARE_FORMAT:

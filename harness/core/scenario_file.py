@@ -9,16 +9,21 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from harness.core.drive import DEFAULT_HARDWARE, Drive, load_drive
-from harness.core.errors import FieldError, InputFileError, ScenarioError
-from harness.core.fields import MAX_TABLES, Fields, is_plain_name
+from harness.core.errors import FieldError
+from harness.core.fields import (
+    MAX_FILE_BYTES,
+    MAX_NESTING,
+    MAX_TABLES,
+    Fields,
+    is_plain_name,
+    read_toml_file,
+)
 from harness.core.geometry import Circle, ConvexPolygon, Obstacle, Rectangle
 from harness.core.kinematics import Arm
 from harness.core.scenario import (
@@ -44,14 +49,6 @@ __all__ = [
 OBSTACLE_SHAPES: dict[str, type[Obstacle]] = {
     cls.shape: cls for cls in (Circle, Rectangle, ConvexPolygon)
 }
-
-
-#: Largest scenario file read [bytes]: the paper's cases are about 4 kB.
-MAX_FILE_BYTES = 1024 * 1024
-
-
-#: Deepest nesting of arrays and tables; the format needs 4 (a list of [x, y] points).
-MAX_NESTING = 16
 
 
 def _obstacle(f: Fields) -> Obstacle:
@@ -233,89 +230,6 @@ def _check_endpoints(scenario: Scenario, task: Fields) -> None:
                 f"{room:.4g} cm from the nearest obstacle",
                 margin,
             )
-
-
-def _bracket_depth(text: str) -> int:
-    """Deepest nesting of ``[`` and ``{`` in TOML text, outside comments and strings.
-
-    An upper bound is enough here: it refuses a file before the parser recurses into it.
-    """
-    depth = deepest = 0
-    quote = ""
-    i, n = 0, len(text)
-    while i < n:
-        ch = text[i]
-        if quote:
-            if ch == "\\" and quote == '"':
-                i += 2
-                continue
-            if ch == quote:
-                quote = ""
-            elif ch == "\n":
-                quote = ""  # an unterminated string: the parser reports it
-        elif ch in "\"'":
-            quote = ch
-        elif ch == "#":
-            nl = text.find("\n", i)
-            i = n if nl < 0 else nl
-            continue
-        elif ch in "[{":
-            depth += 1
-            deepest = max(deepest, depth)
-        elif ch in "]}":
-            depth = max(depth - 1, 0)
-        i += 1
-    return deepest
-
-
-def read_toml_file(
-    path: str | Path,
-    *,
-    error: type[InputFileError] = ScenarioError,
-    what: str = "a scenario is a few kB of TOML",
-) -> tuple[bytes, dict[str, Any]]:
-    """Read a small TOML input file with the limits every input file here keeps.
-
-    The file is refused before parsing when it is larger than :data:`MAX_FILE_BYTES`, is not
-    UTF-8, or nests arrays or tables deeper than :data:`MAX_NESTING` (the parser recurses
-    once per level).
-
-    Args:
-        path: the file.
-        error: the error class to raise (a :class:`ScenarioError` by default).
-        what: what such a file usually holds, for the size message.
-
-    Returns:
-        (the file's bytes, the parsed TOML).
-
-    Raises:
-        InputFileError: of class ``error``, naming the file: unreadable, too large, not
-            UTF-8, nested too deeply or not valid TOML.
-    """
-    path = Path(path)
-    try:
-        with path.open("rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as e:
-        raise error(path, "", f"cannot read the file: {e.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise error(path, "", f"is larger than {MAX_FILE_BYTES:,} bytes; {what}")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise error(path, "", f"not UTF-8 text: {e.reason} at byte {e.start}") from None
-    depth = _bracket_depth(text)
-    if depth > MAX_NESTING:
-        raise error(
-            path, "", f"nests arrays or tables {depth} deep; at most {MAX_NESTING} are accepted"
-        )
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise error(path, "", f"not valid TOML: {e}") from None
-    except RecursionError:
-        raise error(path, "", "nests arrays or tables too deeply") from None
-    return raw, data
 
 
 def load_scenario(path: str | Path) -> Scenario:

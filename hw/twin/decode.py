@@ -11,7 +11,7 @@ import numpy as np
 from hw.config import StepperConfig
 from hw.pinlog import FloatArray, IntArray, PinLog, last_run
 
-__all__ = ["ExecutedMotion", "executed_motion"]
+__all__ = ["ExecutedMotion", "executed_motion", "step_poses"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,37 @@ class ExecutedMotion:
         return self.steps[np.clip(k, 0, None)]
 
 
+def step_poses(
+    times_s: tuple[FloatArray, FloatArray],
+    dirs: tuple[IntArray, IntArray],
+    start_steps: tuple[int, int],
+) -> tuple[FloatArray, IntArray]:
+    """Both axes' STEP edges, merged in time order, as the poses they leave.
+
+    Args:
+        times_s: each axis' edge times from the run's start, shape (E_j,) [s].
+        dirs: each edge's direction, +1 or -1, shape (E_j,).
+        start_steps: motor positions before the first edge [micro-steps].
+
+    Returns:
+        (time_s, steps): the instants the pose changes, 0 (the start pose) first, shape (E,)
+        [s], and the motor positions from each on, shape (E, 2) [micro-steps]; edges of both
+        axes at one instant leave one pose.
+    """
+    t_all = np.concatenate([times_s[0], times_s[1]])
+    axis = np.concatenate([np.zeros(times_s[0].size, int), np.ones(times_s[1].size, int)])
+    d_all = np.concatenate([dirs[0], dirs[1]])
+    order = np.argsort(t_all, kind="stable")
+    delta = np.zeros((order.size, 2), dtype=np.int64)
+    delta[np.arange(order.size), axis[order]] = d_all[order]
+    steps = np.vstack([np.asarray(start_steps, dtype=np.int64), delta]).cumsum(axis=0)
+    time_s = np.concatenate([[0.0], t_all[order]])
+    # Edges at one instant (both axes) leave one pose: keep the last row of each instant.
+    last = np.append(np.diff(time_s) > 0, True)
+    last[0] = True
+    return time_s[last], steps[last]
+
+
 def executed_motion(
     pins: PinLog,
     config: StepperConfig,
@@ -59,17 +90,7 @@ def executed_motion(
             estimates it.
     """
     times, dirs = last_run(pins)
-    t_all = np.concatenate([times[0], times[1]])
-    axis = np.concatenate([np.zeros(times[0].size, int), np.ones(times[1].size, int)])
-    d_all = np.concatenate([dirs[0], dirs[1]])
-    order = np.argsort(t_all, kind="stable")
-    delta = np.zeros((order.size, 2), dtype=np.int64)
-    delta[np.arange(order.size), axis[order]] = d_all[order]
-    steps = np.vstack([np.asarray(start_steps, dtype=np.int64), delta]).cumsum(axis=0)
-    time_s = np.concatenate([[0.0], (t_all[order] - offset_us) * 1e-6])
-    # Edges at one instant (both axes) leave one pose: keep the last row of each instant.
-    last = np.append(np.diff(time_s) > 0, True)
-    last[0] = True
-    time_s, steps = time_s[last], steps[last]
+    since_start = ((times[0] - offset_us) * 1e-6, (times[1] - offset_us) * 1e-6)
+    time_s, steps = step_poses(since_start, dirs, start_steps)
     per_rad = np.array([ax.steps_per_rad for ax in config.axes])
     return ExecutedMotion(time_s, steps, steps / per_rad, offset_us)

@@ -54,6 +54,7 @@ from harness.core.drive import Drive, JointDrive
 from harness.core.scenario import Scenario
 from harness.sim.model import ArmModel, build_model
 from hw.plan import TICK_HZ, StepPlan
+from hw.twin.decode import step_poses
 
 __all__ = [
     "DEFAULT_SETTLE_S",
@@ -333,15 +334,11 @@ def commanded_from_plan(plan: StepPlan) -> tuple[FloatArray, FloatArray]:
     Returns:
         (time_s, q_rad): shape (E,) [s] starting at 0, and (E, 2) [rad].
     """
-    ticks = np.concatenate([ax.step_ticks for ax in plan.axes])
-    axis = np.concatenate([np.full(ax.step_ticks.size, j) for j, ax in enumerate(plan.axes)])
-    dirs = np.concatenate([ax.step_dirs for ax in plan.axes])
-    order = np.argsort(ticks, kind="stable")
-    delta = np.zeros((order.size + 1, 2))
-    delta[0] = [ax.start_steps for ax in plan.axes]
-    delta[np.arange(order.size) + 1, axis[order]] = dirs[order]
-    steps = delta.cumsum(axis=0)
-    time_s = np.concatenate([[0.0], ticks[order] / TICK_HZ])
+    time_s, steps = step_poses(
+        (plan.axes[0].step_ticks / TICK_HZ, plan.axes[1].step_ticks / TICK_HZ),
+        (plan.axes[0].step_dirs, plan.axes[1].step_dirs),
+        (plan.axes[0].start_steps, plan.axes[1].start_steps),
+    )
     per_rad = np.array([ax.config.steps_per_rad for ax in plan.axes])
     return time_s, steps / per_rad
 

@@ -181,41 +181,41 @@ def test_the_physics_agrees_with_an_independent_ode_integration(case1, ratios) -
     np.testing.assert_allclose(coarse.max_load_angle_deg, load_ref, rtol=0.1)
 
 
+#: The pose the static-load tests hold [rad].
+HELD = np.array([1.0, 0.5])
+
+
+def _held_under_elbow_load(model, load_nm: float, *, settle_s: float):  # type: ignore[no-untyped-def]
+    """Both rotors commanded to stay at :data:`HELD` while a constant torque loads the elbow."""
+    return stepper_physics(
+        model,
+        DRIVE,
+        lambda t: np.tile(HELD, (np.size(t), 1)),
+        0.0,
+        settle_s=settle_s,
+        external_nm=(0.0, load_nm),
+    )
+
+
 @pytest.mark.parametrize("fraction", [0.3, 0.6])
 def test_a_static_load_below_holding_torque_gives_the_sine_laws_load_angle(
     case1, fraction: float
 ) -> None:
     _, _, model = case1
     hold = DRIVE.joints[1].holding_torque_nm
-    q0 = np.array([1.0, 0.5])
-    report = stepper_physics(
-        model,
-        DRIVE,
-        lambda t: np.tile(q0, (np.size(t), 1)),
-        0.0,
-        settle_s=10.0,  # the shoulder, swung by the elbow's reaction, settles slowly
-        external_nm=(0.0, fraction * hold),
-    )
+    # The shoulder, swung by the elbow's reaction, settles slowly.
+    report = _held_under_elbow_load(model, fraction * hold, settle_s=10.0)
     # G T sin(N (q_cmd - q)) + tau = 0 at rest: the rotor leads by asin(tau / T) / N.
-    lead = report.q_rad[-1, 1] - q0[1]
+    lead = report.q_rad[-1, 1] - HELD[1]
     assert lead == pytest.approx(math.asin(fraction) / N[1], rel=0.01)
-    assert report.q_rad[-1, 0] == pytest.approx(q0[0], abs=FULL[0] / 100)
+    assert report.q_rad[-1, 0] == pytest.approx(HELD[0], abs=FULL[0] / 100)
     assert not report.lost_any
 
 
-def test_a_static_load_above_holding_torque_slips() -> None:
-    scenario = load_scenario(SCENARIOS / "case1.toml")
-    model = build_model(scenario)
+def test_a_static_load_above_holding_torque_slips(case1) -> None:
+    _, _, model = case1
     hold = DRIVE.joints[1].holding_torque_nm
-    q0 = np.array([1.0, 0.5])
-    report = stepper_physics(
-        model,
-        DRIVE,
-        lambda t: np.tile(q0, (np.size(t), 1)),
-        0.0,
-        settle_s=0.2,
-        external_nm=(0.0, 1.2 * hold),
-    )
+    report = _held_under_elbow_load(model, 1.2 * hold, settle_s=0.2)
     assert report.left_stable_region[1]  # the elbow spins off (and swings the shoulder)
     assert report.lost_any and report.lost_steps[1] != 0
     assert report.max_load_angle_deg[1] > 360.0

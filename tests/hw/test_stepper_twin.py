@@ -116,7 +116,7 @@ def test_a_torque_law_trajectory_runs_on_the_shipped_configuration_and_keeps_its
     text = (SCENARIOS / "case1.toml").read_text()
     source.write_text(text.replace('time_law = "constant"', 'time_law = "torque"'))
     run = plan_scenario(load_scenario(source), "bezier")
-    path = run.trajectory.save(tmp_path / "results" / "case1_bezier_torque.npz")
+    path = run.trajectory.save(tmp_path / "planned" / "case1_bezier_torque.npz")
     # Its accelerations are beyond the configuration's constant limits: only the torque
     # check holds them.
     with pytest.raises(LimitError, match="acceleration"):
